@@ -1,0 +1,59 @@
+"""jaxff — differentiable astrodynamics for spacecraft formation flight, in JAX.
+
+The package never enables 64-bit floats itself; add
+
+    import jax
+    jax.config.update("jax_enable_x64", True)
+
+before using it (every solver raises a clear error otherwise).
+"""
+
+__version__ = "0.1.0"
+
+from ._cr3bp import cr3bp_inertial_rhs as cr3bp_inertial_rhs
+from ._cr3bp import cr3bp_jacobian as cr3bp_jacobian
+from ._cr3bp import cr3bp_rhs as cr3bp_rhs
+from ._cr3bp import cr3bp_rhs_centered as cr3bp_rhs_centered
+from ._cr3bp import cr3bp_rhs_dimensional as cr3bp_rhs_dimensional
+from ._cr3bp import effective_potential as effective_potential
+from ._cr3bp import force_map as force_map
+from ._cr3bp import hill_region as hill_region
+from ._cr3bp import jacobi_constant as jacobi_constant
+from ._cr3bp import zero_velocity_function as zero_velocity_function
+from ._errors import ConvergenceError as ConvergenceError
+from ._errors import JaxffInputError as JaxffInputError
+from ._frames import inertial_to_synodic as inertial_to_synodic
+from ._frames import rotation_z as rotation_z
+from ._frames import synodic_to_inertial as synodic_to_inertial
+from ._libration import ROUTH_MU as ROUTH_MU
+from ._libration import LibrationStability as LibrationStability
+from ._libration import collinear_eigenvalues_closed_form as collinear_eigenvalues_closed_form
+from ._libration import collinear_gamma as collinear_gamma
+from ._libration import collinear_quintic_coefficients as collinear_quintic_coefficients
+from ._libration import libration_eigenvalues as libration_eigenvalues
+from ._libration import libration_points as libration_points
+from ._libration import libration_stability as libration_stability
+from ._nbody import ThreeBodyCase as ThreeBodyCase
+from ._nbody import ThreeBodyIntegrals as ThreeBodyIntegrals
+from ._nbody import center_of_mass as center_of_mass
+from ._nbody import equal_masses_case as equal_masses_case
+from ._nbody import inertial_to_rotating as inertial_to_rotating
+from ._nbody import integrals_of_motion as integrals_of_motion
+from ._nbody import rotating_to_inertial as rotating_to_inertial
+from ._nbody import sun_bary_satellite_case as sun_bary_satellite_case
+from ._nbody import three_body_rhs as three_body_rhs
+from ._nbody import three_body_rotating_rhs as three_body_rotating_rhs
+from ._nbody import to_center_of_mass_frame as to_center_of_mass_frame
+from ._propagate import RK4 as RK4
+from ._propagate import Trajectory as Trajectory
+from ._propagate import flow as flow
+from ._propagate import flow_stm as flow_stm
+from ._propagate import flow_stm_variational as flow_stm_variational
+from ._propagate import propagate as propagate
+from ._propagate import variational_rhs as variational_rhs
+from ._symmetry import mirror_state as mirror_state
+from ._symmetry import symmetric_pair as symmetric_pair
+from ._systems import CR3BP as CR3BP
+from ._systems import EARTH_MOON as EARTH_MOON
+from ._systems import G_THESIS as G_THESIS
+from ._systems import SUN_EARTH_THESIS as SUN_EARTH_THESIS

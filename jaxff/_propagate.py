@@ -1,0 +1,315 @@
+"""Propagation on diffrax: `propagate`, `flow`, `flow_stm` and the variational equations.
+
+The state transition matrix Φ(t₁, t₀) = ∂X(t₁)/∂X(t₀) is `jax.jacfwd` of the flow
+map through the diffrax solve (forward-mode "discretise-then-optimise", diffrax's
+`ForwardMode` adjoint). The step-size controller's decisions are `stop_gradient`-ed
+inside diffrax, so Φ is the derivative of the discrete solution along fixed steps,
+equal to the solution of the variational equations to integrator tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import ClassVar
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from ._errors import JaxffInputError, check_finite_scalar, check_state, check_x64
+
+__all__ = [
+    "RK4",
+    "Trajectory",
+    "propagate",
+    "flow",
+    "flow_stm",
+    "flow_stm_variational",
+    "variational_rhs",
+]
+
+
+class RK4(diffrax.AbstractERK):
+    """The classical fourth-order Runge–Kutta method (Kutta 1901).
+
+    Fixed-step only (no embedded error estimate): the thesis's discrete-time model
+    (Matlab/Simulink, dt = 1 h). Use with `propagate(..., method="rk4", dt=...)`.
+    """
+
+    tableau: ClassVar[diffrax.ButcherTableau] = diffrax.ButcherTableau(
+        c=np.array([0.5, 0.5, 1.0]),
+        b_sol=np.array([1 / 6, 1 / 3, 1 / 3, 1 / 6]),
+        b_error=np.zeros(4),
+        a_lower=(np.array([0.5]), np.array([0.0, 0.5]), np.array([0.0, 0.0, 1.0])),
+    )
+    interpolation_cls: ClassVar[Callable] = (
+        diffrax.ThirdOrderHermitePolynomialInterpolation.from_k
+    )
+
+    def order(self, terms):
+        del terms
+        return 4
+
+
+class Trajectory(eqx.Module):
+    """Result of `propagate`.
+
+    **Fields:**
+
+    - `ts`: sample times `(n,)`, in the vector field's time unit.
+    - `ys`: states `(n, d)` at `ts`.
+    - `num_steps`: number of integrator steps taken.
+    - `successful`: False if the solve stopped early (max steps, step collapse).
+    - `solution`: the diffrax `Solution` (holds the dense interpolant when
+      `dense=True`, then `evaluate(t)` works).
+    """
+
+    ts: Array
+    ys: Array
+    num_steps: Array
+    successful: Array
+    solution: diffrax.Solution
+
+    def evaluate(self, t):
+        """Dense-output state at time `t` (needs `propagate(..., dense=True)`)."""
+        if self.solution.interpolation is None:
+            raise ValueError("call propagate(..., dense=True) to evaluate between samples")
+        return self.solution.evaluate(t)
+
+
+_METHODS = ("dopri8", "tsit5", "dopri5", "rk4")
+
+
+def _solver(method: str):
+    if method == "dopri8":
+        return diffrax.Dopri8()
+    if method == "tsit5":
+        return diffrax.Tsit5()
+    if method == "dopri5":
+        return diffrax.Dopri5()
+    if method == "rk4":
+        return RK4()
+    raise JaxffInputError(f"unknown method {method!r}; choose one of {_METHODS}")
+
+
+@eqx.filter_jit
+def _solve(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_steps, dense, adjoint, throw):
+    solver = _solver(method)
+    if method == "rk4":
+        controller = diffrax.ConstantStepSize()
+        dt0 = jnp.where(t1 >= t0, dt, -dt)
+    else:
+        controller = diffrax.PIDController(rtol=rtol, atol=atol)
+        dt0 = None
+    if ts is None:
+        saveat = diffrax.SaveAt(t0=True, t1=True, dense=dense)
+    else:
+        saveat = diffrax.SaveAt(ts=ts, dense=dense)
+    return diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field),
+        solver,
+        t0=t0,
+        t1=t1,
+        dt0=dt0,
+        y0=state0,
+        args=args,
+        saveat=saveat,
+        stepsize_controller=controller,
+        max_steps=max_steps,
+        adjoint=adjoint,
+        throw=throw,
+    )
+
+
+def _check_common(state0, t0, t1, method, dt):
+    check_x64()
+    check_state(state0, None, "state0")
+    check_finite_scalar(t0, "t0")
+    check_finite_scalar(t1, "t1")
+    if method not in _METHODS:
+        raise JaxffInputError(f"unknown method {method!r}; choose one of {_METHODS}")
+    if method == "rk4":
+        if dt is None or not (float(dt) > 0 and math.isfinite(float(dt))):
+            raise JaxffInputError("method='rk4' needs a fixed step dt > 0 (same units as t)")
+
+
+def _default_max_steps(t0, t1, method, dt, max_steps):
+    if max_steps is not None:
+        return int(max_steps)
+    if method == "rk4":
+        try:
+            return int(math.ceil(abs(float(t1) - float(t0)) / float(dt))) + 8
+        except TypeError:  # traced times: fall back to a generous bound
+            return 1_000_000
+    return 200_000
+
+
+def propagate(
+    vector_field: Callable,
+    state0: Float[Array, " d"],
+    t0: ArrayLike,
+    t1: ArrayLike,
+    args=None,
+    *,
+    ts: Float[Array, " n"] | None = None,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+    method: str = "dopri8",
+    dt: float | None = None,
+    max_steps: int | None = None,
+    dense: bool = False,
+    throw: bool = True,
+) -> Trajectory:
+    """Integrate `dy/dt = vector_field(t, y, args)` from `t0` to `t1` with diffrax.
+
+    **Arguments:**
+
+    - `vector_field`: pure function `f(t, y, args)` (e.g. `cr3bp_rhs`).
+    - `state0`: initial state `(d,)`.
+    - `t0`, `t1`: start and end times; `t1 < t0` integrates backwards in time.
+    - `args`: passed to `vector_field` (μ for `cr3bp_rhs`).
+    - `ts`: sample times (monotone, within [t0, t1]); default: `[t0, t1]`.
+      Samples come from the solver's dense interpolant, so hourly sampling over a
+      year costs no extra steps.
+    - `rtol`, `atol`: tolerances of the adaptive PID controller.
+    - `method`: `"dopri8"` (default, Dormand–Prince 8(7)), `"tsit5"`, `"dopri5"`, or
+      `"rk4"` (classical RK4 with fixed step `dt`, the thesis's discrete model).
+    - `dt`: fixed step for `"rk4"`.
+    - `max_steps`: step limit (default 200 000, or enough for `"rk4"`).
+    - `dense`: keep the dense interpolant (`Trajectory.evaluate`).
+    - `throw`: raise if the solver fails (max steps reached, step-size collapse);
+      with `throw=False` the failure is reported in `Trajectory.successful`.
+
+    **Returns:** a `Trajectory`.
+    """
+    _check_common(state0, t0, t1, method, dt)
+    state0 = jnp.asarray(state0, dtype=float)
+    if ts is not None:
+        ts = jnp.asarray(ts, dtype=float)
+        check_state(ts, None, "ts")
+    sol = _solve(
+        vector_field,
+        state0,
+        jnp.asarray(t0, dtype=float),
+        jnp.asarray(t1, dtype=float),
+        args,
+        ts,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        dt=None if dt is None else float(dt),
+        max_steps=_default_max_steps(t0, t1, method, dt, max_steps),
+        dense=dense,
+        adjoint=diffrax.RecursiveCheckpointAdjoint(),
+        throw=throw,
+    )
+    return Trajectory(
+        ts=sol.ts,
+        ys=sol.ys,
+        num_steps=sol.stats["num_steps"],
+        successful=sol.result == diffrax.RESULTS.successful,
+        solution=sol,
+    )
+
+
+def flow(
+    vector_field: Callable,
+    state0: Float[Array, " d"],
+    t0: ArrayLike,
+    t1: ArrayLike,
+    args=None,
+    *,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+    method: str = "dopri8",
+    dt: float | None = None,
+    max_steps: int | None = None,
+    throw: bool = True,
+) -> Float[Array, " d"]:
+    """The flow map φ(t₁; t₀, X₀): the state at `t1` (forward-mode differentiable).
+
+    Same arguments as `propagate`. Uses diffrax's `ForwardMode` adjoint, so
+    `jax.jacfwd`/`jax.jvp` work through it (in `state0`, `t1` and `args`).
+    """
+    _check_common(state0, t0, t1, method, dt)
+    sol = _solve(
+        vector_field,
+        jnp.asarray(state0, dtype=float),
+        jnp.asarray(t0, dtype=float),
+        jnp.asarray(t1, dtype=float),
+        args,
+        None,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        dt=None if dt is None else float(dt),
+        max_steps=_default_max_steps(t0, t1, method, dt, max_steps),
+        dense=False,
+        adjoint=diffrax.ForwardMode(),
+        throw=throw,
+    )
+    return sol.ys[-1]
+
+
+def flow_stm(
+    vector_field: Callable,
+    state0: Float[Array, " d"],
+    t0: ArrayLike,
+    t1: ArrayLike,
+    args=None,
+    **kwargs,
+) -> tuple[Float[Array, " d"], Float[Array, "d d"]]:
+    """Final state and state transition matrix Φ(t₁, t₀) = ∂X(t₁)/∂X(t₀).
+
+    Φ is `jax.jacfwd` of `flow` through the diffrax solve; the primal solve is done
+    once and the d tangents ride along it. Keyword arguments go to `flow`.
+
+    **Returns:** `(state1, stm)` with shapes `(d,)` and `(d, d)`.
+    """
+    _check_common(state0, t0, t1, kwargs.get("method", "dopri8"), kwargs.get("dt"))
+
+    def f(s):
+        y = flow(vector_field, s, t0, t1, args, **kwargs)
+        return y, y
+
+    stm, state1 = jax.jacfwd(f, has_aux=True)(jnp.asarray(state0, dtype=float))
+    return state1, stm
+
+
+def variational_rhs(t, y, args):
+    """Vector field of the state plus variational equations, Φ̇ = A(t) Φ.
+
+    `y` is `(d + d²,)`: the state followed by Φ row-major. `args` is
+    `(vector_field, inner_args)`; A = ∂f/∂X comes from `jax.jacfwd` of the field.
+    """
+    vector_field, inner = args
+    d = int(round((-1 + math.sqrt(1 + 4 * y.shape[0])) / 2))
+    x, phi = y[:d], y[d:].reshape(d, d)
+    a = jax.jacfwd(vector_field, argnums=1)(t, x, inner)
+    return jnp.concatenate([vector_field(t, x, inner), (a @ phi).reshape(-1)])
+
+
+def flow_stm_variational(
+    vector_field: Callable,
+    state0: Float[Array, " d"],
+    t0: ArrayLike,
+    t1: ArrayLike,
+    args=None,
+    **kwargs,
+) -> tuple[Float[Array, " d"], Float[Array, "d d"]]:
+    """State and STM from the (d + d²)-dimensional variational equations.
+
+    The classical route (e.g. 42 equations for the CR3BP, as scipy or heyoka users
+    integrate); an independent check of `flow_stm`. Keyword arguments go to
+    `propagate`.
+    """
+    state0 = jnp.asarray(state0, dtype=float)
+    d = state0.shape[0]
+    y0 = jnp.concatenate([state0, jnp.eye(d).reshape(-1)])
+    traj = propagate(variational_rhs, y0, t0, t1, (vector_field, args), **kwargs)
+    y1 = traj.ys[-1]
+    return y1[:d], y1[d:].reshape(d, d)

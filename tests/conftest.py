@@ -1,0 +1,20 @@
+import jax
+
+# jaxff never enables x64 itself; the test suite (like the CLI and notebooks) does.
+jax.config.update("jax_enable_x64", True)
+
+import pytest  # noqa: E402
+
+import jaxff  # noqa: E402
+
+MU = jaxff.SUN_EARTH_THESIS.mu
+
+#: Thesis Table 3.3 computed halo initial state (L1, x fixed), used as a realistic
+#: halo-like test orbit; its period is ≈ 3.06 nondimensional time units.
+HALO_L1_TABLE_3_3 = [0.991841763696132, 0.0, -0.001543996135220, 0.0, -0.010527737547337, 0.0]
+HALO_PERIOD_APPROX = 3.06
+
+
+@pytest.fixture
+def mu():
+    return MU
