@@ -1,0 +1,133 @@
+"""Matplotlib figures in the thesis's style (optional dependency: `pip install jaxff[plot]`).
+
+Every function takes an optional `ax` and returns it, so figures compose.
+Axes are labelled with units: nondimensional CR3BP lengths are "[-]" (units of the
+primaries' distance) unless a `CR3BP` system is passed to convert to km.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _plt():
+    try:
+        import matplotlib.pyplot as plt
+    except ImportError as e:  # pragma: no cover - exercised only without matplotlib
+        raise ImportError("jaxff.plotting needs matplotlib: pip install 'jaxff[plot]'") from e
+    return plt
+
+
+def _ax(ax, projection=None):
+    plt = _plt()
+    if ax is None:
+        fig = plt.figure(figsize=(6, 5))
+        ax = fig.add_subplot(111, projection=projection)
+    return ax
+
+
+def plot_zero_velocity(mu, C, x, y, *, ax=None, mark_points=True, title=None):
+    """Hill region (allowed motion shaded white, forbidden grey) and the zero-velocity
+    curve 2U(x, y) = C in the plane z = 0 (thesis Fig. 2-21 to 2-26).
+
+    **Arguments:** `mu`; Jacobi constant `C`; 1-D grids `x`, `y` (nondimensional).
+    """
+    from ._cr3bp import zero_velocity_function
+    from ._libration import libration_points
+
+    ax = _ax(ax)
+    xx, yy = np.meshgrid(np.asarray(x), np.asarray(y))
+    two_u = np.asarray(zero_velocity_function(xx, yy, mu))
+    ax.contourf(xx, yy, (two_u < C).astype(float), levels=[0.5, 1.5], colors=["0.75"])
+    ax.contour(xx, yy, two_u, levels=[C], colors="k", linewidths=1.0)
+    if mark_points:
+        L = np.asarray(libration_points(mu))
+        for i, p in enumerate(L):
+            if x[0] <= p[0] <= x[-1] and y[0] <= p[1] <= y[-1]:
+                ax.plot([p[0]], [p[1]], "r+", ms=8)
+                ax.annotate(f"L{i + 1}", p[:2], textcoords="offset points", xytext=(4, 4), color="r")
+        for px in (-mu, 1 - mu):
+            if x[0] <= px <= x[-1]:
+                ax.plot([px], [0.0], "bo", ms=4)
+    ax.set_xlim(x[0], x[-1])
+    ax.set_ylim(y[0], y[-1])
+    ax.set_xlabel("x [-]")
+    ax.set_ylabel("y [-]")
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_title(title or f"Zero-velocity curve, C = {C:.9f}")
+    return ax
+
+
+def plot_force_map(mu, x, y, *, ax=None, title="log10 |F| (net force per unit mass) [-]"):
+    """Planar force map log10|∇U| (thesis Fig. 2-20); minima are the libration points."""
+    from ._cr3bp import force_map
+    from ._libration import libration_points
+
+    ax = _ax(ax)
+    f = np.asarray(force_map(mu, np.asarray(x), np.asarray(y)))
+    cs = ax.pcolormesh(x, y, np.log10(f), shading="auto", cmap="viridis")
+    ax.figure.colorbar(cs, ax=ax)
+    L = np.asarray(libration_points(mu))
+    ax.plot(L[:, 0], L[:, 1], "w+", ms=9)
+    ax.set_xlabel("x [-]")
+    ax.set_ylabel("y [-]")
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_title(title)
+    return ax
+
+
+def plot_bodies(ys, *, ax=None, labels=("body 1", "body 2", "body 3"), title=None, dims=(0, 1)):
+    """Trajectories of a three-body solution `ys` `(n, 3, 6)` (thesis Fig. 2-2 to 2-6)."""
+    ax = _ax(ax)
+    ys = np.asarray(ys)
+    for k in range(ys.shape[1]):
+        ax.plot(ys[:, k, dims[0]], ys[:, k, dims[1]], label=labels[k], lw=0.8)
+        ax.plot(ys[0, k, dims[0]], ys[0, k, dims[1]], "ko", ms=3)
+    names = "xyz"
+    ax.set_xlabel(f"{names[dims[0]]} [-]")
+    ax.set_ylabel(f"{names[dims[1]]} [-]")
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def plot_integrals(ts, integrals, *, axes=None, period=2 * np.pi):
+    """Drift of the ten integrals of motion from their initial values (Fig. 2-7 to 2-10).
+
+    `integrals` is `(n, 10)` from `ThreeBodyIntegrals.as_array`; time in periods.
+    """
+    plt = _plt()
+    if axes is None:
+        _, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    axes = np.asarray(axes).ravel()
+    ts = np.asarray(ts) / period
+    d = np.asarray(integrals) - np.asarray(integrals)[0]
+    groups = (("c1: CoM velocity", slice(0, 3)), ("c2: CoM position at t=0", slice(3, 6)),
+              ("c3: angular momentum", slice(6, 9)), ("c4: energy", slice(9, 10)))
+    for ax, (name, sl) in zip(axes, groups):
+        for j, comp in enumerate(d[:, sl].T):
+            ax.plot(ts, comp, lw=0.8, label="xyz"[j] if sl.stop - sl.start > 1 else None)
+        ax.set_title(f"{name} − initial [-]")
+        ax.set_xlabel("time [periods]")
+        if sl.stop - sl.start > 1:
+            ax.legend(fontsize=7)
+    return axes
+
+
+def plot_orbit_3d(ys, *, ax=None, system=None, label=None, mark_points=None, mu=None):
+    """3-D synodic trajectory `ys` `(n, 6)`; in km if a `CR3BP` `system` is given."""
+    ax = _ax(ax, projection="3d")
+    ys = np.asarray(ys)
+    scale = 1.0 if system is None else system.length_km
+    unit = "[-]" if system is None else "[km]"
+    ax.plot(ys[:, 0] * scale, ys[:, 1] * scale, ys[:, 2] * scale, lw=0.8, label=label)
+    if mark_points and mu is not None:
+        from ._libration import libration_points
+
+        L = np.asarray(libration_points(mu))[[p - 1 for p in mark_points]] * scale
+        ax.scatter(L[:, 0], L[:, 1], L[:, 2], c="r", marker="+")
+    ax.set_xlabel(f"x {unit}")
+    ax.set_ylabel(f"y {unit}")
+    ax.set_zlabel(f"z {unit}")
+    return ax
