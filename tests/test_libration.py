@@ -153,8 +153,12 @@ def test_eq_2_89_sextic_erratum():
     # The thesis's expanded characteristic polynomial has λ² coefficient −3γ²+2γ+1;
     # expanding its own factored form (λ²+γ)(λ⁴+(2−γ)λ²+(1+2γ)(1−γ)) gives −3γ²+3γ+1.
     g = float(jaxff.collinear_gamma(MU, 1))
-    eig = np.sort_complex(np.asarray(jaxff.libration_eigenvalues(MU, 1)))
-    corrected = np.sort_complex(np.roots([1, 0, 2, 0, -3 * g * g + 3 * g + 1, 0, g * (1 + g - 2 * g * g)]))
-    printed = np.sort_complex(np.roots([1, 0, 2, 0, -3 * g * g + 2 * g + 1, 0, g * (1 + g - 2 * g * g)]))
-    np.testing.assert_allclose(corrected, eig, atol=1e-9)
-    assert np.max(np.abs(printed - eig)) > 0.1
+    eig = np.asarray(jaxff.libration_eigenvalues(MU, 1))
+    corrected = np.roots([1, 0, 2, 0, -3 * g * g + 3 * g + 1, 0, g * (1 + g - 2 * g * g)])
+    printed = np.roots([1, 0, 2, 0, -3 * g * g + 2 * g + 1, 0, g * (1 + g - 2 * g * g)])
+
+    def worst_match(roots):  # largest distance from an eigenvalue to its nearest root
+        return max(np.min(np.abs(roots - e)) for e in eig)
+
+    assert worst_match(corrected) < 1e-9
+    assert worst_match(printed) > 0.1
