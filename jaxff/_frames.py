@@ -26,29 +26,30 @@ def rotation_z(theta: ArrayLike) -> Float[Array, "... 3 3"]:
 
 
 def synodic_to_inertial(
-    state: Float[Array, "... 6"], t: ArrayLike, t_ref: ArrayLike = 0.0
+    state: Float[Array, "... 6"], t: ArrayLike, t_ref: ArrayLike = 0.0, omega: ArrayLike = 1.0
 ) -> Float[Array, "... 6"]:
     """Synodic `[r, v]` at time `t` → barycentric inertial `[R, V]` (eq. A-78, A-79).
 
-    R = C(t) r, V = C(t)(v + ẑ × r), with C = `rotation_z(t − t_ref)`, ω = 1.
-    Works on `(6,)` or batches `(..., 6)` with matching `t`.
+    R = C r, V = C(v + ω ẑ × r), with C = `rotation_z(ω(t − t_ref))`; ω = 1 in
+    nondimensional CR3BP units. Works on `(6,)` or batches `(..., 6)` with matching
+    `t`. This is also the rotating frame of the three-body problem (eq. 2-6, 2-7).
     """
     state = jnp.asarray(state)
-    c = rotation_z(jnp.asarray(t) - t_ref)
+    c = rotation_z(omega * (jnp.asarray(t) - t_ref))
     r, v = state[..., :3], state[..., 3:]
-    w = jnp.array([0.0, 0.0, 1.0])
+    w = jnp.array([0.0, 0.0, 1.0]) * omega
     big_r = jnp.einsum("...ij,...j->...i", c, r)
     big_v = jnp.einsum("...ij,...j->...i", c, v + jnp.cross(w, r))
     return jnp.concatenate([big_r, big_v], axis=-1)
 
 
 def inertial_to_synodic(
-    state: Float[Array, "... 6"], t: ArrayLike, t_ref: ArrayLike = 0.0
+    state: Float[Array, "... 6"], t: ArrayLike, t_ref: ArrayLike = 0.0, omega: ArrayLike = 1.0
 ) -> Float[Array, "... 6"]:
-    """Inverse of `synodic_to_inertial`: r = Cᵀ R, v = Cᵀ V − ẑ × r."""
+    """Inverse of `synodic_to_inertial`: r = Cᵀ R, v = Cᵀ V − ω ẑ × r."""
     state = jnp.asarray(state)
-    ct = jnp.swapaxes(rotation_z(jnp.asarray(t) - t_ref), -1, -2)
-    w = jnp.array([0.0, 0.0, 1.0])
+    ct = jnp.swapaxes(rotation_z(omega * (jnp.asarray(t) - t_ref)), -1, -2)
+    w = jnp.array([0.0, 0.0, 1.0]) * omega
     r = jnp.einsum("...ij,...j->...i", ct, state[..., :3])
     v = jnp.einsum("...ij,...j->...i", ct, state[..., 3:]) - jnp.cross(w, r)
     return jnp.concatenate([r, v], axis=-1)

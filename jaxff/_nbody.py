@@ -13,6 +13,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._frames import inertial_to_synodic, synodic_to_inertial
+
 __all__ = [
     "three_body_rhs",
     "three_body_rotating_rhs",
@@ -76,35 +78,18 @@ def to_center_of_mass_frame(y: Float[Array, "... 3 6"], masses) -> Float[Array, 
     return y - center_of_mass(y, masses)[..., None, :]
 
 
-def _rot(angle):
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack(
-        [jnp.stack([c, s, zero], -1), jnp.stack([-s, c, zero], -1), jnp.stack([zero, zero, one], -1)],
-        -2,
-    )
-
-
 def inertial_to_rotating(y: Float[Array, "... 6"], t: ArrayLike, omega: ArrayLike = 1.0):
-    """Rotate `[r, v]` from the CoM inertial frame into the frame rotating at ω.
+    """CoM-inertial `[r, v]` → the frame rotating at ω about z (thesis eq. 2-6, 2-7).
 
-    r_m = Rot(ωt) r (thesis eq. 2-6, 2-7); v_m = Rot(ωt) v − Ω × r_m.
+    r_m = Rot(ωt) r, v_m = Rot(ωt) v − Ω × r_m; the same map as
+    `inertial_to_synodic` (one implementation, in `_frames.py`).
     """
-    rot = _rot(jnp.asarray(omega) * jnp.asarray(t))
-    r = jnp.einsum("...ij,...j->...i", rot, y[..., :3])
-    v = jnp.einsum("...ij,...j->...i", rot, y[..., 3:])
-    w = jnp.array([0.0, 0.0, 1.0]) * omega
-    return jnp.concatenate([r, v - jnp.cross(w, r)], axis=-1)
+    return inertial_to_synodic(y, t, 0.0, omega)
 
 
 def rotating_to_inertial(y: Float[Array, "... 6"], t: ArrayLike, omega: ArrayLike = 1.0):
-    """Inverse of `inertial_to_rotating`: v = Rotᵀ(v_m + Ω × r_m)."""
-    rot_t = jnp.swapaxes(_rot(jnp.asarray(omega) * jnp.asarray(t)), -1, -2)
-    w = jnp.array([0.0, 0.0, 1.0]) * omega
-    r_m, v_m = y[..., :3], y[..., 3:]
-    r = jnp.einsum("...ij,...j->...i", rot_t, r_m)
-    v = jnp.einsum("...ij,...j->...i", rot_t, v_m + jnp.cross(w, r_m))
-    return jnp.concatenate([r, v], axis=-1)
+    """Inverse of `inertial_to_rotating` (= `synodic_to_inertial` with rate ω)."""
+    return synodic_to_inertial(y, t, 0.0, omega)
 
 
 class ThreeBodyIntegrals(eqx.Module):

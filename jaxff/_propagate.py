@@ -148,6 +148,38 @@ def _default_max_steps(t0, t1, method, dt, max_steps):
     return 200_000
 
 
+def _as_arrays(args):
+    # Python scalars in `args` become arrays, so that a sweep over μ (or any parameter)
+    # reuses one compiled solve instead of recompiling per value.
+    return jax.tree_util.tree_map(
+        lambda a: jnp.asarray(a, dtype=float) if isinstance(a, (float, int)) and not isinstance(a, bool) else a,
+        args,
+    )
+
+
+def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_steps, dense, adjoint, throw):
+    _check_common(state0, t0, t1, method, dt)
+    if ts is not None:
+        ts = jnp.asarray(ts, dtype=float)
+        check_state(ts, None, "ts")
+    return _solve(
+        vector_field,
+        jnp.asarray(state0, dtype=float),
+        jnp.asarray(t0, dtype=float),
+        jnp.asarray(t1, dtype=float),
+        _as_arrays(args),
+        ts,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        dt=None if dt is None else float(dt),
+        max_steps=_default_max_steps(t0, t1, method, dt, max_steps),
+        dense=dense,
+        adjoint=adjoint,
+        throw=throw,
+    )
+
+
 def propagate(
     vector_field: Callable,
     state0: Float[Array, " d"],
@@ -169,7 +201,7 @@ def propagate(
     **Arguments:**
 
     - `vector_field`: pure function `f(t, y, args)` (e.g. `cr3bp_rhs`).
-    - `state0`: initial state `(d,)`.
+    - `state0`: initial state `(d,)` (any shape the field accepts, e.g. `(3, 6)`).
     - `t0`, `t1`: start and end times; `t1 < t0` integrates backwards in time.
     - `args`: passed to `vector_field` (μ for `cr3bp_rhs`).
     - `ts`: sample times (monotone, within [t0, t1]); default: `[t0, t1]`.
@@ -186,26 +218,9 @@ def propagate(
 
     **Returns:** a `Trajectory`.
     """
-    _check_common(state0, t0, t1, method, dt)
-    state0 = jnp.asarray(state0, dtype=float)
-    if ts is not None:
-        ts = jnp.asarray(ts, dtype=float)
-        check_state(ts, None, "ts")
-    sol = _solve(
-        vector_field,
-        state0,
-        jnp.asarray(t0, dtype=float),
-        jnp.asarray(t1, dtype=float),
-        args,
-        ts,
-        method=method,
-        rtol=rtol,
-        atol=atol,
-        dt=None if dt is None else float(dt),
-        max_steps=_default_max_steps(t0, t1, method, dt, max_steps),
-        dense=dense,
-        adjoint=diffrax.RecursiveCheckpointAdjoint(),
-        throw=throw,
+    sol = _run(
+        vector_field, state0, t0, t1, args, ts, method=method, rtol=rtol, atol=atol, dt=dt,
+        max_steps=max_steps, dense=dense, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=throw,
     )
     return Trajectory(
         ts=sol.ts,
@@ -235,22 +250,9 @@ def flow(
     Same arguments as `propagate`. Uses diffrax's `ForwardMode` adjoint, so
     `jax.jacfwd`/`jax.jvp` work through it (in `state0`, `t1` and `args`).
     """
-    _check_common(state0, t0, t1, method, dt)
-    sol = _solve(
-        vector_field,
-        jnp.asarray(state0, dtype=float),
-        jnp.asarray(t0, dtype=float),
-        jnp.asarray(t1, dtype=float),
-        args,
-        None,
-        method=method,
-        rtol=rtol,
-        atol=atol,
-        dt=None if dt is None else float(dt),
-        max_steps=_default_max_steps(t0, t1, method, dt, max_steps),
-        dense=False,
-        adjoint=diffrax.ForwardMode(),
-        throw=throw,
+    sol = _run(
+        vector_field, state0, t0, t1, args, None, method=method, rtol=rtol, atol=atol, dt=dt,
+        max_steps=max_steps, dense=False, adjoint=diffrax.ForwardMode(), throw=throw,
     )
     return sol.ys[-1]
 
