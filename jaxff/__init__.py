@@ -51,6 +51,11 @@ from ._propagate import flow_stm as flow_stm
 from ._propagate import flow_stm_variational as flow_stm_variational
 from ._propagate import propagate as propagate
 from ._propagate import variational_rhs as variational_rhs
+from .periodic import PeriodicOrbit as PeriodicOrbit
+from .periodic import correct_halo as correct_halo
+from .periodic import monodromy as monodromy
+from .periodic import monodromy_eigenvalues as monodromy_eigenvalues
+from .periodic import stability_indices as stability_indices
 from ._symmetry import mirror_state as mirror_state
 from ._symmetry import symmetric_pair as symmetric_pair
 from ._systems import CR3BP as CR3BP
