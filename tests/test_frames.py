@@ -1,6 +1,5 @@
 """Thesis App J: one orbit propagated in the synodic and in the inertial frame agrees."""
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 from hypothesis import assume, given, settings

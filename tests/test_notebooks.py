@@ -1,6 +1,5 @@
 """Every notebook under notebooks/ executes top to bottom (at reduced size)."""
 
-import os
 import pathlib
 
 import nbformat
