@@ -34,6 +34,20 @@ def _distances(x, y, z, mu):
     return r1, r2
 
 
+def _grad_u(x, y, z, mu):
+    # ∇U of the effective potential (thesis eq. 2-62): the acceleration of a particle
+    # at rest in the synodic frame. Shared by the vector field, the force map and the
+    # libration-point root solve, so the gravity model lives in one place.
+    r1, r2 = _distances(x, y, z, mu)
+    k1 = (1.0 - mu) / r1**3
+    k2 = mu / r2**3
+    return (
+        x - k1 * (x + mu) - k2 * (x - 1.0 + mu),
+        y - k1 * y - k2 * y,
+        -k1 * z - k2 * z,
+    )
+
+
 def cr3bp_rhs(t: ArrayLike, state: Float[Array, "6"], mu: ArrayLike) -> Float[Array, "6"]:
     """Nondimensional CR3BP vector field, barycentric synodic frame (thesis eq. 2-58).
 
@@ -51,13 +65,8 @@ def cr3bp_rhs(t: ArrayLike, state: Float[Array, "6"], mu: ArrayLike) -> Float[Ar
     """
     del t
     x, y, z, vx, vy, vz = state
-    r1, r2 = _distances(x, y, z, mu)
-    k1 = (1.0 - mu) / r1**3
-    k2 = mu / r2**3
-    ax = x + 2.0 * vy - k1 * (x + mu) - k2 * (x - 1.0 + mu)
-    ay = y - 2.0 * vx - k1 * y - k2 * y
-    az = -k1 * z - k2 * z
-    return jnp.stack([vx, vy, vz, ax, ay, az])
+    ux, uy, uz = _grad_u(x, y, z, mu)
+    return jnp.stack([vx, vy, vz, ux + 2.0 * vy, uy - 2.0 * vx, uz])
 
 
 def cr3bp_rhs_centered(t: ArrayLike, state: Float[Array, "6"], args) -> Float[Array, "6"]:
@@ -203,7 +212,5 @@ def force_map(
     """
     check_mu(mu)
     xx, yy = jnp.meshgrid(jnp.asarray(x), jnp.asarray(y))
-    r1, r2 = _distances(xx, yy, 0.0, mu)
-    fx = xx - (1.0 - mu) * (xx + mu) / r1**3 - mu * (xx - 1.0 + mu) / r2**3
-    fy = yy - (1.0 - mu) * yy / r1**3 - mu * yy / r2**3
+    fx, fy, _ = _grad_u(xx, yy, 0.0, mu)
     return jnp.sqrt(fx**2 + fy**2)

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float
 
-from ._cr3bp import cr3bp_jacobian
+from ._cr3bp import _grad_u, cr3bp_jacobian
 from ._errors import check_mu, check_point, check_x64
 
 __all__ = [
@@ -34,9 +34,7 @@ ROUTH_MU = 0.5 * (1.0 - np.sqrt(23.0 / 27.0))
 def _collinear_force(x, mu):
     # ∂U/∂x on the x axis (thesis eq. 2-75 with y = z = 0); strictly increasing on
     # each of the three intervals, since its derivative is 1 + 2(1−μ)/r₁³ + 2μ/r₂³.
-    d1 = x + mu
-    d2 = x - 1.0 + mu
-    return x - (1.0 - mu) * d1 / jnp.abs(d1) ** 3 - mu * d2 / jnp.abs(d2) ** 3
+    return _grad_u(x, 0.0, 0.0, mu)[0]
 
 
 def _solve_collinear(mu, lo, hi):
