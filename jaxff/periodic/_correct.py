@@ -69,18 +69,26 @@ def _correct(mu, base, tau, *, fix, tol, max_iter, rtol, atol):
 
 
 def _newton(residual, u0, tol, max_iter):
+    # One forward-mode solve per iteration yields both the residual (the primal) and
+    # its Jacobian D_f (the tangents); they are carried to the next step.
+    def value_and_jac(u):
+        jac, f = jax.jacfwd(lambda v: (residual(v), residual(v)), has_aux=True)(u)
+        return f, jac
+
     def cond(carry):
-        _, k, res = carry
+        _, f, _, k = carry
+        res = jnp.max(jnp.abs(f))
         return (res > tol) & (k < max_iter) & jnp.isfinite(res)
 
     def body(carry):
-        u, k, _ = carry
-        f, jac = residual(u), jax.jacfwd(residual)(u)
+        u, f, jac, k = carry
         u = u - jnp.linalg.solve(jac, f)  # eq. 3-16
-        return u, k + 1, jnp.max(jnp.abs(residual(u)))
+        f, jac = value_and_jac(u)
+        return u, f, jac, k + 1
 
-    res0 = jnp.max(jnp.abs(residual(u0)))
-    return jax.lax.while_loop(cond, body, (u0, jnp.asarray(0), res0))
+    f0, jac0 = value_and_jac(u0)
+    u, f, _, k = jax.lax.while_loop(cond, body, (u0, f0, jac0, jnp.asarray(0)))
+    return u, k, jnp.max(jnp.abs(f))
 
 
 def correct_halo(
