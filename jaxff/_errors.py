@@ -42,15 +42,17 @@ def check_x64() -> None:
         raise RuntimeError(_X64_HINT)
 
 
+def _reject_low_precision(arr: np.ndarray, name: str) -> None:
+    if arr.dtype in (np.float32, np.float16):
+        raise JaxffInputError(f"{name} was given as {arr.dtype}; jaxff works in float64. " + _X64_HINT)
+
+
 def check_mu(mu) -> None:
     """Check the CR3BP mass ratio μ = m₂/(m₁+m₂) lies in (0, 0.5]."""
     if not is_concrete(mu):
         return
     arr = np.asarray(mu)
-    if arr.dtype == np.float32 or arr.dtype == np.float16:
-        raise JaxffInputError(
-            f"mu was given as {arr.dtype}; jaxff works in float64. " + _X64_HINT
-        )
+    _reject_low_precision(arr, "mu")
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0) or np.any(arr > 0.5):
         raise JaxffInputError(
             f"invalid mass ratio mu={mu!r}: mu = m2/(m1+m2) must lie in (0, 0.5] "
@@ -78,10 +80,7 @@ def check_state(state, size: int | None = 6, name: str = "state") -> None:
     if not is_concrete(state):
         return
     arr = np.asarray(state)
-    if arr.dtype in (np.float32, np.float16):
-        raise JaxffInputError(
-            f"{name} was given as {arr.dtype}; jaxff works in float64. " + _X64_HINT
-        )
+    _reject_low_precision(arr, name)
     if size is not None and (arr.ndim == 0 or arr.shape[-1] != size):
         raise JaxffInputError(
             f"{name} must have shape (..., {size}) [x, y, z, vx, vy, vz]; "

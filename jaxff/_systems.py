@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import equinox as eqx
+import jax.numpy as jnp
 
 from ._errors import JaxffInputError, check_mu, is_concrete
 
@@ -139,8 +140,6 @@ class CR3BP(eqx.Module):
 
     def state_to_dimensional(self, state):
         """`(…, 6)` nondimensional state → `[km, km, km, km/s, km/s, km/s]`."""
-        import jax.numpy as jnp
-
         state = jnp.asarray(state)
         return jnp.concatenate(
             [state[..., :3] * self.length_km, state[..., 3:] * self.velocity_kms], axis=-1
@@ -148,8 +147,6 @@ class CR3BP(eqx.Module):
 
     def state_from_dimensional(self, state):
         """`(…, 6)` state in km, km/s → nondimensional."""
-        import jax.numpy as jnp
-
         state = jnp.asarray(state)
         return jnp.concatenate(
             [state[..., :3] / self.length_km, state[..., 3:] / self.velocity_kms], axis=-1
