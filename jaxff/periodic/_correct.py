@@ -16,11 +16,26 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._cr3bp import cr3bp_rhs
-from .._errors import ConvergenceError, JaxffInputError, check_mu, check_state, check_x64, is_concrete
+from .._cr3bp import cr3bp_rhs, jacobi_constant
+from .._errors import (
+    ConvergenceError,
+    JaxffInputError,
+    check_finite_scalar,
+    check_mu,
+    check_state,
+    check_x64,
+    is_concrete,
+)
 from .._propagate import flow
+from .._sections import _first_crossing
 
-__all__ = ["PeriodicOrbit", "correct_halo"]
+__all__ = [
+    "PeriodicOrbit",
+    "correct_halo",
+    "correct_halo_crossing",
+    "correct_lyapunov",
+    "correct_periodic",
+]
 
 # Which entries of X₀ are unknowns, for each fixed coordinate.
 _FREE = {"x": (2, 4), "z": (0, 4)}
@@ -68,27 +83,88 @@ def _correct(mu, base, tau, *, fix, tol, max_iter, rtol, atol):
     return base.at[i].set(u[0]).at[j].set(u[1]), u[2], k, res
 
 
-def _newton(residual, u0, tol, max_iter):
-    # One forward-mode solve per iteration yields both the residual (the primal) and
-    # its Jacobian D_f (the tangents); they are carried to the next step.
+def _step(jac, f, weight):
+    m, n = jac.shape
+    if m == n:
+        return -jnp.linalg.solve(jac, f)  # eq. 3-16
+    if m < n:
+        # Minimum-norm update of eq. 3-24: min ΔuᵀQΔu subject to D_f Δu = −f.
+        wjt = weight[:, None] * jac.T  # Q⁻¹ D_fᵀ with Q diagonal
+        return -wjt @ jnp.linalg.solve(jac @ wjt, f)
+    return -jnp.linalg.lstsq(jac, f)[0]  # over-determined: Gauss–Newton
+
+
+def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4):
+    """Newton's method in a `lax.while_loop`, with Jacobians from `jax.jacfwd`.
+
+    One forward-mode solve per trial point yields both the residual (the primal)
+    and its Jacobian (the tangents). A step that does not reduce max|f| is halved
+    up to `backtrack` times (only then are extra solves spent); a plain Newton step
+    is taken whenever it reduces the residual, so quadratic convergence is kept.
+    """
+    weight = jnp.ones_like(u0) if weight is None else jnp.asarray(weight, dtype=float)
+
     def value_and_jac(u):
         jac, f = jax.jacfwd(lambda v: (residual(v), residual(v)), has_aux=True)(u)
         return f, jac
 
+    def norm(f):
+        return jnp.where(jnp.all(jnp.isfinite(f)), jnp.max(jnp.abs(f)), jnp.inf)
+
     def cond(carry):
         _, f, _, k = carry
-        res = jnp.max(jnp.abs(f))
+        res = norm(f)
         return (res > tol) & (k < max_iter) & jnp.isfinite(res)
 
     def body(carry):
         u, f, jac, k = carry
-        u = u - jnp.linalg.solve(jac, f)  # eq. 3-16
-        f, jac = value_and_jac(u)
-        return u, f, jac, k + 1
+        du = _step(jac, f, weight)
+
+        def bt_cond(c):
+            _, fn, _, h, n = c
+            return (norm(fn) >= norm(f)) & (n < backtrack)
+
+        def bt_body(c):
+            _, _, _, h, n = c
+            h = 0.5 * h
+            un = u + h * du
+            fn, jn = value_and_jac(un)
+            return un, fn, jn, h, n + 1
+
+        un = u + du
+        fn, jn = value_and_jac(un)
+        un, fn, jn, _, _ = jax.lax.while_loop(bt_cond, bt_body, (un, fn, jn, 1.0, 0))
+        return un, fn, jn, k + 1
 
     f0, jac0 = value_and_jac(u0)
     u, f, _, k = jax.lax.while_loop(cond, body, (u0, f0, jac0, jnp.asarray(0)))
-    return u, k, jnp.max(jnp.abs(f))
+    return u, k, norm(f)
+
+
+def _dyn(value, dtype=float):
+    # Tolerances and iteration limits travel as arrays, so changing them reuses the
+    # compiled solver instead of recompiling (eqx.filter_jit treats Python numbers
+    # as static).
+    return jnp.asarray(value, dtype=dtype)
+
+
+def _raise_if_failed(orbit, throw, tol, max_iter, name, what):
+    if throw and is_concrete(orbit.converged) and not bool(orbit.converged):
+        raise ConvergenceError(
+            f"{name} did not converge: residual {what} = {float(orbit.residual):.3e} > tol = "
+            f"{tol:.1e} after {int(orbit.iterations)} of {max_iter} iterations "
+            f"(state0 = {np.asarray(orbit.state0)}, T = {float(orbit.period):.6f})."
+        )
+
+
+def _check_common(mu, state0_guess, tol, max_iter):
+    check_x64()
+    check_mu(mu)
+    check_state(state0_guess, 6, "state0_guess")
+    if not (tol > 0):
+        raise JaxffInputError(f"tol must be > 0; got {tol!r}")
+    if int(max_iter) < 1:
+        raise JaxffInputError(f"max_iter must be >= 1; got {max_iter!r}")
 
 
 def correct_halo(
@@ -123,16 +199,15 @@ def correct_halo(
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
-    check_x64()
-    check_mu(mu)
-    check_state(state0_guess, 6, "state0_guess")
+    _check_common(mu, state0_guess, tol, max_iter)
+    check_finite_scalar(half_period_guess, "half_period_guess")
     if fix not in _FREE:
         raise JaxffInputError(f"fix must be 'x' or 'z'; got {fix!r}")
     base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
     mu_arr = jnp.asarray(mu, dtype=float)
     tau0 = jnp.asarray(half_period_guess, dtype=float)
     state0, tau, k, res = _correct(
-        mu_arr, base, tau0, fix=fix, tol=tol, max_iter=max_iter, rtol=rtol, atol=atol
+        mu_arr, base, tau0, fix=fix, tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
     )
     orbit = PeriodicOrbit(
         state0=state0,
@@ -143,10 +218,196 @@ def correct_halo(
         residual=res,
         method=f"half-period symmetric correction, {fix} fixed (thesis 3.2.2 method 1)",
     )
-    if throw and is_concrete(orbit.converged) and not bool(orbit.converged):
-        raise ConvergenceError(
-            f"correct_halo did not converge: residual max|(xdot, zdot, y)(T/2)| = "
-            f"{float(res):.3e} > tol = {tol:.1e} after {int(k)} of {max_iter} iterations "
-            f"(state0 = {np.asarray(state0)}, T/2 = {float(tau):.6f})."
-        )
+    _raise_if_failed(orbit, throw, tol, max_iter, "correct_halo", "max|(xdot, zdot, y)(T/2)|")
     return orbit
+
+
+def correct_lyapunov(
+    mu: ArrayLike,
+    state0_guess: Float[Array, "6"],
+    half_period_guess: ArrayLike,
+    *,
+    tol: float = 1e-12,
+    max_iter: int = 50,
+    rtol: float = 1e-13,
+    atol: float = 1e-13,
+    throw: bool = True,
+) -> PeriodicOrbit:
+    """Correct a planar Lyapunov orbit: x fixed, unknowns (ẏ, τ), residual (ẋ, y) at τ.
+
+    The planar restriction of thesis 3.2.2 method 1 (z = ż = 0 throughout). A halo
+    guess with z = 0 sent to `correct_halo` lands on the same orbit, but this 2×2
+    solve stays well-posed at the halo bifurcation, where the 3×3 one is singular.
+
+    **Arguments:** as `correct_halo` (z and ż of the guess are set to 0).
+
+    **Returns:** a `PeriodicOrbit`.
+    """
+    _check_common(mu, state0_guess, tol, max_iter)
+    check_finite_scalar(half_period_guess, "half_period_guess")
+    base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 2, 3, 5])].set(0.0)
+    mu_arr = jnp.asarray(mu, dtype=float)
+    state0, tau, k, res = _correct_planar(
+        mu_arr, base, jnp.asarray(half_period_guess, dtype=float), tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
+    )
+    orbit = PeriodicOrbit(
+        state0=state0, period=2.0 * tau, mu=mu_arr, converged=res <= tol, iterations=k, residual=res,
+        method="planar Lyapunov half-period correction, x fixed",
+    )
+    _raise_if_failed(orbit, throw, tol, max_iter, "correct_lyapunov", "max|(xdot, y)(T/2)|")
+    return orbit
+
+
+@eqx.filter_jit
+def _correct_planar(mu, base, tau, *, tol, max_iter, rtol, atol):
+    def residual(u):
+        xf = flow(cr3bp_rhs, base.at[4].set(u[0]), 0.0, u[1], mu, rtol=rtol, atol=atol)
+        return jnp.stack([xf[3], xf[1]])
+
+    u, k, res = _newton(residual, jnp.stack([base[4], tau]), tol, max_iter)
+    return base.at[4].set(u[0]), u[1], k, res
+
+
+def correct_halo_crossing(
+    mu: ArrayLike,
+    state0_guess: Float[Array, "6"],
+    *,
+    weights: Float[Array, "3"] | None = None,
+    t_max: float = 2.0 * np.pi,
+    tol: float = 1e-12,
+    max_iter: int = 50,
+    rtol: float = 1e-13,
+    atol: float = 1e-13,
+    throw: bool = True,
+) -> PeriodicOrbit:
+    """Thesis 3.2.2 method 2: correct (x, z, ẏ) so that the orbit crosses y = 0
+    perpendicularly (ẋ = ż = 0) at its first return to the x–z plane.
+
+    No period guess is needed: the crossing time is found on the trajectory
+    (`first_crossing`) and differentiated as an implicit function. Two equations in
+    three unknowns: each step is the minimum-norm update of eq. 3-24,
+    ΔX = −Q⁻¹D_fᵀ(D_f Q⁻¹ D_fᵀ)⁻¹ F with Q = diag(1/weights), so the orbit found is
+    the one nearest the guess in the Q-norm. (The thesis's eq. 3-25 "Q = I gives
+    −D_f⁻¹F" holds only for a square D_f.)
+
+    **Arguments:**
+
+    - `mu`, `state0_guess`: as `correct_halo` (y, ẋ, ż set to 0).
+    - `weights`: `(3,)` how freely x, z, ẏ may move (Q⁻¹ diagonal; default ones).
+      A weight of 0 freezes a coordinate.
+    - `t_max`: search window for the crossing, nondimensional time.
+    - other arguments as `correct_halo`.
+
+    **Returns:** a `PeriodicOrbit` (period = twice the crossing time).
+    """
+    _check_common(mu, state0_guess, tol, max_iter)
+    w = jnp.ones(3) if weights is None else jnp.asarray(weights, dtype=float)
+    check_state(w, 3, "weights")
+    if is_concrete(w) and (np.any(np.asarray(w) < 0) or not np.any(np.asarray(w) > 0)):
+        raise JaxffInputError(f"weights must be >= 0 and not all 0; got {np.asarray(w)}")
+    base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
+    mu_arr = jnp.asarray(mu, dtype=float)
+    state0, tau, k, res = _correct_crossing(mu_arr, base, w, jnp.asarray(t_max), tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol)
+    orbit = PeriodicOrbit(
+        state0=state0, period=2.0 * tau, mu=mu_arr, converged=res <= tol, iterations=k, residual=res,
+        method="first y=0 crossing, minimum-norm update (thesis 3.2.2 method 2, eq. 3-24)",
+    )
+    _raise_if_failed(orbit, throw, tol, max_iter, "correct_halo_crossing", "max|(xdot, zdot)| at the y=0 crossing")
+    return orbit
+
+
+_CROSSING_FREE = jnp.array([0, 2, 4])
+
+
+@eqx.filter_jit
+def _correct_crossing(mu, base, weights, t_max, *, tol, max_iter, rtol, atol):
+    def crossing(u):
+        x0 = base.at[_CROSSING_FREE].set(u)
+        return _first_crossing(
+            cr3bp_rhs, x0, mu, jnp.asarray(0.0), t_max, index=1, value=0.0, direction=0,
+            n_grid=256, rtol=rtol, atol=atol,
+        )
+
+    def residual(u):
+        c = crossing(u)
+        return jnp.stack([c.state[3], c.state[5]])
+
+    u, k, res = _newton(residual, base[_CROSSING_FREE], tol, max_iter, weight=weights)
+    return base.at[_CROSSING_FREE].set(u), crossing(u).t, k, res
+
+
+_FIX_FULL = {"x": 0, "z": 2}
+
+
+def correct_periodic(
+    mu: ArrayLike,
+    state0_guess: Float[Array, "6"],
+    period_guess: ArrayLike,
+    *,
+    fix: str = "x",
+    tol: float = 1e-11,
+    max_iter: int = 50,
+    rtol: float = 1e-13,
+    atol: float = 1e-13,
+    throw: bool = True,
+) -> PeriodicOrbit:
+    """Full-period correction, for periodic orbits without the x–z symmetry.
+
+    Unknowns: the whole state X₀ and T. Equations (8 for 7 unknowns, consistent):
+
+    - periodicity X(T; X₀) − X₀ = 0 (6);
+    - the phase condition f(X̂₀)·(X₀ − X̂₀) = 0, which pins the start to the
+      hyperplane through the guess X̂₀ normal to the flow (Doedel et al. 1991);
+    - the family parameter: x₀ (`fix="x"`), z₀ (`fix="z"`) or the Jacobi constant
+      (`fix="jacobi"`) held at the guess's value.
+
+    Because the Jacobi integral makes one periodicity equation redundant, the
+    steps are Gauss–Newton (least squares), which converge quadratically on the
+    consistent system.
+
+    **Arguments:**
+
+    - `mu`: mass ratio; `state0_guess`: `(6,)` any state near the orbit.
+    - `period_guess`: T, nondimensional.
+    - `fix`: `"x"`, `"z"` or `"jacobi"`.
+    - `tol`: convergence threshold on max|X(T) − X₀| and the constraints.
+    - other arguments as `correct_halo`.
+
+    **Returns:** a `PeriodicOrbit` whose `state0` need not lie on the x–z plane.
+    """
+    _check_common(mu, state0_guess, tol, max_iter)
+    check_finite_scalar(period_guess, "period_guess")
+    if fix not in ("x", "z", "jacobi"):
+        raise JaxffInputError(f"fix must be 'x', 'z' or 'jacobi'; got {fix!r}")
+    mu_arr = jnp.asarray(mu, dtype=float)
+    guess = jnp.asarray(state0_guess, dtype=float)
+    state0, period, k, res = _correct_full(
+        mu_arr, guess, jnp.asarray(period_guess, dtype=float), fix=fix, tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
+    )
+    # X(T) = X₀ also holds trivially at T = 0; a collapse towards it is a failure.
+    orbit = PeriodicOrbit(
+        state0=state0, period=period, mu=mu_arr, converged=(res <= tol) & (period > 0.5 * period_guess),
+        iterations=k, residual=res, method=f"full-period correction with phase condition, {fix} fixed",
+    )
+    _raise_if_failed(orbit, throw, tol, max_iter, "correct_periodic", "max|X(T) - X0| (and constraints)")
+    return orbit
+
+
+@eqx.filter_jit
+def _correct_full(mu, guess, period, *, fix, tol, max_iter, rtol, atol):
+    f_hat = cr3bp_rhs(0.0, guess, mu)
+    f_hat = f_hat / jnp.linalg.norm(f_hat)
+    c_hat = jacobi_constant(guess, mu)
+
+    def residual(u):
+        x0, t = u[:6], u[6]
+        xf = flow(cr3bp_rhs, x0, 0.0, t, mu, rtol=rtol, atol=atol)
+        if fix == "jacobi":
+            param = jacobi_constant(x0, mu) - c_hat
+        else:
+            i = _FIX_FULL[fix]
+            param = x0[i] - guess[i]
+        return jnp.concatenate([xf - x0, jnp.stack([jnp.dot(f_hat, x0 - guess), param])])
+
+    u, k, res = _newton(residual, jnp.concatenate([guess, period[None]]), tol, max_iter)
+    return u[:6], u[6], k, res

@@ -1,0 +1,131 @@
+"""Stable and unstable invariant manifolds of a periodic orbit (thesis 3.2.3.2, Fig. 3-7).
+
+Seeding (Gómez, Jorba, Masdemont & Simó 1993; Koon et al. 2011 §4.4): let v be the
+eigenvector of the monodromy matrix M = Φ(T, 0) for the real eigenvalue λ_u > 1
+(unstable) or 1/λ_u (stable). At the point X(tᵢ) of the orbit the direction is
+vᵢ = Φ(tᵢ, 0) v (the eigenvector of Φ(tᵢ + T, tᵢ)); the seeds are
+
+    X(tᵢ) ± ε vᵢ / ‖vᵢ[:3]‖,
+
+so ε is a position offset (nondimensional; ε = 1e-6 is 150 km for Sun–Earth).
+Unstable seeds are integrated forward, stable ones backward, all as one `vmap` batch.
+"""
+
+from __future__ import annotations
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._cr3bp import cr3bp_rhs
+from .._errors import JaxffInputError, check_x64
+from .._propagate import _solve, flow
+from ._correct import PeriodicOrbit
+from ._stability import monodromy
+
+__all__ = ["Manifold", "manifold"]
+
+
+class Manifold(eqx.Module):
+    """A bundle of trajectories on one invariant manifold of a periodic orbit.
+
+    **Fields:**
+
+    - `seeds` `(m, 6)`: initial states (m = `n_points` × number of branches).
+    - `phases` `(m,)`: times tᵢ on the orbit the seeds start from.
+    - `branch` `(m,)`: +1 or −1, the side of the orbit (sign of ε).
+    - `ts` `(m, k)`: sample times (negative for the stable manifold).
+    - `ys` `(m, k, 6)`: states; NaN past the point where an integration failed.
+    - `kind`: `"stable"` or `"unstable"` (static).
+    """
+
+    seeds: Float[Array, "m 6"]
+    phases: Array
+    branch: Array
+    ts: Array
+    ys: Float[Array, "m k 6"]
+    kind: str = eqx.field(static=True, default="unstable")
+
+
+def manifold(
+    orbit: PeriodicOrbit,
+    *,
+    kind: str = "unstable",
+    n_points: int = 40,
+    eps: float = 1e-6,
+    t_final: float = 4.0,
+    n_samples: int = 400,
+    branches: tuple[int, ...] = (1, -1),
+    rtol: float = 1e-11,
+    atol: float = 1e-11,
+) -> Manifold:
+    """Stable or unstable manifold tube of a periodic orbit.
+
+    **Arguments:**
+
+    - `orbit`: a converged `PeriodicOrbit` (unstable: a real pair λ, 1/λ with λ > 1).
+    - `kind`: `"unstable"` (integrated forward) or `"stable"` (backward).
+    - `n_points`: seeds equally spaced in time along one period.
+    - `eps`: position offset along the eigen-direction, nondimensional (> 0).
+    - `t_final`: integration time, nondimensional (> 0; 2π ≈ one year Sun–Earth).
+    - `n_samples`: samples per trajectory.
+    - `branches`: sides to seed, any of +1, −1 (the two halves of the tube).
+    - `rtol`, `atol`: integrator tolerances.
+
+    **Returns:** a `Manifold`.
+    """
+    check_x64()
+    if kind not in ("stable", "unstable"):
+        raise JaxffInputError(f"kind must be 'stable' or 'unstable'; got {kind!r}")
+    if not (eps > 0 and np.isfinite(eps)):
+        raise JaxffInputError(f"eps must be > 0; got {eps!r}")
+    if not (t_final > 0 and np.isfinite(t_final)):
+        raise JaxffInputError(f"t_final must be > 0; got {t_final!r}")
+    if not branches or any(b not in (1, -1) for b in branches):
+        raise JaxffInputError(f"branches must be a non-empty tuple of +1/-1; got {branches!r}")
+    m = np.asarray(monodromy(orbit))
+    w, v = np.linalg.eig(m)
+    k = int(np.argmax(np.abs(w)))
+    if abs(w[k].imag) > 1e-8 * abs(w[k]) or abs(w[k]) <= 1.0 + 1e-6:
+        raise JaxffInputError(
+            f"orbit has no real unstable eigenvalue (largest |λ| = {abs(w[k]):.6g}); no hyperbolic manifolds"
+        )
+    if kind == "stable":
+        k = int(np.argmin(np.abs(w)))
+    v0 = jnp.asarray(np.real(v[:, k]))
+    phases = jnp.linspace(0.0, orbit.period, n_points, endpoint=False)
+    b = jnp.asarray(branches, dtype=float)
+    seeds, ts, ys = _tube(
+        orbit.mu, orbit.state0, v0, phases, b, eps=float(eps),
+        t_final=float(t_final) if kind == "unstable" else -float(t_final), n_samples=int(n_samples), rtol=rtol, atol=atol,
+    )
+    nb = len(branches)
+    return Manifold(
+        seeds=seeds, phases=jnp.repeat(phases, nb), branch=jnp.tile(b, n_points), ts=ts, ys=ys, kind=kind
+    )
+
+
+@eqx.filter_jit
+def _tube(mu, state0, v0, phases, branches, *, eps, t_final, n_samples, rtol, atol):
+    def seed_at(t):
+        f = lambda x: flow(cr3bp_rhs, x, 0.0, t, mu, rtol=rtol, atol=atol)  # noqa: E731
+        xt, vt = jax.jvp(f, (state0,), (v0,))  # X(tᵢ) and Φ(tᵢ, 0) v in one solve
+        return xt, vt / jnp.linalg.norm(vt[:3])
+
+    xs, vs = jax.vmap(seed_at)(phases)
+    seeds = (xs[:, None, :] + eps * branches[None, :, None] * vs[:, None, :]).reshape(-1, 6)
+    ts = jnp.linspace(0.0, t_final, n_samples)
+
+    def run(s):
+        sol = _solve(
+            cr3bp_rhs, s, jnp.asarray(0.0), jnp.asarray(t_final), mu, ts, method="dopri8", rtol=rtol, atol=atol,
+            dt=None, max_steps=100_000, dense=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False,
+        )
+        # Samples past a failure (diffrax fills them with inf) become NaN.
+        return jnp.where(jnp.isfinite(sol.ys), sol.ys, jnp.nan)
+
+    ys = jax.vmap(run)(seeds)
+    return seeds, jnp.broadcast_to(ts, (seeds.shape[0], n_samples)), ys

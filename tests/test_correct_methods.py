@@ -1,0 +1,82 @@
+"""Thesis 3.2.2 method 2 (first y = 0 crossing, eq. 3-24), planar Lyapunov orbits and
+full-period correction with a phase condition."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxff
+from conftest import MU
+
+GUESS_L1 = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
+TABLE_3_3_Z0, TABLE_3_3_YDOT0 = -0.001543996135220, -0.010527737547337
+
+
+@pytest.fixture(scope="module")
+def halo_l1():
+    return jaxff.correct_halo(MU, GUESS_L1, 1.53, fix="x")
+
+
+def test_method_2_with_x_frozen_gives_table_3_3():
+    # Q⁻¹ = diag(0, 1, 1) freezes x: method 2 must land on the method-1 orbit of Table 3.3,
+    # without a period guess. Tolerance 1e-10 as the issue's acceptance for Table 3.3.
+    o = jaxff.correct_halo_crossing(MU, GUESS_L1, weights=jnp.array([0.0, 1.0, 1.0]))
+    assert float(o.state0[0]) == float(GUESS_L1[0])
+    assert abs(float(o.state0[2]) - TABLE_3_3_Z0) < 1e-10
+    assert abs(float(o.state0[4]) - TABLE_3_3_YDOT0) < 1e-10
+    assert abs(float(o.period) - 3.0572831330) < 1e-9
+
+
+def test_method_2_minimum_norm_step(halo_l1):
+    # With Q = I the update is the minimum-norm step: the orbit found is a member of the
+    # same family near the guess, x may move. It is periodic: a perpendicular crossing
+    # at T/2, and X(T) returns to X(0) to within the orbit's instability (λ ≈ 1.6e3).
+    o = jaxff.correct_halo_crossing(MU, GUESS_L1)
+    assert bool(o.converged) and float(o.residual) < 1e-12
+    xh = jaxff.flow(jaxff.cr3bp_rhs, o.state0, 0.0, o.period / 2, MU, rtol=1e-13, atol=1e-13)
+    assert np.max(np.abs(np.asarray(xh)[[1, 3, 5]])) < 1e-11
+    xt = jaxff.flow(jaxff.cr3bp_rhs, o.state0, 0.0, o.period, MU, rtol=1e-13, atol=1e-13)
+    assert np.max(np.abs(np.asarray(xt - o.state0))) < 1e-8
+    # Minimum norm: the step from the guess is no longer than method 1's (x fixed) step.
+    d_min = np.linalg.norm(np.asarray(o.state0 - GUESS_L1)[[0, 2, 4]])
+    d_m1 = np.linalg.norm(np.asarray(halo_l1.state0 - GUESS_L1)[[0, 2, 4]])
+    assert d_min <= d_m1 * (1 + 1e-6)
+
+
+def test_lyapunov_orbit_planar_and_periodic():
+    s0, period = jaxff.richardson_lyapunov(MU, 1, 5e-4)
+    o = jaxff.correct_lyapunov(MU, s0, period / 2)
+    assert bool(o.converged) and float(o.state0[2]) == 0.0
+    assert abs(float(o.period) - float(period)) < 1e-4  # third-order guess, A_x/γ = 0.05
+    xt = jaxff.flow(jaxff.cr3bp_rhs, o.state0, 0.0, o.period, MU, rtol=1e-13, atol=1e-13)
+    assert np.max(np.abs(np.asarray(xt - o.state0))) < 1e-9
+    # The same orbit from correct_halo with z = 0 (x fixed, 3×3 solve).
+    h = jaxff.correct_halo(MU, o.state0, o.period / 2, fix="x")
+    np.testing.assert_allclose(h.state0, o.state0, atol=1e-11)
+
+
+def test_full_period_correction_from_a_non_symmetric_phase(halo_l1):
+    # Start at T/3 along the Table 3.3 halo (y, ẋ, ż ≠ 0: no symmetry to use), perturbed.
+    ts = jnp.linspace(0.0, halo_l1.period, 4)
+    x13 = jaxff.propagate(jaxff.cr3bp_rhs, halo_l1.state0, 0.0, halo_l1.period, MU, ts=ts).ys[1]
+    guess = x13 + jnp.array([1e-7, -1e-7, 1e-7, 0.0, 0.0, 0.0])
+    for fix in ("x", "jacobi"):
+        o = jaxff.correct_periodic(MU, guess, halo_l1.period * (1 + 1e-5), fix=fix)
+        xt = jaxff.flow(jaxff.cr3bp_rhs, o.state0, 0.0, o.period, MU, rtol=1e-13, atol=1e-13)
+        assert np.max(np.abs(np.asarray(xt - o.state0))) < 1e-10
+        # A neighbouring family member: the period moves by ~dT/dx · 1e-7.
+        assert abs(float(o.period - halo_l1.period)) < 1e-4
+    assert abs(float(jaxff.jacobi_constant(o.state0, MU) - jaxff.jacobi_constant(guess, MU))) < 1e-12
+
+
+def test_correction_input_errors():
+    with pytest.raises(jaxff.JaxffInputError, match="weights"):
+        jaxff.correct_halo_crossing(MU, GUESS_L1, weights=jnp.array([-1.0, 1.0, 1.0]))
+    with pytest.raises(jaxff.JaxffInputError, match="fix"):
+        jaxff.correct_periodic(MU, GUESS_L1, 3.0, fix="y")
+    with pytest.raises(jaxff.JaxffInputError, match="finite"):
+        jaxff.correct_lyapunov(MU, GUESS_L1, float("inf"))
+    with pytest.raises(jaxff.JaxffInputError, match="non-finite"):
+        jaxff.correct_halo(MU, GUESS_L1.at[0].set(jnp.nan), 1.53)
+    with pytest.raises(jaxff.ConvergenceError, match="iterations"):
+        jaxff.correct_halo_crossing(MU, GUESS_L1, max_iter=1, tol=1e-15)
