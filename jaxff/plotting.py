@@ -131,3 +131,61 @@ def plot_orbit_3d(ys, *, ax=None, system=None, label=None, mark_points=None, mu=
     ax.set_ylabel(f"y {unit}")
     ax.set_zlabel(f"z {unit}")
     return ax
+
+
+def plot_projections(ys, *, axes=None, system=None, label=None, **kw):
+    """x–y, x–z and y–z projections of a synodic trajectory `(n, 6)` (km with `system`)."""
+    plt = _plt()
+    if axes is None:
+        _, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    ys = np.asarray(ys)
+    scale = 1.0 if system is None else system.length_km
+    unit = "[-]" if system is None else "[km]"
+    for ax, (i, j) in zip(axes, [(0, 1), (0, 2), (1, 2)]):
+        ax.plot(ys[:, i] * scale, ys[:, j] * scale, lw=0.8, label=label, **kw)
+        ax.set_xlabel(f"{'xyz'[i]} {unit}")
+        ax.set_ylabel(f"{'xyz'[j]} {unit}")
+    return axes
+
+
+def plot_eigenvalue_moduli(param, props, *, axes=None, xlabel="x [-]"):
+    """Moduli |λ| of the six monodromy eigenvalues along a family (thesis Fig. 3-9, 3-10):
+    log scale for the unstable pair, linear zoom for the four on the unit circle."""
+    plt = _plt()
+    if axes is None:
+        _, axes = plt.subplots(1, 2, figsize=(13, 4.2))
+    m = np.asarray(props.moduli)
+    for k in range(6):
+        axes[0].semilogy(param, m[:, k], ".-", lw=0.8, label=f"|λ{k + 1}|")
+    axes[0].set_title("moduli of the monodromy eigenvalues")
+    for k in range(2, 6):
+        axes[1].plot(param, m[:, k] - 1.0, ".-", lw=0.8, label=f"|λ{k + 1}| − 1")
+    axes[1].set_title("the four near the unit circle (|λ| − 1)")
+    for ax in axes:
+        ax.set_xlabel(xlabel)
+        ax.legend(fontsize=7)
+    return axes
+
+
+def plot_manifold(manifold, *, ax=None, dims=(0, 1), system=None, color=None, alpha=0.6):
+    """Trajectories of a `Manifold` projected on two axes (thesis Fig. 3-7)."""
+    ax = _ax(ax)
+    scale = 1.0 if system is None else system.length_km
+    ys = np.asarray(manifold.ys)
+    c = color or ("tab:red" if manifold.kind == "unstable" else "tab:green")
+    for y in ys:
+        ax.plot(y[:, dims[0]] * scale, y[:, dims[1]] * scale, color=c, lw=0.4, alpha=alpha)
+    return ax
+
+
+def plot_poincare(crossings, *, ax=None, dims=(0, 3), s=2, title="Poincaré map"):
+    """Section points of `poincare_map` (e.g. x against ẋ on y = 0; thesis App G)."""
+    ax = _ax(ax)
+    st = np.asarray(crossings.states).reshape(-1, np.asarray(crossings.states).shape[-1])
+    ok = np.isfinite(st[:, dims[0]])
+    ax.scatter(st[ok, dims[0]], st[ok, dims[1]], s=s)
+    names = ["x", "y", "z", "ẋ", "ẏ", "ż"]
+    ax.set_xlabel(f"{names[dims[0]]} [-]")
+    ax.set_ylabel(f"{names[dims[1]]} [-]")
+    ax.set_title(title)
+    return ax

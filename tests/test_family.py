@@ -19,7 +19,7 @@ def halo_l1():
 @pytest.fixture(scope="module")
 def l1_family(halo_l1):
     # Thesis 3.2.3.3: x stepped by 2e-5 (≈ 2 992 km) towards the Earth.
-    fam = jaxff.continue_natural(halo_l1, parameter="x", step=2e-5, n_members=8)
+    fam = jaxff.continue_natural(halo_l1, parameter="x", step=2e-5, n_members=12)
     return fam, jaxff.family_properties(fam)
 
 
@@ -44,7 +44,17 @@ def test_natural_family_members_equal_direct_corrections(l1_family):
     fam, _ = l1_family
     o = jaxff.correct_halo(MU, fam.state0[5], fam.period[5] / 2, fix="x")
     np.testing.assert_allclose(o.state0, fam.state0[5], atol=1e-11)
-    assert isinstance(fam[5], jaxff.PeriodicOrbit) and len(fam) == 8
+    assert isinstance(fam[5], jaxff.PeriodicOrbit) and len(fam) == 12
+
+
+def test_step_1e_4_keeps_the_halo_family(halo_l1):
+    # Thesis Fig. 3-12: with x steps of 1e-4 its Newton loses the halo after the 10th
+    # step (planar Lyapunov orbits, z = 0). With step halving the family goes on:
+    # 11 steps, every member out of plane with |z0| growing.
+    fam = jaxff.continue_natural(halo_l1, parameter="x", step=1e-4, n_members=12)
+    assert bool(jnp.all(fam.converged))
+    z = np.abs(np.asarray(fam.state0[:, 2]))
+    assert np.all(z > 1e-3) and np.all(np.diff(z) > 0)
 
 
 def test_arclength_family_satisfies_the_halo_conditions(halo_l1):

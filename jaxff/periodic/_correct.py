@@ -163,8 +163,8 @@ def _check_common(mu, state0_guess, tol, max_iter):
     check_state(state0_guess, 6, "state0_guess")
     if not (tol > 0):
         raise JaxffInputError(f"tol must be > 0; got {tol!r}")
-    if int(max_iter) < 1:
-        raise JaxffInputError(f"max_iter must be >= 1; got {max_iter!r}")
+    if int(max_iter) < 0:  # 0 evaluates the guess's residual without a step
+        raise JaxffInputError(f"max_iter must be >= 0; got {max_iter!r}")
 
 
 def correct_halo(

@@ -142,7 +142,7 @@ def continue_natural(
         raise JaxffInputError("planar (Lyapunov) families are continued in x")
     kind = "lyapunov-x" if planar else f"halo-{parameter}"
     states, taus, conv, iters, res = _natural(
-        orbit.mu, orbit.state0, 0.5 * orbit.period, kind=kind, step=float(step), n=int(n_members),
+        orbit.mu, orbit.state0, 0.5 * orbit.period, kind=kind, step=_dyn(step), n=int(n_members),
         secant=predictor == "secant", tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol,
     )
     return OrbitFamily(
@@ -225,7 +225,7 @@ def continue_arclength(
     axis = 0 if direction[1] == "x" else 1
     sign = 1.0 if direction[0] == "+" else -1.0
     states, taus, conv, iters, res = _arclength(
-        orbit.mu, orbit.state0, 0.5 * orbit.period, step=float(step), n=int(n_members), axis=axis,
+        orbit.mu, orbit.state0, 0.5 * orbit.period, step=_dyn(step), n=int(n_members), axis=axis,
         sign=sign, tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol,
     )
     return OrbitFamily(
