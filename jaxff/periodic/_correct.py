@@ -64,22 +64,23 @@ class PeriodicOrbit(eqx.Module):
     method: str = eqx.field(static=True, default="")
 
 
-def _residual_fn(mu, base, fix, rtol, atol):
+def _residual_fn(field, base, fix, rtol, atol):
     i, j = _FREE[fix]
+    vf, args = field
 
     def residual(u):
         x0 = base.at[i].set(u[0]).at[j].set(u[1])
-        xf = flow(cr3bp_rhs, x0, 0.0, u[2], mu, rtol=rtol, atol=atol)
+        xf = flow(vf, x0, 0.0, u[2], args, rtol=rtol, atol=atol)
         return jnp.stack([xf[3], xf[5], xf[1]])  # (ẋ, ż, y) at τ: eq. 3-13
 
     return residual
 
 
 @eqx.filter_jit
-def _correct(mu, base, tau, *, fix, tol, max_iter, rtol, atol):
+def _correct(field, base, tau, *, fix, tol, max_iter, rtol, atol):
     i, j = _FREE[fix]
     u0 = jnp.stack([base[i], base[j], tau])
-    u, k, res = _newton(_residual_fn(mu, base, fix, rtol, atol), u0, tol, max_iter)
+    u, k, res = _newton(_residual_fn(field, base, fix, rtol, atol), u0, tol, max_iter)
     return base.at[i].set(u[0]).at[j].set(u[1]), u[2], k, res
 
 
@@ -178,6 +179,8 @@ def correct_halo(
     rtol: float = 1e-13,
     atol: float = 1e-13,
     throw: bool = True,
+    vector_field=None,
+    args=None,
 ) -> PeriodicOrbit:
     """Correct a symmetric halo (or planar Lyapunov) orbit by Newton's method.
 
@@ -196,6 +199,9 @@ def correct_halo(
       not integrator noise).
     - `throw`: raise `ConvergenceError` when not converged (only outside `jit`;
       inside, read `converged`).
+    - `vector_field`, `args`: another field f(t, y, args) to correct in, e.g.
+      `perturbations.disturbed_rhs` with a `DisturbedModel` (thesis 3.3.3.1: the same
+      symmetric conditions imposed in the disturbed dynamics). Default `cr3bp_rhs`, μ.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
@@ -206,8 +212,9 @@ def correct_halo(
     base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
     mu_arr = jnp.asarray(mu, dtype=float)
     tau0 = jnp.asarray(half_period_guess, dtype=float)
+    field = (cr3bp_rhs, mu_arr) if vector_field is None else (vector_field, args)
     state0, tau, k, res = _correct(
-        mu_arr, base, tau0, fix=fix, tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
+        field, base, tau0, fix=fix, tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
     )
     orbit = PeriodicOrbit(
         state0=state0,

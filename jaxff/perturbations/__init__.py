@@ -1,0 +1,17 @@
+"""Disturbances of the Sun–Earth CR3BP (thesis 3.3): solar radiation pressure, planetary
+attraction from an ephemeris, and the disturbed vector field."""
+
+from ._disturbed import THESIS_PLANETS as THESIS_PLANETS
+from ._disturbed import DisturbedModel as DisturbedModel
+from ._disturbed import disturbance_accelerations as disturbance_accelerations
+from ._disturbed import disturbed_rhs as disturbed_rhs
+from ._srp import SRP as SRP
+from ._srp import THESIS_P_L1 as THESIS_P_L1
+from ._srp import THESIS_P_L2 as THESIS_P_L2
+from ._srp import srp_acceleration as srp_acceleration
+from ._srp import srp_pressure as srp_pressure
+from ._srp import thesis_cr as thesis_cr
+from ._keeping import KeepingResult as KeepingResult
+from ._keeping import jacobi_band_exit as jacobi_band_exit
+from ._keeping import jacobi_history as jacobi_history
+from ._keeping import keep_halo as keep_halo

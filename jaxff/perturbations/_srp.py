@@ -1,0 +1,70 @@
+"""Solar radiation pressure (thesis 3.3.1.1; Montenbruck & Gill, *Satellite Orbits*
+2000, §3.4, cannonball model).
+
+    a_SRP = P_SR C_R S / m · r̂,     P_SR = L / (4π r² c)
+
+r̂ the Sun→spacecraft unit vector, r the Sun–spacecraft distance. The thesis quotes
+P_SR = 4.63267e-6 N/m² at L1 and 4.45054e-6 N/m² at L2 (S = 30 m², m = 1800 kg) and an
+x acceleration oscillating about 7.5996e-8 m/s². With its P at L1 that needs
+C_R = 7.5996e-8 / (4.63267e-6 · 30/1800) = 0.98424 (`thesis_cr`): jaxff's default
+C_R = 1 (a black body, the thesis's own definition of 1) gives 7.721e-8 m/s².
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+from .._errors import JaxffInputError
+
+__all__ = ["SRP", "SOLAR_LUMINOSITY_W", "SPEED_OF_LIGHT_M_S", "THESIS_P_L1", "THESIS_P_L2", "srp_pressure", "srp_acceleration", "thesis_cr"]
+
+SOLAR_LUMINOSITY_W = 3.828e26  # IAU 2015 nominal solar luminosity (thesis 3.3.1.1)
+SPEED_OF_LIGHT_M_S = 299_792_458.0
+THESIS_P_L1 = 4.63267e-6  # N/m², thesis 3.3.1.1
+THESIS_P_L2 = 4.45054e-6
+
+
+class SRP(eqx.Module):
+    """Cannonball SRP parameters (SI units).
+
+    **Fields:** `area_m2` S (default 30), `mass_kg` m (1800), `cr` C_R (1.0; 0
+    transparent, 1 black, 2 white as the thesis defines it), `luminosity_w` L,
+    `pressure_n_m2`: a fixed P_SR (e.g. `THESIS_P_L1`) or `None` for L/(4πr²c)
+    at the actual distance.
+    """
+
+    area_m2: float = 30.0
+    mass_kg: float = 1800.0
+    cr: float = 1.0
+    luminosity_w: float = SOLAR_LUMINOSITY_W
+    pressure_n_m2: float | None = eqx.field(static=True, default=None)
+
+    def __check_init__(self):
+        for name in ("area_m2", "mass_kg"):
+            v = getattr(self, name)
+            if isinstance(v, (int, float)) and not v > 0:
+                raise JaxffInputError(f"SRP.{name} must be > 0; got {v!r}")
+        if isinstance(self.cr, (int, float)) and not 0 <= self.cr <= 2:
+            raise JaxffInputError(f"SRP.cr must be in [0, 2]; got {self.cr!r}")
+
+
+def srp_pressure(distance_m: ArrayLike, srp: SRP = SRP()) -> Array:
+    """P_SR = L/(4π r² c) in N/m² at `distance_m` from the Sun (or the fixed value)."""
+    if srp.pressure_n_m2 is not None:
+        return jnp.asarray(srp.pressure_n_m2, dtype=float) + 0.0 * jnp.asarray(distance_m, dtype=float)
+    r = jnp.asarray(distance_m, dtype=float)
+    return srp.luminosity_w / (4.0 * jnp.pi * r**2 * SPEED_OF_LIGHT_M_S)
+
+
+def srp_acceleration(r_sun_sc_m: Float[Array, "... 3"], srp: SRP = SRP()) -> Float[Array, "... 3"]:
+    """a_SRP = P_SR C_R S/m · r̂ in m/s², for the Sun→spacecraft vector `r_sun_sc_m` [m]."""
+    r_vec = jnp.asarray(r_sun_sc_m, dtype=float)
+    r = jnp.linalg.norm(r_vec, axis=-1, keepdims=True)
+    return srp_pressure(r, srp) * srp.cr * srp.area_m2 / srp.mass_kg * r_vec / r
+
+
+def thesis_cr(a_x: float = 7.5996e-8, pressure: float = THESIS_P_L1, area_m2: float = 30.0, mass_kg: float = 1800.0) -> float:
+    """The C_R implied by the thesis's quoted mean SRP acceleration: a/(P S/m)."""
+    return a_x / (pressure * area_m2 / mass_kg)
