@@ -83,3 +83,6 @@ from ._systems import CR3BP as CR3BP
 from ._systems import EARTH_MOON as EARTH_MOON
 from ._systems import G_THESIS as G_THESIS
 from ._systems import SUN_EARTH_THESIS as SUN_EARTH_THESIS
+
+from . import ephemeris as ephemeris  # noqa: E402  (jaxff.ephemeris.julian_date, DE421, …)
+from . import perturbations as perturbations  # noqa: E402

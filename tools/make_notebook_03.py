@@ -158,17 +158,17 @@ jaxff's Newton (with step halving when a step does not reduce the residual) keep
 step. The halo/Lyapunov relation the thesis saw is the **bifurcation**: along the planar Lyapunov family
 a vertical stability index crosses +1 at A_x ≈ 208 000 km, and the halo family branches off there.
 `family_properties` flags it; a small z at the flagged member, corrected with z fixed, is a halo.""")
-code("""big = jaxff.continue_natural(halo, parameter="x", step=1e-4, n_members=N_FAM + 4)
+code("""big = jaxff.continue_natural(halo, parameter="x", step=1e-4, n_members=N_FAM if FAST else 12)
 print("step 1e-4 — all converged:", bool(jnp.all(big.converged)), "; min |z0| =", float(jnp.min(jnp.abs(big.state0[:, 2]))))
-s0, T0 = jaxff.richardson_lyapunov(mu, 1, 1.0e-3)
+s0, T0 = jaxff.richardson_lyapunov(mu, 1, 1.15e-3 if FAST else 1.0e-3)
 lyap0 = jaxff.correct_lyapunov(mu, s0, T0 / 2)
-lyap = jaxff.continue_natural(lyap0, step=-5e-5, n_members=14 if FAST else 30, predictor="secant")
+lyap = jaxff.continue_natural(lyap0, step=-5e-5, n_members=N_FAM if FAST else 30, predictor="secant")
 lp = jaxff.family_properties(lyap)
 print("bifurcations (member, pair):", lp.bifurcations.tolist())
 ib = int(lp.bifurcations[0, 0]) + 1
 branch = jaxff.continue_natural(
     jaxff.correct_halo(mu, lyap.state0[ib].at[2].set(2e-4), lyap.period[ib] / 2, fix="z"), parameter="z", step=2e-4,
-    n_members=6 if FAST else 12)
+    n_members=N_FAM if FAST else 12)
 bp = jaxff.family_properties(branch)
 fig, ax = plt.subplots(1, 3, figsize=(16, 4.5))
 for i in range(0, len(lyap), 2):
@@ -248,7 +248,7 @@ md("""Increasing z (Fig. 3-23 to 3-26). Natural continuation in z stops at z₀ 
 has a **fold** there — z₀ reaches a maximum and turns back while the orbits keep moving towards the Earth. The
 thesis's method cannot pass it; pseudo-arclength continuation (`continue_arclength`) does, and follows the family
 to near-rectilinear orbits close to the Earth, where the instability weakens (|λ₁| from 1423 to ~20).""")
-code("""arc = jaxff.continue_arclength(halo2, step=2e-3, n_members=30 if FAST else 120, direction="+z")
+code("""arc = jaxff.continue_arclength(halo2, step=2e-3, n_members=N_FAM if FAST else 120, direction="+z")
 pa = jaxff.family_properties(arc)
 print("natural in z: all converged =", bool(jnp.all(up.converged)), "up to z0 =", float(up.state0[-1, 2]))
 print("arclength: all converged =", bool(jnp.all(arc.converged)), "; max z0 =", float(jnp.max(arc.state0[:, 2])),

@@ -5,6 +5,7 @@ from ._disturbed import THESIS_PLANETS as THESIS_PLANETS
 from ._disturbed import DisturbedModel as DisturbedModel
 from ._disturbed import disturbance_accelerations as disturbance_accelerations
 from ._disturbed import disturbed_rhs as disturbed_rhs
+from ._disturbed import planet_accelerations as planet_accelerations
 from ._srp import SRP as SRP
 from ._srp import THESIS_P_L1 as THESIS_P_L1
 from ._srp import THESIS_P_L2 as THESIS_P_L2

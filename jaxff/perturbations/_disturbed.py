@@ -35,7 +35,7 @@ from ..ephemeris._mean_elements import MeanElementEphemeris
 from ..ephemeris._synodic import synodic_axes
 from ._srp import SRP, srp_acceleration
 
-__all__ = ["THESIS_PLANETS", "DisturbedModel", "disturbed_rhs", "disturbance_accelerations"]
+__all__ = ["THESIS_PLANETS", "DisturbedModel", "disturbance_accelerations", "disturbed_rhs", "planet_accelerations"]
 
 THESIS_PLANETS = ("mercury", "venus", "mars", "jupiter", "saturn", "uranus", "neptune")
 _FORMS = ("direct", "complete", "none")
@@ -52,7 +52,8 @@ class DisturbedModel(eqx.Module):
     - `srp`: an `SRP` or `None`.
     - `planets`: names of the perturbing planets (static; default the thesis's seven).
     - `planet_form`: `"direct"`, `"complete"` or `"none"` (static).
-    - `printed_sign`: use eq. 3-33's sign for the planet term (static; default False).
+    - `printed_sign`: use eq. 3-33's sign for the planet term (default False); stored
+      as `planet_sign` = ±1, an array, so switching it does not recompile.
     - `gm_km3_s2`: `(n_planets,)` G·m of the planets; default from the ephemeris
       (Table A.2 masses × G for the mean elements, DE421's constants for DE421).
     """
@@ -63,8 +64,8 @@ class DisturbedModel(eqx.Module):
     srp: SRP | None
     gm_km3_s2: Array
     planets: tuple = eqx.field(static=True, default=THESIS_PLANETS)
+    planet_sign: Array = eqx.field(default=None)  # +1 physical, −1 as printed (data: no recompile)
     planet_form: str = eqx.field(static=True, default="direct")
-    printed_sign: bool = eqx.field(static=True, default=False)
 
     def __init__(
         self,
@@ -86,7 +87,7 @@ class DisturbedModel(eqx.Module):
         self.srp = srp
         self.planets = tuple(planets)
         self.planet_form = planet_form
-        self.printed_sign = bool(printed_sign)
+        self.planet_sign = jnp.asarray(-1.0 if printed_sign else 1.0)
         if gm_km3_s2 is None:
             gm_km3_s2 = [self.ephemeris.gm(p) for p in self.planets]
         self.gm_km3_s2 = jnp.asarray(gm_km3_s2, dtype=float)
@@ -125,8 +126,7 @@ def disturbance_accelerations(t: ArrayLike, state: Float[Array, "6"], model: Dis
         mup = model.gm_km3_s2 / _gm_unit(model.system)
         d = rp - r
         direct = jnp.sum(mup[:, None] * d / jnp.linalg.norm(d, axis=1, keepdims=True) ** 3, axis=0)
-        if model.printed_sign:
-            direct = -direct
+        direct = model.planet_sign * direct
         a_pl = direct
         if model.planet_form == "complete":
             ex = jnp.array([1.0, 0.0, 0.0])
@@ -135,6 +135,15 @@ def disturbance_accelerations(t: ArrayLike, state: Float[Array, "6"], model: Dis
             on_bary = jnp.sum(mup[:, None] * db / jnp.linalg.norm(db, axis=1, keepdims=True) ** 3, axis=0)
             a_pl = direct - ((1.0 - mu) * on_sun + mu * on_bary)
     return a_srp, a_pl
+
+
+def planet_accelerations(t: ArrayLike, state: Float[Array, "6"], model: DisturbedModel) -> Float[Array, "n 3"]:
+    """Direct attraction of each planet of `model.planets` separately, `(n, 3)`,
+    nondimensional (eq. 3-31 with the model's sign; thesis Fig. 3-30 to 3-36)."""
+    r = state[:3] + jnp.array([model.system.mu, 0.0, 0.0])
+    d = model.planet_positions(t) - r
+    mup = model.gm_km3_s2 / _gm_unit(model.system)
+    return model.planet_sign * mup[:, None] * d / jnp.linalg.norm(d, axis=1, keepdims=True) ** 3
 
 
 def disturbed_rhs(t: ArrayLike, state: Float[Array, "6"], model: DisturbedModel) -> Float[Array, "6"]:

@@ -64,6 +64,7 @@ class KeepingResult(eqx.Module):
     dv_ms: Array
     states: Array
     position_jump_km: Array
+    crossing_times: Array
     ts: Array
     ys: Array
     scheme: str = eqx.field(static=True, default="velocity")
@@ -79,7 +80,7 @@ def _retarget_velocity(model, state, t, tau, tol, max_iter):
 
     weight = jnp.array([1.0, 1.0, 1.0, 1e6])  # Q⁻¹: moving τ costs (almost) nothing
     u, k, res = _newton(residual, jnp.concatenate([state[3:], tau[None]]), tol, max_iter, weight=weight)
-    return u[:3], res
+    return u[:3], u[3], res
 
 
 def keep_halo(
@@ -113,7 +114,7 @@ def keep_halo(
     times = [0.5 * period + k * period for k in range(n_manoeuvres)]
     state = jnp.asarray(state0, dtype=float)
     t_prev = 0.0
-    ts_all, ys_all, dvs, before, jumps = [], [], [], [], []
+    ts_all, ys_all, dvs, before, jumps, crossings = [], [], [], [], [], []
     for tk in times + [times[-1] + 0.5 * period]:
         ts = jnp.linspace(t_prev, tk, n_samples)
         arc = propagate(disturbed_rhs, state, t_prev, tk, model, ts=ts, rtol=1e-12, atol=1e-12)
@@ -124,15 +125,17 @@ def keep_halo(
             break
         before.append(np.asarray(state))
         if scheme == "velocity":
-            v_new, res = _retarget_velocity(model, state, jnp.asarray(tk), jnp.asarray(0.5 * period), jnp.asarray(tol), jnp.asarray(max_iter))
+            v_new, tau_k, res = _retarget_velocity(model, state, jnp.asarray(tk), jnp.asarray(0.5 * period), jnp.asarray(tol), jnp.asarray(max_iter))
             if not float(res) <= tol:
                 raise JaxffInputError(f"manoeuvre at t = {tk:.4f} did not converge (residual {float(res):.2e})")
             new = state.at[3:].set(v_new)
             jumps.append(0.0)
+            crossings.append(tk + float(tau_k))
         else:
             shifted = _ShiftedModel(model, tk)
             o = correct_halo(sys.mu, state, 0.5 * period, fix="x", vector_field=_shifted_rhs, args=shifted, tol=tol, max_iter=max_iter)
             new = o.state0
+            crossings.append(tk + 0.5 * float(o.period))
             jumps.append(float(jnp.linalg.norm(new[:3] - state[:3])) * sys.length_km)
         dvs.append(np.asarray(new[3:] - state[3:]))
         state = new
@@ -140,7 +143,7 @@ def keep_halo(
     dv = np.array(dvs)
     return KeepingResult(
         times=np.array(times), dv=dv, dv_ms=np.linalg.norm(dv, axis=1) * vunit, states=np.array(before),
-        position_jump_km=np.array(jumps), ts=np.concatenate(ts_all), ys=np.concatenate(ys_all), scheme=scheme,
+        position_jump_km=np.array(jumps), crossing_times=np.array(crossings), ts=np.concatenate(ts_all), ys=np.concatenate(ys_all), scheme=scheme,
     )
 
 

@@ -6,7 +6,7 @@
 r̂ the Sun→spacecraft unit vector, r the Sun–spacecraft distance. The thesis quotes
 P_SR = 4.63267e-6 N/m² at L1 and 4.45054e-6 N/m² at L2 (S = 30 m², m = 1800 kg) and an
 x acceleration oscillating about 7.5996e-8 m/s². With its P at L1 that needs
-C_R = 7.5996e-8 / (4.63267e-6 · 30/1800) = 0.98424 (`thesis_cr`): jaxff's default
+C_R = 7.5996e-8 / (4.63267e-6 · 30/1800) = 0.98426 (`thesis_cr`): jaxff's default
 C_R = 1 (a black body, the thesis's own definition of 1) gives 7.721e-8 m/s².
 """
 
@@ -16,7 +16,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from .._errors import JaxffInputError
+from .._errors import JaxffInputError, is_concrete
 
 __all__ = ["SRP", "SOLAR_LUMINOSITY_W", "SPEED_OF_LIGHT_M_S", "THESIS_P_L1", "THESIS_P_L2", "srp_pressure", "srp_acceleration", "thesis_cr"]
 
@@ -24,6 +24,10 @@ SOLAR_LUMINOSITY_W = 3.828e26  # IAU 2015 nominal solar luminosity (thesis 3.3.1
 SPEED_OF_LIGHT_M_S = 299_792_458.0
 THESIS_P_L1 = 4.63267e-6  # N/m², thesis 3.3.1.1
 THESIS_P_L2 = 4.45054e-6
+
+
+def _as_array(v):
+    return None if v is None else jnp.asarray(v, dtype=float)
 
 
 class SRP(eqx.Module):
@@ -35,19 +39,20 @@ class SRP(eqx.Module):
     at the actual distance.
     """
 
-    area_m2: float = 30.0
-    mass_kg: float = 1800.0
-    cr: float = 1.0
-    luminosity_w: float = SOLAR_LUMINOSITY_W
-    pressure_n_m2: float | None = eqx.field(static=True, default=None)
+    # Values are stored as arrays, so a sweep over them reuses one compiled solve.
+    area_m2: Array = eqx.field(default=30.0, converter=_as_array)
+    mass_kg: Array = eqx.field(default=1800.0, converter=_as_array)
+    cr: Array = eqx.field(default=1.0, converter=_as_array)
+    luminosity_w: Array = eqx.field(default=SOLAR_LUMINOSITY_W, converter=_as_array)
+    pressure_n_m2: Array | None = eqx.field(default=None, converter=_as_array)
 
     def __check_init__(self):
         for name in ("area_m2", "mass_kg"):
             v = getattr(self, name)
-            if isinstance(v, (int, float)) and not v > 0:
-                raise JaxffInputError(f"SRP.{name} must be > 0; got {v!r}")
-        if isinstance(self.cr, (int, float)) and not 0 <= self.cr <= 2:
-            raise JaxffInputError(f"SRP.cr must be in [0, 2]; got {self.cr!r}")
+            if is_concrete(v) and not float(v) > 0:
+                raise JaxffInputError(f"SRP.{name} must be > 0; got {float(v)!r}")
+        if is_concrete(self.cr) and not 0 <= float(self.cr) <= 2:
+            raise JaxffInputError(f"SRP.cr must be in [0, 2]; got {float(self.cr)!r}")
 
 
 def srp_pressure(distance_m: ArrayLike, srp: SRP = SRP()) -> Array:

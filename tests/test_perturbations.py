@@ -1,0 +1,150 @@
+"""Thesis 3.3: SRP, planetary attraction, the disturbed field, Table 3.7 and orbit keeping."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxff
+from conftest import MU
+from jaxff.ephemeris import DE421, julian_date
+from jaxff.perturbations import (
+    SRP,
+    THESIS_P_L1,
+    THESIS_P_L2,
+    DisturbedModel,
+    disturbance_accelerations,
+    disturbed_rhs,
+    jacobi_band_exit,
+    keep_halo,
+    planet_accelerations,
+    srp_pressure,
+    thesis_cr,
+)
+
+SYS = jaxff.SUN_EARTH_THESIS
+ACC = SYS.length_km * 1e3 / SYS.time_s**2  # m/s² per nondimensional unit
+VEL = SYS.length_km * 1e3 / SYS.time_s  # m/s per unit
+EPOCH_3_7 = julian_date(2018, 6, 1, 12)
+X_3_7 = 0.9919754554386
+
+
+def test_srp_pressure_and_the_thesis_cr():
+    # 3.3.1.1: P = L/(4π r² c) at the Sun–L1 and Sun–L2 distances: 4.63267e-6 and 4.45054e-6 N/m².
+    L = np.asarray(jaxff.libration_points(MU))
+    for i, printed in [(0, THESIS_P_L1), (1, THESIS_P_L2)]:
+        r_m = (L[i, 0] + MU) * SYS.length_km * 1e3
+        assert abs(float(srp_pressure(r_m)) / printed - 1) < 2e-4
+    # The quoted mean a_x = 7.5996e-8 m/s² with S/m = 30/1800 needs C_R = 0.98426.
+    assert abs(thesis_cr() - 0.98426) < 1e-5
+    with pytest.raises(jaxff.JaxffInputError, match="mass"):
+        SRP(mass_kg=0.0)
+
+
+@pytest.fixture(scope="module")
+def l1_state():
+    guess = jnp.array([X_3_7, 0, -0.001885431277, 0, -0.01097102715, 0])
+    return jaxff.correct_halo(MU, guess, 1.53)
+
+
+def test_planet_acceleration_orders_at_l1():
+    # Fig. 3-30 to 3-36 (12 years from 1 June 2012, spacecraft at L1): maxima of the
+    # direct attraction, thesis orders Mercury 3.5e-9, Venus 2e-7, Mars 1e-8,
+    # Jupiter 3e-7, Saturn 2e-8, Uranus/Neptune 3e-10 m/s². Within a factor 2.5: the
+    # thesis reads them off plots along a halo, we sample L1 itself.
+    l1 = jnp.concatenate([jaxff.libration_points(MU)[0], jnp.zeros(3)])
+    ts = jnp.linspace(0.0, 12 * 2 * np.pi, 600)
+    thesis = {"mercury": 3.5e-9, "venus": 2e-7, "mars": 1e-8, "jupiter": 3e-7, "saturn": 2e-8, "uranus": 3e-10, "neptune": 3e-10}
+    m = DisturbedModel(julian_date(2012, 6, 1), srp=None, planets=tuple(thesis))
+    a = jax.vmap(lambda t: planet_accelerations(t, l1, m))(ts)  # (time, planet, 3)
+    peaks = np.asarray(jnp.max(jnp.linalg.norm(a, axis=2), axis=0)) * ACC
+    for (planet, order), peak in zip(thesis.items(), peaks):
+        assert order / 2.5 < peak < order * 2.5, (planet, peak)
+    # The sum of the per-planet terms is the model's planetary acceleration.
+    total = disturbance_accelerations(1.0, l1, m)[1]
+    np.testing.assert_allclose(jnp.sum(planet_accelerations(1.0, l1, m), axis=0), total, rtol=1e-12)
+
+
+def test_disturbed_field_reduces_to_the_cr3bp_and_mean_vs_de421(l1_state):
+    x = l1_state.state0
+    bare = DisturbedModel(EPOCH_3_7, srp=None, planet_form="none")
+    np.testing.assert_array_equal(disturbed_rhs(0.3, x, bare), jaxff.cr3bp_rhs(0.3, x, MU))
+    # The two ephemerides give the same planetary acceleration to ~1 % (Table A.1 is
+    # good to ~0.06° for Jupiter, which dominates).
+    a_me = disturbance_accelerations(0.0, x, DisturbedModel(EPOCH_3_7, srp=None))[1]
+    a_de = disturbance_accelerations(0.0, x, DisturbedModel(EPOCH_3_7, srp=None, ephemeris=DE421()))[1]
+    np.testing.assert_allclose(a_me, a_de, rtol=2e-2)
+    # The complete (tidal) form is 3–4× smaller than the direct one at L1 (docs/perturbations.md).
+    a_co = disturbance_accelerations(0.0, x, DisturbedModel(EPOCH_3_7, srp=None, planet_form="complete"))[1]
+    assert 2.0 < float(jnp.linalg.norm(a_me) / jnp.linalg.norm(a_co)) < 6.0
+
+
+def test_table_3_7_undisturbed(l1_state):
+    # Table 3.7, undisturbed column: z = −0.001885431277, ẏ = −0.01097102715 (10 digits printed).
+    assert abs(float(l1_state.state0[2]) + 0.001885431277) < 1e-11
+    assert abs(float(l1_state.state0[4]) + 0.01097102715) < 1e-10
+
+
+def test_table_3_7_disturbed_needs_the_printed_sign(l1_state):
+    # Table 3.7, disturbed: z = −0.001782835456, ẏ = −0.01106286967, Δz = 15 348 km,
+    # Δẏ = −2.73 m/s, T 3 h shorter. With eq. 3-33's printed (repulsive) planet sign,
+    # the thesis's ephemeris and P_L1, jaxff lands 5 km and 2 mm/s from it; with the
+    # physical sign the orbit moves the other way (erratum E10).
+    o = l1_state
+    printed = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1), printed_sign=True)
+    d = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=printed)
+    assert abs(float(d.state0[2]) + 0.001782835456) < 1e-7  # 15 km: undocumented details
+    assert abs(float(d.state0[4]) + 0.01106286967) < 2e-7  # 6 mm/s
+    dz_km = float(d.state0[2] - o.state0[2]) * SYS.length_km
+    assert abs(dz_km - 15348.1) < 50
+    assert abs(float(d.state0[4] - o.state0[4]) * VEL + 2.73) < 0.05
+    dt_h = float(d.period - o.period) * SYS.time_s / 3600
+    assert -3.5 < dt_h < -2.5
+    physical = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1))
+    p = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=physical)
+    assert float(p.state0[2] - o.state0[2]) * SYS.length_km < -10000  # opposite shift
+
+
+def test_jacobi_band_exit_closed_form():
+    ts = np.linspace(0, 4, 401)
+    c = 3.0 + 1e-6 * ts**2  # |C − C0| = 1e-6 t² grows monotonically: δ = 1e-6 at t_ref = 1
+    t_exit, lo, up = jacobi_band_exit(ts, c, 1.0)
+    assert abs(t_exit - 1.01) < 1e-12 and abs(up - 3.000001) < 1e-12 and abs(lo - 2.999999) < 1e-12
+
+
+def test_keep_halo_velocity_scheme(l1_state):
+    # After each minimum-norm ΔV the next x–z crossing is perpendicular; ΔVs are m/s-level
+    # (thesis Table 3.9: 8.31 and 5.22 m/s with its own, different, retargeting).
+    o = l1_state
+    m = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1), printed_sign=True)
+    d = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=m)
+    r = keep_halo(m, d.state0, float(d.period), n_manoeuvres=2, n_samples=50)
+    assert r.dv.shape == (2, 3) and np.all((r.dv_ms > 0.1) & (r.dv_ms < 30))
+    # After the first manoeuvre the targeted crossing is perpendicular: y = ẋ = ż = 0.
+    s = jnp.asarray(r.states[0]).at[3:].add(r.dv[0])
+    xf = jaxff.flow(disturbed_rhs, s, float(r.times[0]), float(r.crossing_times[0]), m)
+    assert float(jnp.max(jnp.abs(xf[jnp.array([1, 3, 5])]))) < 1e-10
+    assert 0.4 < (r.crossing_times[0] - r.times[0]) / float(d.period) < 0.6
+
+
+def test_disturbed_flow_stm_vmap_and_epoch_derivative(l1_state):
+    # The disturbed field is a pure f(t, y, args): flow_stm works under vmap, and the
+    # final state is differentiable in the epoch (JD) through the DE421 series.
+    x0 = l1_state.state0
+    xs = jnp.stack([x0, x0.at[0].add(1e-6)])
+
+    def final(epoch, x):
+        m = DisturbedModel(epoch, srp=SRP(), ephemeris=DE421(), planet_form="complete")
+        return jaxff.flow(disturbed_rhs, x, 0.0, 0.5, m)
+
+    epoch = EPOCH_3_7
+    stm = jax.vmap(lambda x: jax.jacfwd(lambda s: final(epoch, s))(x))(xs)
+    assert stm.shape == (2, 6, 6) and bool(jnp.all(jnp.isfinite(stm)))
+    h = 1e-6
+    fd = (final(epoch, x0.at[2].add(h)) - final(epoch, x0.at[2].add(-h))) / (2 * h)
+    np.testing.assert_allclose(stm[0][:, 2], fd, rtol=1e-5, atol=1e-8)
+    d_epoch = jax.jacfwd(final)(epoch, x0)  # per day
+    he = 0.05  # day: the planets move slowly, truncation ~he² |x'''| is negligible
+    fd_e = (final(epoch + he, x0) - final(epoch - he, x0)) / (2 * he)
+    np.testing.assert_allclose(d_epoch, fd_e, rtol=1e-4, atol=1e-14)
+    assert float(jnp.max(jnp.abs(d_epoch))) > 0  # the epoch matters
