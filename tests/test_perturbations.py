@@ -112,6 +112,7 @@ def test_jacobi_band_exit_closed_form():
     assert abs(t_exit - 1.01) < 1e-12 and abs(up - 3.000001) < 1e-12 and abs(lo - 2.999999) < 1e-12
 
 
+@pytest.mark.slow  # ~30 s of compilation; the "thesis" scheme below runs in CI
 def test_keep_halo_velocity_scheme(l1_state):
     # After each minimum-norm ΔV the next x–z crossing is perpendicular; ΔVs are m/s-level
     # (thesis Table 3.9: 8.31 and 5.22 m/s with its own, different, retargeting).
@@ -125,6 +126,23 @@ def test_keep_halo_velocity_scheme(l1_state):
     xf = jaxff.flow(disturbed_rhs, s, float(r.times[0]), float(r.crossing_times[0]), m)
     assert float(jnp.max(jnp.abs(xf[jnp.array([1, 3, 5])]))) < 1e-10
     assert 0.4 < (r.crossing_times[0] - r.times[0]) / float(d.period) < 0.6
+
+
+def test_keep_halo_thesis_scheme_returns_after_one_period(l1_state):
+    # Scheme "thesis" (Table 4.1's chief before/after Newton): same position, new
+    # velocity, and r(t + T) = r(t). ΔV is m/s-level (thesis Table 3.9: 8.31, 5.22 m/s).
+    o = l1_state
+    m = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1), printed_sign=True)
+    d = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=m)
+    r = keep_halo(m, d.state0, float(d.period), n_manoeuvres=1, scheme="thesis", n_samples=50)
+    s = jnp.asarray(r.states[0]).at[3:].add(r.dv[0])
+    xf = jaxff.flow(disturbed_rhs, s, float(r.times[0]), float(r.times[0]) + float(d.period), m)
+    assert float(jnp.max(jnp.abs(xf[:3] - s[:3]))) * SYS.length_km < 1e-3  # km
+    assert 1.0 < float(r.dv_ms[0]) < 30.0
+    # The manoeuvre state is the thesis's chief "before" column to ~40 km, 5 mm/s.
+    before = np.array([0.988863916985417, 0.000000190354307, 0.002283164826074, 0.000000173093585, 0.009797574474637, -0.000000137742170])
+    assert np.max(np.abs(r.states[0][:3] - before[:3])) * SYS.length_km < 60
+    assert np.max(np.abs(r.states[0][3:] - before[3:])) * VEL < 0.02
 
 
 def test_disturbed_flow_stm_vmap_and_epoch_derivative(l1_state):

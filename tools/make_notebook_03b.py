@@ -127,8 +127,9 @@ report("L1 (thesis model)", halo1, d1, 2)
 print("   Table 3.7:  undisturbed z=-0.001885431277 ydot=-0.01097102715 T=0.4863107460643; disturbed z=-0.001782835456 ydot=-0.01106286967 T=0.4859685147159; dz=15348.1 km, dydot=-2.73 m/s, -3 h")
 report("L2 (thesis model)", halo2, d2, 0)
 print("   Table 3.8:  disturbed x=1.008007907715 ydot=0.01104182302 T=0.4932694501483 (undisturbed T=0.4926990645676); +6850 km, +5 h")
-p1 = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=physical)
-report("L1 (physical sign)", halo1, p1, 2)
+if not FAST:   # the physical-sign design (a third compiled model; tests/test_perturbations.py checks it)
+    p1 = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=physical)
+    report("L1 (physical sign)", halo1, p1, 2)
 fig, ax = plt.subplots(1, 2, figsize=(14, 5))
 for u, d, cu, cd in [(halo1, d1, "c", "b"), (halo2, d2, "m", "r")]:
     _, yu = states(jaxff.cr3bp_rhs, u.state0, u.period, mu)
@@ -151,7 +152,8 @@ md("""## 3.3.3.2 Orbit keeping (Fig. 3-43 to 3-47, Table 3.9)
 
 The disturbed-designed L1 orbit propagated in the disturbed model drifts within one period (Fig. 3-43). The Jacobi
 trigger (Fig. 3-44): the band [C_low, C_up] from the extrema of C over the first quarter period; the critical time is
-when C leaves it. Manoeuvres: the first at T/2, then every T. Two retargeting schemes (see `keep_halo`).""")
+when C leaves it. Manoeuvres: the first at T/2, then every T. Two retargeting schemes (see `keep_halo`): `"thesis"` keeps the position and finds the velocity that returns to it after T
+(the chief "after Newton iteration" of Table 4.1), `"velocity"` the minimum-norm Δv making the next x–z crossing perpendicular.""")
 code("""n_per = 2 if FAST else 3
 td, yd = states(disturbed_rhs, d1.state0, n_per * d1.period, thesis_l1, n=N_S * n_per)
 C = np.asarray(jax.vmap(lambda y: jaxff.jacobi_constant(y, mu))(jnp.asarray(yd)))
@@ -166,26 +168,26 @@ ax[1].set_title("Fig. 3-44: Jacobi energy and the critical time"); plt.tight_lay
 print("critical time t/T = %.3f (thesis: about one half)" % (t_exit / float(d1.period)))""")
 
 code("""n_man = 2 if FAST else 4
-schemes = ["velocity"] if FAST else ["velocity", "thesis"]
+schemes = ["thesis"] if FAST else ["thesis", "velocity"]
 fig = plt.figure(figsize=(15, 4.5))
 a3 = fig.add_subplot(131, projection="3d"); a2 = fig.add_subplot(132); a1 = fig.add_subplot(133)
 for scheme in schemes:
     r = keep_halo(thesis_l1, d1.state0, float(d1.period), n_manoeuvres=n_man, scheme=scheme, n_samples=N_S // 2)
-    print(f"scheme {scheme!r}: |ΔV| = {np.round(r.dv_ms, 3)} m/s at t/T = {np.round(r.times / float(d1.period), 2)}",
-          "" if scheme == "velocity" else f"; position jumps {np.round(r.position_jump_km)} km")
+    print(f"scheme {scheme!r}: |ΔV| = {np.round(r.dv_ms, 3)} m/s at t/T = {np.round(r.times / float(d1.period), 2)}")
     a3.plot(r.ys[:, 0] * KM, r.ys[:, 1] * KM, r.ys[:, 2] * KM, lw=0.6, label=scheme)
     a2.plot(r.ts / float(d1.period), (np.asarray(jax.vmap(lambda y: jaxff.jacobi_constant(y, mu))(jnp.asarray(r.ys))) - 3) * 1e6, label=scheme)
-    a1.bar(np.arange(n_man) + (0.2 if scheme == "thesis" else -0.2), r.dv_ms, width=0.4, label=scheme)
+    a1.bar(np.arange(n_man) + (-0.2 if scheme == "thesis" else 0.2), r.dv_ms, width=0.4, label=scheme)
 print("Table 3.9 (thesis): ΔV1 ≈ 8.3124 m/s, ΔV2 ≈ 5.21596 m/s")
 a3.set_title("Fig. 3-45/3-46: with manoeuvres"); a2.set_title("energy with manoeuvres"); a2.set_xlabel("t / T"); a2.legend()
 a1.set_title("Fig. 3-47: |ΔV| per manoeuvre [m/s]"); a1.legend(); plt.tight_layout()""")
 
 md("""The same keeping with the physically complete model (attraction sign, planets' pull on the Sun–Bary centre of mass
 subtracted, P(r), C_R = 1): the halo is re-designed in that model first.""")
-code("""complete = DisturbedModel(epoch, planet_form="complete")
-dc = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=complete)
-rc = keep_halo(complete, dc.state0, float(dc.period), n_manoeuvres=2 if FAST else 4, n_samples=N_S // 2)
-print("complete model: designed z0 = %.12f (undisturbed %.12f), |ΔV| = %s m/s" % (dc.state0[2], halo1.state0[2], np.round(rc.dv_ms, 3)))""")
+code("""if not FAST:   # (compiles two more models: skipped at reduced size)
+    complete = DisturbedModel(epoch, planet_form="complete")
+    dc = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=complete)
+    rc = keep_halo(complete, dc.state0, float(dc.period), n_manoeuvres=4, n_samples=N_S // 2)
+    print("complete model: designed z0 = %.12f (undisturbed %.12f), |ΔV| = %s m/s" % (dc.state0[2], halo1.state0[2], np.round(rc.dv_ms, 3)))""")
 
 md("""## Summary
 

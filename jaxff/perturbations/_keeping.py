@@ -10,10 +10,10 @@
   * `scheme="velocity"` (default): the position is kept and the minimum-norm velocity
     change is solved for (unknowns Δv and the crossing time; eq. 3-24's step). This is
     an impulsive manoeuvre.
-  * `scheme="thesis"`: as the thesis describes it — the half-period state is taken as
-    the initial guess of the halo correction (`correct_halo`, x fixed) and ΔV is the
-    corrected velocity (0, ẏ*, 0) minus the current one. The correction also moves z
-    (reported as `position_jump_km`), which no impulse can do.
+  * `scheme="thesis"`: as the thesis does it (its Table 4.1 shows the chief "before" and
+    "after Newton iteration" at the first manoeuvre): keep the position and solve for
+    the velocity that brings the spacecraft back to the same position one period T
+    later, r(t + T) = r(t) — the OPTICs condition of eq. 4-18 applied to the chief.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from jaxtyping import Array, Float
 from .._cr3bp import jacobi_constant
 from .._errors import JaxffInputError
 from .._propagate import flow, propagate
-from ..periodic._correct import _newton, correct_halo
+from ..periodic._correct import _newton
 from ._disturbed import DisturbedModel, disturbed_rhs
 
 __all__ = ["KeepingResult", "jacobi_band_exit", "jacobi_history", "keep_halo"]
@@ -83,6 +83,19 @@ def _retarget_velocity(model, state, t, tau, tol, max_iter):
     return u[:3], u[3], res
 
 
+@eqx.filter_jit
+def _return_velocity(model, state, t, period, tol, max_iter):
+    # Unknowns v; residual r(t + T) − r(t) (eq. 4-18 with ρ = 0); D_f = Φ_rv by autodiff.
+    def residual(v):
+        xf = flow(disturbed_rhs, state.at[3:].set(v), t, t + period, model, rtol=1e-12, atol=1e-12)
+        return xf[:3] - state[:3]
+
+    # The fixed-T return is ill-conditioned (cond D_f ~ 2e4 with λ ≈ 1.5e3 per period):
+    # full Newton steps overshoot, so allow deep step halving.
+    v, k, res = _newton(residual, state[3:], tol, max_iter, backtrack=25)
+    return v, res
+
+
 def keep_halo(
     model: DisturbedModel,
     state0: Float[Array, "6"],
@@ -92,7 +105,7 @@ def keep_halo(
     scheme: str = "velocity",
     n_samples: int = 200,
     tol: float = 1e-11,
-    max_iter: int = 30,
+    max_iter: int = 60,
 ) -> KeepingResult:
     """Propagate a halo in the disturbed model with the thesis's manoeuvre schedule.
 
@@ -132,11 +145,12 @@ def keep_halo(
             jumps.append(0.0)
             crossings.append(tk + float(tau_k))
         else:
-            shifted = _ShiftedModel(model, tk)
-            o = correct_halo(sys.mu, state, 0.5 * period, fix="x", vector_field=_shifted_rhs, args=shifted, tol=tol, max_iter=max_iter)
-            new = o.state0
-            crossings.append(tk + 0.5 * float(o.period))
-            jumps.append(float(jnp.linalg.norm(new[:3] - state[:3])) * sys.length_km)
+            v_new, res = _return_velocity(model, state, jnp.asarray(tk), jnp.asarray(period), jnp.asarray(tol), jnp.asarray(max_iter))
+            if not float(res) <= tol:
+                raise JaxffInputError(f"manoeuvre at t = {tk:.4f} did not converge (residual {float(res):.2e})")
+            new = state.at[3:].set(v_new)
+            crossings.append(tk + period)
+            jumps.append(0.0)
         dvs.append(np.asarray(new[3:] - state[3:]))
         state = new
         t_prev = tk
@@ -145,20 +159,6 @@ def keep_halo(
         times=np.array(times), dv=dv, dv_ms=np.linalg.norm(dv, axis=1) * vunit, states=np.array(before),
         position_jump_km=np.array(jumps), crossing_times=np.array(crossings), ts=np.concatenate(ts_all), ys=np.concatenate(ys_all), scheme=scheme,
     )
-
-
-class _ShiftedModel(eqx.Module):
-    # The disturbed model seen from a later start time: t' = t − t0.
-    model: DisturbedModel
-    t0: Array
-
-    def __init__(self, model, t0):
-        self.model = model
-        self.t0 = jnp.asarray(t0, dtype=float)
-
-
-def _shifted_rhs(t, y, args):
-    return disturbed_rhs(t + args.t0, y, args.model)
 
 
 def jacobi_history(result: KeepingResult, mu) -> Array:
