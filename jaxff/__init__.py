@@ -51,6 +51,14 @@ from ._propagate import flow_stm as flow_stm
 from ._propagate import flow_stm_variational as flow_stm_variational
 from ._propagate import propagate as propagate
 from ._propagate import variational_rhs as variational_rhs
+from .formation import Chief as Chief
+from .formation import FormationDesign as FormationDesign
+from .formation import FormationMetrics as FormationMetrics
+from .formation import FormationScan as FormationScan
+from .formation import formation_metrics as formation_metrics
+from .formation import formation_offset as formation_offset
+from .formation import formation_scan as formation_scan
+from .formation import optics as optics
 from .periodic import FamilyProperties as FamilyProperties
 from .periodic import Manifold as Manifold
 from .periodic import OrbitFamily as OrbitFamily

@@ -1,0 +1,154 @@
+"""Formation design near L1/L2 by OPTICs (thesis 4.3, eq. 4-18 to 4-23).
+
+A deputy starts at the chief's position plus an offset ρ̂(α, β) (eq. 4-20, synodic axes).
+OPTICs ("optimal initial conditions") finds the deputy's initial velocity such that its
+position one chief period later equals its initial position:
+
+    r_d(t₀ + T; v) − r_d(t₀) = 0,      v ← v − Φ_rv⁻¹ Δr      (eq. 4-21, 4-22)
+
+with Φ_rv = ∂r(T)/∂v from `jax.jacfwd` through the solve (the thesis's D_f of eq. 4-22).
+The first guess is the chief's velocity (as the thesis). Works for any vector field
+f(t, y, args): the CR3BP, or the disturbed model of thesis 4.2 (`perturbations`).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from .._cr3bp import cr3bp_rhs
+from .._errors import ConvergenceError, JaxffInputError, check_state, check_x64, is_concrete
+from .._propagate import flow
+from ..periodic._correct import _newton
+
+__all__ = ["Chief", "FormationDesign", "formation_offset", "optics"]
+
+
+class Chief(eqx.Module):
+    """The chief of a formation: its state at `t0`, its period and its dynamics.
+
+    **Fields:** `state0` `(6,)` nondimensional synodic; `period` T; `t0` start time
+    (nondimensional, since the model's epoch for a disturbed field); `args` of the
+    field (μ for the CR3BP, a `DisturbedModel`); `vector_field` (static).
+    `Chief.from_orbit(orbit)` wraps a CR3BP `PeriodicOrbit`.
+    """
+
+    state0: Float[Array, "6"]
+    period: Array
+    t0: Array
+    args: object
+    vector_field: object = eqx.field(static=True, default=cr3bp_rhs)
+
+    def __init__(self, state0, period, *, t0=0.0, args=None, vector_field=cr3bp_rhs):
+        check_state(state0, 6, "chief state0")
+        self.state0 = jnp.asarray(state0, dtype=float)
+        self.period = jnp.asarray(period, dtype=float)
+        self.t0 = jnp.asarray(t0, dtype=float)
+        self.args = args
+        self.vector_field = vector_field
+
+    @classmethod
+    def from_orbit(cls, orbit) -> "Chief":
+        """A chief on a CR3BP `PeriodicOrbit` (x–z plane start, t0 = 0)."""
+        return cls(orbit.state0, orbit.period, args=orbit.mu)
+
+
+def formation_offset(rho: ArrayLike, alpha: ArrayLike, beta: ArrayLike) -> Float[Array, "... 3"]:
+    """Deputy offset of thesis eq. 4-20 in synodic axes:
+    (ρ cos α cos β, ρ cos α sin β, ρ sin α).
+
+    **Arguments:** `rho` (any length unit, returned in it), elevation `alpha` and
+    azimuth `beta` in radians. Broadcasts.
+
+    **Returns:** `(..., 3)` offsets.
+    """
+    rho, a, b = (jnp.asarray(v, dtype=float) for v in (rho, alpha, beta))
+    if is_concrete(rho) and np.any(np.asarray(rho) <= 0):
+        raise JaxffInputError(f"rho must be > 0; got {np.asarray(rho)}")
+    return jnp.stack(jnp.broadcast_arrays(rho * jnp.cos(a) * jnp.cos(b), rho * jnp.cos(a) * jnp.sin(b), rho * jnp.sin(a)), axis=-1)
+
+
+class FormationDesign(eqx.Module):
+    """OPTICs result for one or many deputies.
+
+    **Fields:** `state0` `(..., 6)` deputy initial states; `offset` `(..., 3)`;
+    `converged`, `iterations`, `residual` (max |r(t₀+T) − r(t₀)|, nondimensional).
+    """
+
+    state0: Array
+    offset: Array
+    converged: Array
+    iterations: Array
+    residual: Array
+
+
+def _solve_one(chief, offset, v0, tol, max_iter, rtol, atol):
+    r0 = chief.state0[:3] + offset
+
+    def residual(v):
+        x = jnp.concatenate([r0, v])
+        xf = flow(chief.vector_field, x, chief.t0, chief.t0 + chief.period, chief.args, rtol=rtol, atol=atol)
+        return xf[:3] - r0  # eq. 4-18
+
+    v, k, res = _newton(residual, v0, tol, max_iter)
+    return jnp.concatenate([r0, v]), k, res
+
+
+@eqx.filter_jit
+def _optics_batch(chief, offsets, v0s, tol, max_iter, rtol, atol):
+    return jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter, rtol, atol))(offsets, v0s)
+
+
+def optics(
+    chief: Chief,
+    offset: Float[Array, "... 3"],
+    *,
+    velocity_guess: Float[Array, "... 3"] | None = None,
+    tol: float = 1e-13,
+    max_iter: int = 30,
+    rtol: float = 1e-13,
+    atol: float = 1e-13,
+    throw: bool = True,
+) -> FormationDesign:
+    """OPTICs: deputy initial velocities for position periodicity over one chief period.
+
+    **Arguments:**
+
+    - `chief`: a `Chief` (or a `PeriodicOrbit`, wrapped with `Chief.from_orbit`).
+    - `offset`: `(3,)` or `(n, 3)` deputy offsets from the chief, nondimensional
+      synodic (`formation_offset(rho / length_km, alpha, beta)`); all deputies are
+      solved as one `vmap` batch. A zero offset corrects the chief itself (Table 4.1).
+    - `velocity_guess`: first guess; default the chief's velocity (thesis 4.3).
+    - `tol`: convergence on max |Δr| (1e-13 ≈ 1.5 cm for Sun–Earth).
+    - `max_iter`, `rtol`, `atol`: Newton limit and integrator tolerances.
+    - `throw`: raise `ConvergenceError` if any deputy fails (outside `jit`).
+
+    **Returns:** a `FormationDesign` shaped like `offset`.
+    """
+    check_x64()
+    if not isinstance(chief, Chief):
+        chief = Chief.from_orbit(chief)
+    offset = jnp.asarray(offset, dtype=float)
+    check_state(offset, None, "offset")
+    if offset.shape[-1] != 3:
+        raise JaxffInputError(f"offset must be (..., 3); got shape {offset.shape}")
+    batch = offset.shape[:-1]
+    flat = offset.reshape(-1, 3)
+    v0 = jnp.broadcast_to(chief.state0[3:], flat.shape) if velocity_guess is None else jnp.broadcast_to(
+        jnp.asarray(velocity_guess, dtype=float), batch + (3,)
+    ).reshape(-1, 3)
+    states, k, res = _optics_batch(chief, flat, v0, jnp.asarray(tol), jnp.asarray(max_iter), rtol, atol)
+    design = FormationDesign(
+        state0=states.reshape(batch + (6,)), offset=offset, converged=(res <= tol).reshape(batch),
+        iterations=k.reshape(batch), residual=res.reshape(batch),
+    )
+    if throw and is_concrete(design.converged) and not bool(jnp.all(design.converged)):
+        bad = int(jnp.sum(~design.converged))
+        raise ConvergenceError(
+            f"optics: {bad} of {flat.shape[0]} deputies did not converge: worst residual "
+            f"max|r(T) - r0| = {float(jnp.max(res)):.3e} > tol = {tol:.1e} after up to {int(jnp.max(k))} of {max_iter} iterations"
+        )
+    return design
