@@ -125,6 +125,15 @@ def _solve(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, ma
     )
 
 
+def _sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, dense=False, max_steps=200_000):
+    """Dopri8 solve saved at `ts`, not raising on failure (unreached samples are inf):
+    the one internal path for batched sampling (families, manifolds, sections, scans)."""
+    return _solve(
+        vector_field, state0, t0, t1, args, ts, method="dopri8", rtol=rtol, atol=atol, dt=None,
+        max_steps=max_steps, dense=dense, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False,
+    )
+
+
 def _check_common(state0, t0, t1, method, dt):
     check_x64()
     check_state(state0, None, "state0")

@@ -13,14 +13,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._errors import JaxffInputError, check_state, check_x64
-from ._propagate import _as_arrays, _solve, flow
+from ._propagate import _as_arrays, _sampled, flow
 
 __all__ = ["Crossing", "SectionCrossings", "first_crossing", "section_crossings", "poincare_map"]
 
@@ -47,11 +46,7 @@ class SectionCrossings(eqx.Module):
 
 def _dense(vector_field, state0, t0, t1, args, n_grid, rtol, atol):
     ts = jnp.linspace(t0, t1, n_grid)
-    sol = _solve(
-        vector_field, state0, t0, t1, args, ts, method="dopri8", rtol=rtol, atol=atol, dt=None,
-        max_steps=200_000, dense=True, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False,
-    )
-    return ts, sol
+    return ts, _sampled(vector_field, state0, t0, t1, args, ts, rtol=rtol, atol=atol, dense=True)
 
 
 def _refine(vector_field, args, sol, index, value, a, b, iters=30):

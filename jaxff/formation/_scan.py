@@ -10,7 +10,6 @@ from __future__ import annotations
 import sys as _sys
 import time
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -18,7 +17,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
-from .._propagate import _solve
+from .._propagate import _sampled
 from ._optics import Chief, _optics_batch, formation_offset
 
 __all__ = ["FormationMetrics", "FormationScan", "formation_metrics", "formation_scan"]
@@ -41,11 +40,7 @@ def _samples(chief, n_samples):
 
 
 def _trajectory(chief, state0, ts, rtol, atol):
-    sol = _solve(
-        chief.vector_field, state0, chief.t0, chief.t0 + chief.period, chief.args, ts, method="dopri8", rtol=rtol,
-        atol=atol, dt=None, max_steps=200_000, dense=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False,
-    )
-    return sol.ys
+    return _sampled(chief.vector_field, state0, chief.t0, chief.t0 + chief.period, chief.args, ts, rtol=rtol, atol=atol).ys
 
 
 def _stats(rho, rho_req):

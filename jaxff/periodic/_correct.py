@@ -37,8 +37,14 @@ __all__ = [
     "correct_periodic",
 ]
 
-# Which entries of X₀ are unknowns, for each fixed coordinate.
-_FREE = {"x": (2, 4), "z": (0, 4)}
+# The symmetric corrections, by kind: (state indices of the unknowns besides τ,
+# state components that vanish at τ). One residual serves them all.
+_KINDS = {
+    "halo-x": ((2, 4), (3, 5, 1)),  # x fixed: z, ẏ, τ; (ẋ, ż, y)(τ) = 0 (eq. 3-13 to 3-16)
+    "halo-z": ((0, 4), (3, 5, 1)),  # z fixed: x, ẏ, τ (eq. 3-27)
+    "lyapunov-x": ((4,), (3, 1)),  # planar, x fixed: ẏ, τ; (ẋ, y)(τ) = 0
+    "halo-free": ((0, 2, 4), (3, 5, 1)),  # x, z, ẏ, τ (pseudo-arclength families)
+}
 
 
 class PeriodicOrbit(eqx.Module):
@@ -64,24 +70,24 @@ class PeriodicOrbit(eqx.Module):
     method: str = eqx.field(static=True, default="")
 
 
-def _residual_fn(field, base, fix, rtol, atol):
-    i, j = _FREE[fix]
+def _symmetric_residual(field, base, kind, rtol, atol):
+    """u = (unknown coordinates, τ) ↦ the components of X(τ) that must vanish."""
+    free, comps = (jnp.array(c) for c in _KINDS[kind])
     vf, args = field
 
     def residual(u):
-        x0 = base.at[i].set(u[0]).at[j].set(u[1])
-        xf = flow(vf, x0, 0.0, u[2], args, rtol=rtol, atol=atol)
-        return jnp.stack([xf[3], xf[5], xf[1]])  # (ẋ, ż, y) at τ: eq. 3-13
+        xf = flow(vf, base.at[free].set(u[:-1]), 0.0, u[-1], args, rtol=rtol, atol=atol)
+        return xf[comps]
 
     return residual
 
 
 @eqx.filter_jit
-def _correct(field, base, tau, *, fix, tol, max_iter, rtol, atol):
-    i, j = _FREE[fix]
-    u0 = jnp.stack([base[i], base[j], tau])
-    u, k, res = _newton(_residual_fn(field, base, fix, rtol, atol), u0, tol, max_iter)
-    return base.at[i].set(u[0]).at[j].set(u[1]), u[2], k, res
+def _correct(field, base, tau, *, kind, tol, max_iter, rtol, atol):
+    free = jnp.array(_KINDS[kind][0])
+    u0 = jnp.concatenate([base[free], tau[None]])
+    u, k, res = _newton(_symmetric_residual(field, base, kind, rtol, atol), u0, tol, max_iter)
+    return base.at[free].set(u[:-1]), u[-1], k, res
 
 
 def _step(jac, f, weight):
@@ -207,14 +213,14 @@ def correct_halo(
     """
     _check_common(mu, state0_guess, tol, max_iter)
     check_finite_scalar(half_period_guess, "half_period_guess")
-    if fix not in _FREE:
+    if fix not in ("x", "z"):
         raise JaxffInputError(f"fix must be 'x' or 'z'; got {fix!r}")
     base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
     mu_arr = jnp.asarray(mu, dtype=float)
     tau0 = jnp.asarray(half_period_guess, dtype=float)
     field = (cr3bp_rhs, mu_arr) if vector_field is None else (vector_field, args)
     state0, tau, k, res = _correct(
-        field, base, tau0, fix=fix, tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
+        field, base, tau0, kind=f"halo-{fix}", tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
     )
     orbit = PeriodicOrbit(
         state0=state0,
@@ -254,8 +260,9 @@ def correct_lyapunov(
     check_finite_scalar(half_period_guess, "half_period_guess")
     base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 2, 3, 5])].set(0.0)
     mu_arr = jnp.asarray(mu, dtype=float)
-    state0, tau, k, res = _correct_planar(
-        mu_arr, base, jnp.asarray(half_period_guess, dtype=float), tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
+    state0, tau, k, res = _correct(
+        (cr3bp_rhs, mu_arr), base, jnp.asarray(half_period_guess, dtype=float), kind="lyapunov-x", tol=_dyn(tol),
+        max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol,
     )
     orbit = PeriodicOrbit(
         state0=state0, period=2.0 * tau, mu=mu_arr, converged=res <= tol, iterations=k, residual=res,
@@ -263,16 +270,6 @@ def correct_lyapunov(
     )
     _raise_if_failed(orbit, throw, tol, max_iter, "correct_lyapunov", "max|(xdot, y)(T/2)|")
     return orbit
-
-
-@eqx.filter_jit
-def _correct_planar(mu, base, tau, *, tol, max_iter, rtol, atol):
-    def residual(u):
-        xf = flow(cr3bp_rhs, base.at[4].set(u[0]), 0.0, u[1], mu, rtol=rtol, atol=atol)
-        return jnp.stack([xf[3], xf[1]])
-
-    u, k, res = _newton(residual, jnp.stack([base[4], tau]), tol, max_iter)
-    return base.at[4].set(u[0]), u[1], k, res
 
 
 def correct_halo_crossing(
@@ -323,7 +320,7 @@ def correct_halo_crossing(
     return orbit
 
 
-_CROSSING_FREE = jnp.array([0, 2, 4])
+_CROSSING_FREE = jnp.array(_KINDS["halo-free"][0])  # x, z, ẏ
 
 
 @eqx.filter_jit

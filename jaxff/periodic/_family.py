@@ -17,7 +17,6 @@ stability indices and bifurcation flags, batched over the members.
 
 from __future__ import annotations
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -26,8 +25,8 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float
 
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import JaxffInputError, check_mu, check_x64, is_concrete
-from .._propagate import _solve, flow
-from ._correct import PeriodicOrbit, _dyn, _newton, correct_halo
+from .._propagate import _sampled, flow
+from ._correct import _KINDS, PeriodicOrbit, _dyn, _newton, _symmetric_residual, correct_halo
 from ._richardson import _coefficients, _point_index, _state_and_period
 from ._stability import _pair
 
@@ -65,24 +64,6 @@ class OrbitFamily(eqx.Module):
             state0=self.state0[i], period=self.period[i], mu=self.mu, converged=self.converged[i],
             iterations=self.iterations[i], residual=self.residual[i], method=self.method,
         )
-
-
-# Unknowns of the symmetric corrections, as indices into (x, z, ẏ) ≡ state[0, 2, 4].
-_KINDS = {
-    # kind: (state indices of the free coordinates, residual components)
-    "halo-x": ((2, 4), (3, 5, 1)),  # x fixed: z, ẏ, τ
-    "halo-z": ((0, 4), (3, 5, 1)),  # z fixed: x, ẏ, τ
-    "lyapunov-x": ((4,), (3, 1)),  # planar, x fixed: ẏ, τ
-}
-
-
-def _symmetric_residual(mu, base, free, comps, rtol, atol):
-    def residual(u):
-        x0 = base.at[jnp.array(free)].set(u[:-1])
-        xf = flow(cr3bp_rhs, x0, 0.0, u[-1], mu, rtol=rtol, atol=atol)
-        return xf[jnp.array(comps)]
-
-    return residual
 
 
 def _check_orbit(orbit):
@@ -153,7 +134,7 @@ def continue_natural(
 
 @eqx.filter_jit
 def _natural(mu, state0, tau, *, kind, step, n, secant, tol, max_iter, rtol, atol):
-    free, comps = _KINDS[kind]
+    free = jnp.array(_KINDS[kind][0])
     p = 0 if kind in ("halo-x", "lyapunov-x") else 2  # the stepped coordinate
 
     def body(carry, _):
@@ -163,10 +144,10 @@ def _natural(mu, state0, tau, *, kind, step, n, secant, tol, max_iter, rtol, ato
         if secant:
             guess = (s + ds).at[p].set(s[p] + step)
             tg = t + dt
-        residual = _symmetric_residual(mu, guess, free, comps, rtol, atol)
-        u0 = jnp.concatenate([guess[jnp.array(free)], tg[None]])
+        residual = _symmetric_residual((cr3bp_rhs, mu), guess, kind, rtol, atol)
+        u0 = jnp.concatenate([guess[free], tg[None]])
         u, k, r = _newton(residual, u0, tol, max_iter)
-        new_s = guess.at[jnp.array(free)].set(u[:-1])
+        new_s = guess.at[free].set(u[:-1])
         ok = r <= tol
         # Keep stepping the parameter from a failed member's guess, but predict
         # from the last good pair.
@@ -234,16 +215,7 @@ def continue_arclength(
     )
 
 
-_U = jnp.array([0, 2, 4])  # (x, z, ẏ) in the state
-
-
-def _halo_residual(mu, rtol, atol):
-    def residual(u):
-        x0 = jnp.zeros(6).at[_U].set(u[:3])
-        xf = flow(cr3bp_rhs, x0, 0.0, u[3], mu, rtol=rtol, atol=atol)
-        return jnp.stack([xf[3], xf[5], xf[1]])
-
-    return residual
+_U = jnp.array(_KINDS["halo-free"][0])  # (x, z, ẏ) in the state
 
 
 def _tangent(jac, prev):
@@ -254,7 +226,7 @@ def _tangent(jac, prev):
 
 @eqx.filter_jit
 def _arclength(mu, state0, tau, *, step, n, axis, sign, tol, max_iter, rtol, atol):
-    residual = _halo_residual(mu, rtol, atol)
+    residual = _symmetric_residual((cr3bp_rhs, mu), jnp.zeros(6), "halo-free", rtol, atol)
     u_start = jnp.concatenate([state0[_U], tau[None]])
     t_start = _tangent(jax.jacfwd(residual)(u_start), jnp.zeros(4).at[axis].set(sign))
 
@@ -355,11 +327,7 @@ class FamilyProperties(eqx.Module):
 def _batch_geometry(mu, states, periods, n_samples, rtol, atol):
     def one(s, period):
         ts = jnp.linspace(0.0, period, n_samples)
-        sol = _solve(
-            cr3bp_rhs, s, jnp.asarray(0.0), period, mu, ts, method="dopri8", rtol=rtol, atol=atol, dt=None,
-            max_steps=100_000, dense=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False,
-        )
-        ys = sol.ys
+        ys = _sampled(cr3bp_rhs, s, jnp.asarray(0.0), period, mu, ts, rtol=rtol, atol=atol).ys
         stm = jax.jacfwd(lambda x: flow(cr3bp_rhs, x, 0.0, period, mu, rtol=rtol, atol=atol, throw=False))(s)
         return (
             0.5 * (jnp.max(ys[:, 0]) - jnp.min(ys[:, 0])),

@@ -13,7 +13,6 @@ Unstable seeds are integrated forward, stable ones backward, all as one `vmap` b
 
 from __future__ import annotations
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -22,7 +21,7 @@ from jaxtyping import Array, Float
 
 from .._cr3bp import cr3bp_rhs
 from .._errors import JaxffInputError, check_x64
-from .._propagate import _solve, flow
+from .._propagate import _sampled, flow
 from ._correct import PeriodicOrbit
 from ._stability import monodromy
 
@@ -120,10 +119,7 @@ def _tube(mu, state0, v0, phases, branches, *, eps, t_final, n_samples, rtol, at
     ts = jnp.linspace(0.0, t_final, n_samples)
 
     def run(s):
-        sol = _solve(
-            cr3bp_rhs, s, jnp.asarray(0.0), jnp.asarray(t_final), mu, ts, method="dopri8", rtol=rtol, atol=atol,
-            dt=None, max_steps=100_000, dense=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False,
-        )
+        sol = _sampled(cr3bp_rhs, s, jnp.asarray(0.0), jnp.asarray(t_final), mu, ts, rtol=rtol, atol=atol)
         # Samples past a failure (diffrax fills them with inf) become NaN.
         return jnp.where(jnp.isfinite(sol.ys), sol.ys, jnp.nan)
 
