@@ -77,3 +77,29 @@ def test_scan_save_and_load(scan, tmp_path):
     back = jaxff.FormationScan.load(tmp_path / "scan.npz")
     np.testing.assert_array_equal(back.sigma_req, scan.sigma_req)
     np.testing.assert_array_equal(back.state0, scan.state0)
+
+
+def test_relative_eom_in_the_orbital_frame(chief):
+    # Eq. 4-13 to 4-17: the relative EOM in the chief's orbital frame, integrated with the
+    # chief, agree with differencing two absolute propagations (to integrator tolerance:
+    # 2 mm on 0.9 km over half a period, i.e. 2e-6 relative; we allow 1 cm).
+    from jaxff.formation import from_orbital, orbital_frame_rates, relative_rhs, to_orbital
+
+    xc = chief.state0
+    xd = jaxff.optics(chief, jaxff.formation_offset(1.0 / KM, np.radians(-30.0), np.radians(90.0))).state0
+    rel0 = to_orbital(xc, xd, args=MU)
+    np.testing.assert_allclose(from_orbital(xc, rel0, args=MU), xd, atol=1e-18)
+    c, cdot, _, w, wdot = orbital_frame_rates(jaxff.cr3bp_rhs, 0.0, xc, MU)
+    np.testing.assert_allclose(c.T @ c, np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(c.T @ cdot, -(c.T @ cdot).T, atol=1e-15)  # Ω̃ is skew (eq. 4-15)
+    # Ω̇ from the second jvp against a central difference of Ω along the chief's flow.
+    h = 1e-4
+    om = lambda t: orbital_frame_rates(jaxff.cr3bp_rhs, t, jaxff.flow(jaxff.cr3bp_rhs, xc, 0.0, t, MU), MU)[3]  # noqa: E731
+    np.testing.assert_allclose(wdot, (om(h) - om(-h)) / (2 * h), rtol=1e-6, atol=1e-9)
+    half = float(chief.period) / 2
+    ts = jnp.linspace(0.0, half, 6)
+    rel = jaxff.propagate(relative_rhs, jnp.concatenate([xc, rel0]), 0.0, half, (jaxff.cr3bp_rhs, MU), ts=ts, rtol=1e-13, atol=1e-16)
+    yc = jaxff.propagate(jaxff.cr3bp_rhs, xc, 0.0, half, MU, ts=ts, rtol=1e-13, atol=1e-16).ys
+    yd = jaxff.propagate(jaxff.cr3bp_rhs, xd, 0.0, half, MU, ts=ts, rtol=1e-13, atol=1e-16).ys
+    ref = jnp.stack([to_orbital(a, b, args=MU) for a, b in zip(yc, yd)])
+    assert float(jnp.max(jnp.abs(rel.ys[:, 6:9] - ref[:, :3]))) * KM * 1e3 < 0.01  # m

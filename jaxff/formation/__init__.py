@@ -8,3 +8,8 @@ from ._scan import FormationMetrics as FormationMetrics
 from ._scan import FormationScan as FormationScan
 from ._scan import formation_metrics as formation_metrics
 from ._scan import formation_scan as formation_scan
+from ._relative import from_orbital as from_orbital
+from ._relative import orbital_frame as orbital_frame
+from ._relative import orbital_frame_rates as orbital_frame_rates
+from ._relative import relative_rhs as relative_rhs
+from ._relative import to_orbital as to_orbital
