@@ -21,11 +21,10 @@ __all__ = ["synodic_axes", "heliocentric_synodic", "barycentric_synodic"]
 def synodic_axes(ephemeris, jd: ArrayLike) -> Float[Array, "3 3"]:
     """Rows x̂, ŷ, ẑ of the synodic frame at `jd`, in the ephemeris's axes.
 
-    The EMB velocity comes from `jax.jacfwd` of the ephemeris position in `jd`.
+    The EMB velocity is the tangent of one `jax.jvp` of the ephemeris position in `jd`.
     """
     jd = jnp.asarray(jd, dtype=float)
-    r = ephemeris.heliocentric("earthmoon", jd)
-    v = jax.jacfwd(lambda j: ephemeris.heliocentric("earthmoon", j))(jd)
+    r, v = jax.jvp(lambda j: ephemeris.heliocentric("earthmoon", j), (jd,), (jnp.ones_like(jd),))
     x = r / jnp.linalg.norm(r)
     h = jnp.cross(r, v)
     z = h / jnp.linalg.norm(h)

@@ -25,7 +25,7 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float
 
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import JaxffInputError, check_mu, check_x64, is_concrete
-from .._propagate import _sampled, flow
+from .._propagate import _sampled, flow_stm
 from ._correct import _KINDS, PeriodicOrbit, _dyn, _newton, _symmetric_residual, correct_halo
 from ._richardson import _coefficients, _point_index, _state_and_period
 from ._stability import _pair
@@ -328,7 +328,7 @@ def _batch_geometry(mu, states, periods, n_samples, rtol, atol):
     def one(s, period):
         ts = jnp.linspace(0.0, period, n_samples)
         ys = _sampled(cr3bp_rhs, s, jnp.asarray(0.0), period, mu, ts, rtol=rtol, atol=atol).ys
-        stm = jax.jacfwd(lambda x: flow(cr3bp_rhs, x, 0.0, period, mu, rtol=rtol, atol=atol, throw=False))(s)
+        _, stm = flow_stm(cr3bp_rhs, s, 0.0, period, mu, rtol=rtol, atol=atol, throw=False)
         return (
             0.5 * (jnp.max(ys[:, 0]) - jnp.min(ys[:, 0])),
             jnp.max(jnp.abs(ys[:, 1])),

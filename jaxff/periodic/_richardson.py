@@ -210,11 +210,15 @@ def richardson_orbit(
     return _orbit(co, jnp.asarray(az, dtype=float), jnp.atleast_1d(jnp.asarray(t, dtype=float)), northern, ax)
 
 
-def _orbit(co, az, t, northern, ax):
+def _frequency(co, az, ax):
+    """(A_x, A_z) in units of γ and the in-plane rate λω (ω: Richardson eq. 17)."""
     az_g = az / co.gamma
     ax_g = _amplitudes(co, az_g, None if ax is None else jnp.asarray(ax, dtype=float) / co.gamma)
-    omega = 1.0 + co.s1 * ax_g**2 + co.s2 * az_g**2  # frequency correction (eq. 17)
-    rate = co.lam * omega
+    return ax_g, az_g, co.lam * (1.0 + co.s1 * ax_g**2 + co.s2 * az_g**2)
+
+
+def _orbit(co, az, t, northern, ax):
+    ax_g, az_g, rate = _frequency(co, az, ax)
     # δₙ = ±1 (Richardson eq. 20); the larger |z| is at τ₁ = 0 where d₂₁ < 0 (L1)
     # and at τ₁ = π where d₂₁ > 0 (L2).
     dn = jnp.where(co.d21 < 0, 1.0, -1.0) * (1.0 if northern else -1.0)
@@ -228,10 +232,7 @@ def _orbit(co, az, t, northern, ax):
 
 def _state_and_period(co, az, ax, northern):
     state = _orbit(co, az, jnp.zeros(1), northern, ax)[0]
-    az_g = az / co.gamma
-    ax_g = _amplitudes(co, az_g, None if ax is None else ax / co.gamma)
-    omega = 1.0 + co.s1 * ax_g**2 + co.s2 * az_g**2
-    return state, 2.0 * jnp.pi / (co.lam * omega)
+    return state, 2.0 * jnp.pi / _frequency(co, az, ax)[2]
 
 
 def _check_amplitude(a, name):

@@ -109,10 +109,16 @@ def _gm_unit(system):
     return system.length_km**3 / system.time_s**2
 
 
+def _attractions(mup, sources, point):
+    # μ_P (R_P − point)/|R_P − point|³ per source: eq. 3-31's term, one row per planet.
+    d = sources - point
+    return mup[:, None] * d / jnp.linalg.norm(d, axis=1, keepdims=True) ** 3
+
+
 def disturbance_accelerations(t: ArrayLike, state: Float[Array, "6"], model: DisturbedModel) -> tuple[Array, Array]:
     """(a_SRP, a_planets): the two disturbance terms, nondimensional, each `(3,)`.
 
-    For per-planet accelerations use a model with one planet.
+    Per planet: `planet_accelerations`.
     """
     mu = model.system.mu
     r = state[:3] + jnp.array([mu, 0.0, 0.0])  # Sun→spacecraft, nondimensional
@@ -124,15 +130,11 @@ def disturbance_accelerations(t: ArrayLike, state: Float[Array, "6"], model: Dis
     if model.planet_form != "none" and len(model.planets) > 0:
         rp = model.planet_positions(t)
         mup = model.gm_km3_s2 / _gm_unit(model.system)
-        d = rp - r
-        direct = jnp.sum(mup[:, None] * d / jnp.linalg.norm(d, axis=1, keepdims=True) ** 3, axis=0)
-        direct = model.planet_sign * direct
+        direct = model.planet_sign * jnp.sum(_attractions(mup, rp, r), axis=0)
         a_pl = direct
         if model.planet_form == "complete":
-            ex = jnp.array([1.0, 0.0, 0.0])
-            on_sun = jnp.sum(mup[:, None] * rp / jnp.linalg.norm(rp, axis=1, keepdims=True) ** 3, axis=0)
-            db = rp - ex
-            on_bary = jnp.sum(mup[:, None] * db / jnp.linalg.norm(db, axis=1, keepdims=True) ** 3, axis=0)
+            on_sun = jnp.sum(_attractions(mup, rp, jnp.zeros(3)), axis=0)
+            on_bary = jnp.sum(_attractions(mup, rp, jnp.array([1.0, 0.0, 0.0])), axis=0)
             a_pl = direct - ((1.0 - mu) * on_sun + mu * on_bary)
     return a_srp, a_pl
 
@@ -141,9 +143,8 @@ def planet_accelerations(t: ArrayLike, state: Float[Array, "6"], model: Disturbe
     """Direct attraction of each planet of `model.planets` separately, `(n, 3)`,
     nondimensional (eq. 3-31 with the model's sign; thesis Fig. 3-30 to 3-36)."""
     r = state[:3] + jnp.array([model.system.mu, 0.0, 0.0])
-    d = model.planet_positions(t) - r
     mup = model.gm_km3_s2 / _gm_unit(model.system)
-    return model.planet_sign * mup[:, None] * d / jnp.linalg.norm(d, axis=1, keepdims=True) ** 3
+    return model.planet_sign * _attractions(mup, model.planet_positions(t), r)
 
 
 def disturbed_rhs(t: ArrayLike, state: Float[Array, "6"], model: DisturbedModel) -> Float[Array, "6"]:

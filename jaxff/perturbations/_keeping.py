@@ -55,15 +55,14 @@ class KeepingResult(eqx.Module):
 
     **Fields:** `times` `(k,)` manoeuvre times (nondimensional since the epoch);
     `dv` `(k, 3)` ΔV, nondimensional; `dv_ms` `(k,)` |ΔV| in m/s; `states` `(k, 6)`
-    states just before each manoeuvre; `position_jump_km` `(k,)` (scheme "thesis");
-    `ts`, `ys`: the whole trajectory with manoeuvres; `scheme` (static).
+    states just before each manoeuvre; `crossing_times` `(k,)` the targeted times (the
+    perpendicular crossing, or the return after T); `ts`, `ys`: the whole trajectory with manoeuvres; `scheme` (static).
     """
 
     times: Array
     dv: Array
     dv_ms: Array
     states: Array
-    position_jump_km: Array
     crossing_times: Array
     ts: Array
     ys: Array
@@ -127,7 +126,7 @@ def keep_halo(
     times = [0.5 * period + k * period for k in range(n_manoeuvres)]
     state = jnp.asarray(state0, dtype=float)
     t_prev = 0.0
-    ts_all, ys_all, dvs, before, jumps, crossings = [], [], [], [], [], []
+    ts_all, ys_all, dvs, before, crossings = [], [], [], [], []
     for tk in times + [times[-1] + 0.5 * period]:
         ts = jnp.linspace(t_prev, tk, n_samples)
         arc = propagate(disturbed_rhs, state, t_prev, tk, model, ts=ts, rtol=1e-12, atol=1e-12)
@@ -142,7 +141,6 @@ def keep_halo(
             if not float(res) <= tol:
                 raise JaxffInputError(f"manoeuvre at t = {tk:.4f} did not converge (residual {float(res):.2e})")
             new = state.at[3:].set(v_new)
-            jumps.append(0.0)
             crossings.append(tk + float(tau_k))
         else:
             v_new, res = _return_velocity(model, state, jnp.asarray(tk), jnp.asarray(period), jnp.asarray(tol), jnp.asarray(max_iter))
@@ -150,14 +148,13 @@ def keep_halo(
                 raise JaxffInputError(f"manoeuvre at t = {tk:.4f} did not converge (residual {float(res):.2e})")
             new = state.at[3:].set(v_new)
             crossings.append(tk + period)
-            jumps.append(0.0)
         dvs.append(np.asarray(new[3:] - state[3:]))
         state = new
         t_prev = tk
     dv = np.array(dvs)
     return KeepingResult(
         times=np.array(times), dv=dv, dv_ms=np.linalg.norm(dv, axis=1) * vunit, states=np.array(before),
-        position_jump_km=np.array(jumps), crossing_times=np.array(crossings), ts=np.concatenate(ts_all), ys=np.concatenate(ys_all), scheme=scheme,
+        crossing_times=np.array(crossings), ts=np.concatenate(ts_all), ys=np.concatenate(ys_all), scheme=scheme,
     )
 
 
