@@ -125,12 +125,14 @@ def _solve(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, ma
     )
 
 
-def _sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, dense=False, max_steps=200_000):
+def _sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, dense=False, max_steps=200_000, adjoint=None):
     """Dopri8 solve saved at `ts`, not raising on failure (unreached samples are inf):
-    the one internal path for batched sampling (families, manifolds, sections, scans)."""
+    the one internal path for batched sampling (families, manifolds, sections, scans).
+    `adjoint=diffrax.ForwardMode()` makes it forward-mode differentiable."""
     return _solve(
         vector_field, state0, t0, t1, args, ts, method="dopri8", rtol=rtol, atol=atol, dt=None,
-        max_steps=max_steps, dense=dense, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False,
+        max_steps=max_steps, dense=dense, adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+        throw=False,
     )
 
 

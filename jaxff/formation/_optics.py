@@ -13,6 +13,8 @@ f(t, y, args): the CR3BP, or the disturbed model of thesis 4.2 (`perturbations`)
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -85,16 +87,40 @@ class FormationDesign(eqx.Module):
     residual: Array
 
 
-def _solve_one(chief, offset, v0, tol, max_iter, rtol, atol):
+def _return_residual(chief, offset, v, rtol, atol):
+    """Eq. 4-18: r(t₀ + T) − r(t₀) for the deputy at r_c(t₀) + offset with velocity v."""
     r0 = chief.state0[:3] + offset
+    x = jnp.concatenate([r0, v])
+    xf = flow(chief.vector_field, x, chief.t0, chief.t0 + chief.period, chief.args, rtol=rtol, atol=atol)
+    return xf[:3] - r0
 
-    def residual(v):
-        x = jnp.concatenate([r0, v])
-        xf = flow(chief.vector_field, x, chief.t0, chief.t0 + chief.period, chief.args, rtol=rtol, atol=atol)
-        return xf[:3] - r0  # eq. 4-18
 
-    v, k, res = _newton(residual, v0, tol, max_iter)
-    return jnp.concatenate([r0, v]), k, res
+@functools.partial(jax.custom_jvp, nondiff_argnums=(5, 6))
+def _implicit_velocity(chief, offset, v0, tol, max_iter, rtol, atol):
+    """The OPTICs velocity v*(chief, offset), differentiable by the implicit function theorem.
+
+    Newton (eq. 4-22) gives v* with F(v*; p) = 0, F the return residual. Its derivative
+    is dv* = −(∂F/∂v)⁻¹ (∂F/∂p) dp: one 3×3 solve at the converged point, never a
+    derivative of the Newton iterations themselves. Returns `(v*, iterations, residual)`.
+    """
+    v, k, res = _newton(lambda v: _return_residual(chief, offset, v, rtol, atol), v0, tol, max_iter)
+    return v, k.astype(float), res
+
+
+@_implicit_velocity.defjvp
+def _implicit_velocity_jvp(rtol, atol, primals, tangents):
+    chief, offset, v0, tol, max_iter = primals
+    d_chief, d_offset = tangents[:2]  # v* depends on neither the first guess nor tol
+    v, k, res = _implicit_velocity(chief, offset, v0, tol, max_iter, rtol, atol)
+    jac_v = jax.jacfwd(lambda u: _return_residual(chief, offset, u, rtol, atol))(v)  # Φ_rv − 0
+    _, b = jax.jvp(lambda c, o: _return_residual(c, o, v, rtol, atol), (chief, offset), (d_chief, d_offset))
+    dv = -jnp.linalg.solve(jac_v, b)
+    return (v, k, res), (dv, jnp.zeros_like(k), jnp.zeros_like(res))
+
+
+def _solve_one(chief, offset, v0, tol, max_iter, rtol, atol):
+    v, k, res = _implicit_velocity(chief, offset, v0, tol, max_iter, rtol, atol)
+    return jnp.concatenate([chief.state0[:3] + offset, v]), k, res
 
 
 @eqx.filter_jit

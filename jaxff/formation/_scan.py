@@ -1,12 +1,25 @@
-"""Formation metrics over one chief period and α×β scans (thesis 4.3, Tables 4.7 to 4.9).
+"""α×β scans (thesis 4.3.2, 4.4.2: Figures 4-31 to 4-36, 4-73 to 4-78, Tables 4.8, 4.9,
+4.15, 4.16): OPTICs for a deputy at every (α, β) of a grid, then its ρ(t) statistics.
 
-ρ(t) = |r_d(t) − r_c(t)| sampled over one chief period (hourly by default for the
-Sun–Earth system, as the thesis's 1 h Simulink step). Statistics (in ρ's units):
-σ = std ρ(t), σ_req = RMS(ρ(t) − ρ_req), max_dev = max |ρ(t) − ρ_req|, ρ_min, ρ_max.
+The grid is flattened and processed in chunks; each chunk is one compiled, `vmap`-ed
+batch, split across every local JAX device with `jax.shard_map` (each device runs its
+own share of the Newton solves and sampled propagations, with no communication).
+
+- CPU: expose the cores as devices before JAX starts,
+  `XLA_FLAGS=--xla_force_host_platform_device_count=2` (two cores here);
+- GPU: every visible GPU is a local device, nothing to set;
+- several hosts: call `jax.distributed.initialize()` on each host and run the scan on
+  each host's share of β (`betas[jax.process_index()::jax.process_count()]`), then
+  gather the saved `.npz` files: the rows are independent.
+
+Finished chunks can be written to a folder (`checkpoint=`) and are skipped on a rerun,
+so an interrupted scan resumes where it stopped (each chunk is written to a temporary
+file and renamed, so a kill never leaves a corrupt chunk).
 """
 
 from __future__ import annotations
 
+import os
 import sys as _sys
 import time
 
@@ -14,77 +27,26 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, PartitionSpec
 from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
-from .._propagate import _sampled
-from ._optics import Chief, _optics_batch, formation_offset
+from ._metrics import N_SAMPLES, _as_chief, _batch_stats, _samples
+from ._optics import Chief, _solve_one, formation_offset
 
-__all__ = ["FormationMetrics", "FormationScan", "formation_metrics", "formation_scan"]
+__all__ = ["FormationScan", "formation_scan"]
 
-
-class FormationMetrics(eqx.Module):
-    """ρ(t) and its statistics for one or many deputies (units of the inputs)."""
-
-    ts: Array
-    rho: Array
-    sigma: Array
-    sigma_req: Array
-    max_dev: Array
-    rho_min: Array
-    rho_max: Array
-
-
-def _samples(chief, n_samples):
-    return jnp.linspace(chief.t0, chief.t0 + chief.period, n_samples)
-
-
-def _trajectory(chief, state0, ts, rtol, atol):
-    return _sampled(chief.vector_field, state0, chief.t0, chief.t0 + chief.period, chief.args, ts, rtol=rtol, atol=atol).ys
-
-
-def _stats(rho, rho_req):
-    d = rho - rho_req
-    return jnp.std(rho, axis=-1), jnp.sqrt(jnp.mean(d**2, axis=-1)), jnp.max(jnp.abs(d), axis=-1), jnp.min(rho, axis=-1), jnp.max(rho, axis=-1)
-
-
-@eqx.filter_jit
-def _batch_metrics(chief, states, rho_req, ts, rtol, atol):
-    yc = _trajectory(chief, chief.state0, ts, rtol, atol)
-    yd = jax.vmap(lambda s: _trajectory(chief, s, ts, rtol, atol))(states)
-    rho = jnp.linalg.norm(yd[..., :3] - yc[None, :, :3], axis=-1)
-    return (rho,) + _stats(rho, rho_req)
-
-
-def _default_samples(chief, n_samples):
-    if n_samples is not None:
-        return int(n_samples)
-    # Hourly for Sun–Earth (T ≈ 3.06 ≈ 177.6 d ≈ 4 262 h); 4 000 samples per period otherwise.
-    return 4000
-
-
-def formation_metrics(chief: Chief, deputy_state0, rho_req: ArrayLike, *, n_samples: int | None = None, rtol=1e-12, atol=1e-12) -> FormationMetrics:
-    """ρ(t) over one chief period for deputies `(6,)` or `(n, 6)` and its statistics.
-
-    **Arguments:** `chief`; `deputy_state0` (e.g. `optics(...).state0`); `rho_req`
-    the required distance (same units as the offsets, nondimensional); `n_samples`
-    per period (default 4 000 ≈ hourly for Sun–Earth).
-
-    **Returns:** a `FormationMetrics`.
-    """
-    states = jnp.atleast_2d(jnp.asarray(deputy_state0, dtype=float))
-    ts = _samples(chief, _default_samples(chief, n_samples))
-    out = _batch_metrics(chief, states, jnp.asarray(rho_req, dtype=float), ts, rtol, atol)
-    squeeze = jnp.ndim(deputy_state0) == 1
-    out = [o[0] if squeeze else o for o in out]
-    return FormationMetrics(ts, *out)
+_STATS = ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max")
 
 
 class FormationScan(eqx.Module):
     """Statistics of an α×β scan, each `(len(betas), len(alphas))`, in ρ's units.
 
-    Also `alphas`, `betas` (radians), `rho`, `converged`, `residual`, `state0`
-    (deputy states, `(nβ, nα, 6)`). `save(path)` / `FormationScan.load(path)` use `.npz`.
+    **Fields:** `alphas`, `betas` (radians); `rho` (required distance); `sigma`,
+    `sigma_req`, `max_dev`, `rho_min`, `rho_max`; `converged`, `residual` (OPTICs);
+    `state0` `(nβ, nα, 6)` deputy states. Failed OPTICs points have NaN statistics
+    (never mixed into a minimum); `n_failed` counts them.
+    `save(path)` / `FormationScan.load(path)` round-trip through `.npz` exactly.
     """
 
     alphas: Array
@@ -99,17 +61,63 @@ class FormationScan(eqx.Module):
     residual: Array
     state0: Array
 
+    @property
+    def n_failed(self) -> int:
+        return int(np.sum(~np.asarray(self.converged)))
+
     def best_alpha(self, statistic: str = "sigma_req") -> Array:
-        """For each β, the α minimising `statistic` (thesis Tables 4.8, 4.15)."""
+        """For each β, the grid α minimising `statistic` (thesis Tables 4.8, 4.15), radians."""
+        if statistic not in _STATS[:3]:
+            raise JaxffInputError(f"statistic must be one of {_STATS[:3]}; got {statistic!r}")
         return self.alphas[np.nanargmin(np.asarray(getattr(self, statistic)), axis=1)]
+
+    def refined_alpha(self, statistic: str = "sigma_req", row: int = 0) -> float:
+        """The minimising α of one β row, refined by a parabola through the grid minimum
+        and its two neighbours (radians); the grid value at an end of the grid."""
+        s = np.asarray(getattr(self, statistic))[row]
+        a = np.asarray(self.alphas)
+        i = int(np.nanargmin(s))
+        if i == 0 or i == len(a) - 1:
+            return float(a[i])
+        y0, y1, y2 = s[i - 1 : i + 2]
+        h = a[i + 1] - a[i]
+        return float(a[i] + 0.5 * h * (y0 - y2) / (y0 - 2 * y1 + y2))
 
     def save(self, path) -> None:
         np.savez(path, **{k: np.asarray(getattr(self, k)) for k in self.__dataclass_fields__})
 
     @classmethod
     def load(cls, path) -> "FormationScan":
-        d = np.load(path)
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+        with np.load(path) as d:
+            return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+
+
+def _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol):
+    states, _, res = jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter, rtol, atol))(offsets, v0)
+    return (states, res) + _batch_stats(chief, states, rho_req, ts, rtol, atol)
+
+
+@eqx.filter_jit
+def _scan_chunk(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol, mesh):
+    if mesh is None:
+        return _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol)
+    batch, rep = PartitionSpec("devices"), PartitionSpec()
+    core = jax.shard_map(
+        lambda c, o, v, r, t, tl, mi: _chunk_core(c, o, v, r, t, tl, mi, rtol, atol),
+        mesh=mesh, in_specs=(rep, batch, batch, rep, rep, rep, rep), out_specs=batch, check_vma=False,
+    )
+    return core(chief, offsets, v0, rho_req, ts, tol, max_iter)
+
+
+def _mesh(devices):
+    devices = jax.local_devices() if devices is None else list(devices)
+    return None if len(devices) < 2 else Mesh(np.array(devices), ("devices",))
+
+
+def _save_atomic(path, **arrays):
+    tmp = f"{path}.tmp.npz"
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
 
 
 def formation_scan(
@@ -119,8 +127,10 @@ def formation_scan(
     betas: ArrayLike,
     *,
     chunk: int = 64,
-    n_samples: int | None = None,
+    n_samples: int = N_SAMPLES,
     progress: bool = True,
+    checkpoint: str | os.PathLike | None = None,
+    devices=None,
     tol: float = 1e-13,
     max_iter: int = 30,
     rtol: float = 1e-13,
@@ -128,49 +138,71 @@ def formation_scan(
 ) -> FormationScan:
     """α×β scan: OPTICs for a deputy at every (α, β), then its ρ(t) statistics.
 
-    The grid is flattened and processed in chunks of `chunk` deputies, each one
-    `vmap`-ed batch (bounded memory for 181×181 grids); a progress line is printed
-    per chunk when `progress`.
+    **Arguments:**
 
-    **Arguments:** `chief`; `rho` the required distance (nondimensional); `alphas`,
-    `betas` in radians; the rest as `optics` / `formation_metrics`.
+    - `chief`; `rho` the required distance (nondimensional); `alphas`, `betas` radians.
+    - `chunk`: deputies per compiled batch (memory ∝ chunk × n_samples); rounded up to
+      a multiple of the device count. The last chunk is padded, so every chunk reuses
+      one compilation.
+    - `n_samples`: ρ(t) samples per period (4 000 ≈ hourly for Sun–Earth).
+    - `progress`: a progress line on stderr per chunk.
+    - `checkpoint`: folder for finished chunks; a rerun with the same grid skips them.
+    - `devices`: JAX devices to shard over (default all local devices).
+    - `tol`, `max_iter`, `rtol`, `atol`: as `optics` and `formation_metrics`.
 
     **Returns:** a `FormationScan` with arrays shaped `(len(betas), len(alphas))`.
     """
-    if not isinstance(chief, Chief):
-        chief = Chief.from_orbit(chief)
-    alphas = jnp.atleast_1d(jnp.asarray(alphas, dtype=float))
-    betas = jnp.atleast_1d(jnp.asarray(betas, dtype=float))
+    chief = _as_chief(chief)
+    alphas = np.atleast_1d(np.asarray(alphas, dtype=float))
+    betas = np.atleast_1d(np.asarray(betas, dtype=float))
     if not float(rho) > 0:
         raise JaxffInputError(f"rho must be > 0; got {rho!r}")
     if int(chunk) < 1:
         raise JaxffInputError(f"chunk must be >= 1; got {chunk!r}")
-    bb, aa = jnp.meshgrid(betas, alphas, indexing="ij")
-    offsets = formation_offset(rho, aa, bb).reshape(-1, 3)
+    mesh = _mesh(devices)
+    n_dev = 1 if mesh is None else mesh.devices.size
+    chunk = -(-int(chunk) // n_dev) * n_dev
+    bb, aa = np.meshgrid(betas, alphas, indexing="ij")
+    offsets = np.asarray(formation_offset(rho, aa, bb)).reshape(-1, 3)
     n = offsets.shape[0]
-    ts = _samples(chief, _default_samples(chief, n_samples))
+    ts = _samples(chief, int(n_samples))
+    if checkpoint is not None:
+        os.makedirs(checkpoint, exist_ok=True)
+        key = np.concatenate([offsets.ravel(), np.asarray(chief.state0), [float(chief.period), float(n_samples), chunk]])
+        key_path = os.path.join(checkpoint, "grid.npy")
+        if os.path.exists(key_path) and not np.array_equal(np.load(key_path), key):
+            raise JaxffInputError(f"checkpoint folder {checkpoint} holds a different scan; use an empty folder")
+        np.save(key_path, key)
     outs = []
     t_start = time.time()
+    args = (jnp.asarray(rho, dtype=float), ts, jnp.asarray(tol), jnp.asarray(max_iter))
     for i in range(0, n, chunk):
-        off = offsets[i : i + chunk]
-        m = off.shape[0]
-        if m < chunk:  # pad the last chunk so every chunk reuses one compiled batch
-            off = jnp.concatenate([off, jnp.repeat(off[-1:], chunk - m, axis=0)])
-        v0 = jnp.broadcast_to(chief.state0[3:], off.shape)
-        states, _, res = _optics_batch(chief, off, v0, jnp.asarray(tol), jnp.asarray(max_iter), rtol, atol)
-        _, *stats = _batch_metrics(chief, states, jnp.asarray(rho, dtype=float), ts, rtol, atol)
-        outs.append([np.asarray(a)[:m] for a in [states, res] + stats])
+        path = None if checkpoint is None else os.path.join(checkpoint, f"chunk_{i // chunk:06d}.npz")
+        m = min(chunk, n - i)
+        if path is not None and os.path.exists(path):
+            with np.load(path) as d:
+                outs.append([d[k] for k in ("state0", "residual") + _STATS])
+        else:
+            off = offsets[i : i + chunk]
+            if m < chunk:
+                off = np.concatenate([off, np.repeat(off[-1:], chunk - m, axis=0)])
+            v0 = np.broadcast_to(np.asarray(chief.state0[3:]), off.shape)
+            res = _scan_chunk(chief, jnp.asarray(off), jnp.asarray(v0), *args, rtol, atol, mesh)
+            res = [np.asarray(a)[:m] for a in res]
+            outs.append(res)
+            if path is not None:
+                _save_atomic(path, **dict(zip(("state0", "residual") + _STATS, res)))
         if progress:
             done = min(i + chunk, n)
             el = time.time() - t_start
             print(f"\rformation_scan: {done}/{n} deputies, {el:.1f} s elapsed, ~{el / done * (n - done):.0f} s left", end="", file=_sys.stderr)
     if progress:
         print(file=_sys.stderr)
-    states, res, sigma, sigma_req, max_dev, rmin, rmax = (np.concatenate(c) for c in zip(*outs))
+    states, res, *stats = (np.concatenate(c) for c in zip(*outs))
     shape = (betas.shape[0], alphas.shape[0])
+    converged = res <= tol
+    stats = [np.where(converged, s, np.nan).reshape(shape) for s in stats]
     return FormationScan(
-        alphas=np.asarray(alphas), betas=np.asarray(betas), rho=np.asarray(rho), sigma=sigma.reshape(shape),
-        sigma_req=sigma_req.reshape(shape), max_dev=max_dev.reshape(shape), rho_min=rmin.reshape(shape),
-        rho_max=rmax.reshape(shape), converged=(res <= tol).reshape(shape), residual=res.reshape(shape),
-        state0=states.reshape(shape + (6,)),
+        alphas=alphas, betas=betas, rho=np.asarray(float(rho)), **dict(zip(_STATS, stats)),
+        converged=converged.reshape(shape), residual=res.reshape(shape), state0=states.reshape(shape + (6,)),
     )
