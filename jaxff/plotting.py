@@ -189,3 +189,84 @@ def plot_poincare(crossings, *, ax=None, dims=(0, 3), s=2, title="Poincaré map"
     ax.set_ylabel(f"{names[dims[1]]} [-]")
     ax.set_title(title)
     return ax
+
+
+# --- formation figures (thesis ch 4) -------------------------------------------------------
+
+
+def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None):
+    """Deputy trajectories relative to the chief, `(n, nt, 3)` (Fig. 4-4, 4-10, 4-17);
+    multiply by `scale` (e.g. the system's length in km). The chief is the black dot."""
+    ax = _ax(ax, projection="3d")
+    rel = np.asarray(relative).reshape(-1, *np.shape(relative)[-2:]) * scale
+    for k, r in enumerate(rel):
+        lab = None if labels is None else labels[k]
+        ax.plot(r[:, 0], r[:, 1], r[:, 2], lw=0.9, label=lab)
+        ax.scatter(*r[0], s=12)
+    ax.scatter([0], [0], [0], c="k", s=20)
+    for f, a in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
+        f(f"ρ{a} {unit}")
+    return ax
+
+
+def plot_relative_components(ts, relative, *, axes=None, scale=1.0, unit="[km]", time_scale=1.0, time_unit="[-]", label=None):
+    """ρx, ρy, ρz and ρ = |ρ⃗| against time for one deputy `(nt, 3)` (Fig. 4-8, 4-11)."""
+    plt = _plt()
+    if axes is None:
+        _, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
+    r = np.asarray(relative) * scale
+    t = np.asarray(ts) * time_scale
+    for ax, y, name in zip(axes, [r[:, 0], r[:, 1], r[:, 2], np.linalg.norm(r, axis=1)], ["ρx", "ρy", "ρz", "ρ"]):
+        ax.plot(t, y, lw=0.9, label=label)
+        ax.set_ylabel(f"{name} {unit}")
+    axes[-1].set_xlabel(f"t {time_unit}")
+    return axes
+
+
+def plot_pair_distances(ts, distances, pairs, *, ax=None, scale=1.0, unit="[km]", time_scale=1.0, time_unit="[-]"):
+    """Distances between deputies over time (Fig. 4-14, 4-22, 4-48); deputies numbered from 1."""
+    ax = _ax(ax)
+    t = np.asarray(ts) * time_scale
+    for d, (i, j) in zip(np.asarray(distances) * scale, pairs):
+        ax.plot(t, d, lw=0.9, label=f"{i + 1}–{j + 1}")
+    ax.set_xlabel(f"t {time_unit}")
+    ax.set_ylabel(f"distance {unit}")
+    ax.legend(fontsize=7, ncol=2)
+    return ax
+
+
+def plot_formation_planes(relative, *, ax=None, n_planes=12, scale=1.0, unit="[km]"):
+    """The polygon of the deputies at `n_planes` times, green (start) to blue (end) as in
+    Fig. 4-15, 4-24, 4-45; `relative` `(n ≥ 3, nt, 3)`, deputies in polygon order."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    ax = _ax(ax, projection="3d")
+    rel = np.asarray(relative) * scale
+    idx = np.linspace(0, rel.shape[1] - 1, n_planes).astype(int)
+    for k, i in enumerate(idx):
+        c = (0.0, 0.6 * (1 - k / max(n_planes - 1, 1)) + 0.2, 0.3 + 0.7 * k / max(n_planes - 1, 1))
+        bold = k in (0, n_planes - 1)
+        ax.add_collection3d(Poly3DCollection([rel[:, i, :]], facecolor=c, alpha=0.5 if bold else 0.15, edgecolor=c, linewidths=2.0 if bold else 0.5))
+    lim = np.max(np.abs(rel)) * 1.05
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_zlim(-lim, lim)
+    for f, a in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
+        f(f"ρ{a} {unit}")
+    return ax
+
+
+def plot_scan_heatmap(scan, statistic="sigma_req", *, ax=None, scale=1.0, unit="[km]", mark_best=True):
+    """An α×β scan statistic as a heat map (degrees), the best α per β marked (Tables 4.8, 4.15)."""
+    plt = _plt()
+    ax = _ax(ax)
+    a, b = np.degrees(np.asarray(scan.alphas)), np.degrees(np.asarray(scan.betas))
+    z = np.asarray(getattr(scan, statistic)) * scale
+    im = ax.pcolormesh(a, b, z, shading="nearest", cmap="viridis")
+    plt.colorbar(im, ax=ax, label=f"{statistic} {unit}")
+    if mark_best:
+        ax.plot(np.degrees(np.asarray(scan.best_alpha(statistic))), b, "r.", ms=6, label="best α per β")
+        ax.legend(fontsize=7, loc="upper right")
+    ax.set_xlabel("elevation α [deg]")
+    ax.set_ylabel("azimuth β [deg]")
+    return ax

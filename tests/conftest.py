@@ -18,3 +18,16 @@ HALO_PERIOD_APPROX = 3.06
 @pytest.fixture
 def mu():
     return MU
+
+
+def pytest_collection_modifyitems(config, items):
+    # With pytest-xdist's `--dist loadgroup` (pyproject addopts): the tests of one file
+    # stay on one worker, so module fixtures and JAX compilations are not repeated;
+    # each notebook is its own group, so the slow notebooks spread over the workers.
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            name = item.path.stem
+            callspec = getattr(item, "callspec", None)
+            if name == "test_notebooks" and callspec is not None:
+                name = f"notebook-{callspec.id}"
+            item.add_marker(pytest.mark.xdist_group(name))

@@ -182,7 +182,7 @@ def test_tables_4_8_and_4_15(point, chief_l1, chief_l2):
     assert abs(lo - (0.84 if point == "L1" else 0.82)) < 0.02 and abs(hi - 1.0) < 0.01, (lo, hi)
 
 
-def test_optimise_alpha_matches_the_fine_grid(chief_l1):
+def test_optimise_alpha_matches_the_fine_grid(chief_l1, chief_l2):
     # Issue acceptance: from α = 90° at β = 0, L-BFGS (optax) with gradients through
     # OPTICs reaches the optimum of the 1° grid (Table 4.9 case 1: α 100–112°) within
     # 0.5° (observed 0.003°) in a handful of steps.
@@ -201,6 +201,11 @@ def test_optimise_alpha_matches_the_fine_grid(chief_l1):
     a, h = np.radians(95.0), 1e-3
     j, g = jaxff.formation_gradient(chief_l1, RHO, a, 0.0, n_samples=n)
     np.testing.assert_allclose(float(g[0]), (f(a + h) - f(a - h)) / (2 * h), rtol=2e-3)
+    # L2 (Table 4.16 case 1, 4.4.2.1): the thesis finds α = 110–112° and picks 110.5°. Its σ
+    # minimum is ours: 111.33° from 90° (the path crosses a concave stretch, where the
+    # safeguard restarts L-BFGS with a descent step).
+    opt2 = jaxff.optimise_alpha(chief_l2, RHO, np.radians(90.0), 0.0, statistic="sigma", n_samples=n)
+    assert 110.0 < np.degrees(opt2.alpha) < 112.0 and opt2.steps <= 12
 
 
 def test_optics_implicit_derivative_against_finite_differences(chief_l1):

@@ -61,7 +61,7 @@ def formation_objective(
         raise JaxffInputError(f"statistic must be one of {tuple(_INDEX)}; got {statistic!r}")
     return _objective(
         _as_chief(chief), jnp.asarray(rho, dtype=float), jnp.asarray(alpha, dtype=float), jnp.asarray(beta, dtype=float),
-        jnp.asarray(tol), jnp.asarray(max_iter), statistic, int(n_samples), rtol, atol,
+        jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(_INDEX[statistic]), int(n_samples), rtol, atol,
     )
 
 
@@ -73,7 +73,7 @@ def _objective(chief, rho, alpha, beta, tol, max_iter, statistic, n_samples, rto
     yd = _trajectory(chief, jnp.concatenate([chief.state0[:3] + offset, v]), ts, rtol, atol, forward=True)
     yc = _trajectory(chief, chief.state0, ts, rtol, atol, forward=True)
     r = jnp.linalg.norm(yd[:, :3] - yc[:, :3], axis=-1)
-    return _stats(r, rho)[_INDEX[statistic]] / rho
+    return jnp.stack(_stats(r, rho)[:3])[statistic] / rho  # statistic: an index array (no recompile)
 
 
 @eqx.filter_jit
@@ -103,7 +103,7 @@ def formation_gradient(
     if statistic not in _INDEX:
         raise JaxffInputError(f"statistic must be one of {tuple(_INDEX)}; got {statistic!r}")
     angles = jnp.stack([jnp.asarray(alpha, dtype=float), jnp.asarray(beta, dtype=float)])
-    return _value_and_grad(_as_chief(chief), jnp.asarray(rho, dtype=float), angles, jnp.asarray(tol), jnp.asarray(max_iter), statistic, int(n_samples), rtol, atol)
+    return _value_and_grad(_as_chief(chief), jnp.asarray(rho, dtype=float), angles, jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(_INDEX[statistic]), int(n_samples), rtol, atol)
 
 
 class AlphaOptimisation(eqx.Module):
@@ -142,7 +142,9 @@ def optimise_alpha(
     Each step evaluates J and dJ/dα together (`jax.jacfwd` through OPTICs by implicit
     differentiation); the optax L-BFGS direction is capped at `max_step` (a trust
     region: far from the minimum J is not quadratic); the first step is a unit
-    gradient step capped the same way.
+    gradient step capped the same way. Where J is concave (negative secant curvature)
+    the L-BFGS direction would climb: the memory is reset and a capped steepest-descent
+    step taken instead, so the iteration only stops at a minimum.
 
     **Arguments:** `chief`; `rho` (nondimensional); `alpha0`, `beta` radians (the
     thesis's scans start from 90°); `statistic` as `formation_objective`; `max_steps`;
@@ -167,6 +169,11 @@ def optimise_alpha(
             break
         updates, state = solver.update(g, state, params)
         step = float(jnp.clip(updates, -max_step, max_step))
+        if step * float(g) >= 0 and float(g) != 0:
+            # Not a descent direction: the secant pair had negative curvature (J concave
+            # there). Restart L-BFGS with a capped steepest-descent step.
+            state = solver.init(params)
+            step = -float(np.sign(g)) * float(max_step)
         if abs(step) < xtol:
             converged = True
             break
