@@ -57,12 +57,17 @@ def formation_objective(
 
     **Returns:** a scalar array.
     """
+    chief, rho, solve = _prepare(chief, rho, statistic, n_samples, tol, max_iter, rtol, atol)
+    return _objective(chief, rho, jnp.asarray(alpha, dtype=float), jnp.asarray(beta, dtype=float), *solve)
+
+
+def _prepare(chief, rho, statistic, n_samples, tol, max_iter, rtol, atol):
+    # Shared by formation_objective and formation_gradient: checks, and the solver
+    # settings as arrays (changing them, or the statistic, reuses the compilation).
     if statistic not in _INDEX:
         raise JaxffInputError(f"statistic must be one of {tuple(_INDEX)}; got {statistic!r}")
-    return _objective(
-        _as_chief(chief), jnp.asarray(rho, dtype=float), jnp.asarray(alpha, dtype=float), jnp.asarray(beta, dtype=float),
-        jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(_INDEX[statistic]), int(n_samples), rtol, atol,
-    )
+    solve = (jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(_INDEX[statistic]), int(n_samples), rtol, atol)
+    return _as_chief(chief), jnp.asarray(rho, dtype=float), solve
 
 
 @eqx.filter_jit
@@ -79,7 +84,11 @@ def _objective(chief, rho, alpha, beta, tol, max_iter, statistic, n_samples, rto
 @eqx.filter_jit
 def _value_and_grad(chief, rho, angles, tol, max_iter, statistic, n_samples, rtol, atol):
     f = lambda ab: _objective(chief, rho, ab[0], ab[1], tol, max_iter, statistic, n_samples, rtol, atol)  # noqa: E731
-    g, val = jax.jacfwd(lambda ab: (f(ab), f(ab)), has_aux=True)(angles)
+    def value_twice(ab):
+        y = f(ab)  # one traced solve: the primal is also the aux output
+        return y, y
+
+    g, val = jax.jacfwd(value_twice, has_aux=True)(angles)
     return val, g
 
 
@@ -100,10 +109,9 @@ def formation_gradient(
 
     **Returns:** `(J, grad)` with `grad` of shape `(2,)`.
     """
-    if statistic not in _INDEX:
-        raise JaxffInputError(f"statistic must be one of {tuple(_INDEX)}; got {statistic!r}")
+    chief, rho, solve = _prepare(chief, rho, statistic, n_samples, tol, max_iter, rtol, atol)
     angles = jnp.stack([jnp.asarray(alpha, dtype=float), jnp.asarray(beta, dtype=float)])
-    return _value_and_grad(_as_chief(chief), jnp.asarray(rho, dtype=float), angles, jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(_INDEX[statistic]), int(n_samples), rtol, atol)
+    return _value_and_grad(chief, rho, angles, *solve)
 
 
 class AlphaOptimisation(eqx.Module):

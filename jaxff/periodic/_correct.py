@@ -112,7 +112,11 @@ def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4):
     weight = jnp.ones_like(u0) if weight is None else jnp.asarray(weight, dtype=float)
 
     def value_and_jac(u):
-        jac, f = jax.jacfwd(lambda v: (residual(v), residual(v)), has_aux=True)(u)
+        def twice(v):
+            r = residual(v)  # one traced solve: the primal is also the aux output
+            return r, r
+
+        jac, f = jax.jacfwd(twice, has_aux=True)(u)
         return f, jac
 
     def norm(f):
