@@ -111,3 +111,4 @@ from ._systems import SUN_EARTH_THESIS as SUN_EARTH_THESIS
 
 from . import ephemeris as ephemeris  # noqa: E402  (jaxff.ephemeris.julian_date, DE421, …)
 from . import perturbations as perturbations  # noqa: E402
+from . import leo as leo  # noqa: E402  (jaxff.leo.ChiefOrbit, jaxff.leo.optics, …)

@@ -1,0 +1,316 @@
+"""Chief and relative dynamics around the Earth (thesis ch 6, App D, E).
+
+Three models of the deputy's motion relative to the chief, from most to least exact:
+
+- `"nonlinear"` (the reference): chief and deputy both integrated in ECI with two-body
+  + full J2 gravity (`eci_rhs`); the deputy is carried as its ECI offset from the chief
+  (12 states, no cancellation of 7000-km positions) and rotated into the chief's LVLH
+  frame afterwards (`eci_to_lvlh`, with the frame rate from the chief's true
+  acceleration).
+- `"thesis"`: the thesis's relative EOM, eq. 6-9 with the frame terms of eq. A-62 to
+  A-65 and the linearised differential J2 acceleration of eq. A-66 (App E), driven by
+  the chief's mean-element (Keplerian + J2 secular rates) motion.
+- the Clohessy–Wiltshire closed form (`jaxff.leo.cw_propagate`).
+
+The chief's analytic propagator (App D) advances mean elements at the J2 secular rates
+(eq. A-55 to A-57, optionally Sun/Moon eq. A-58 to A-61) and solves Kepler's equation.
+Units: km, km/s, s, radians.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._errors import JaxffInputError, check_state, check_x64, is_concrete
+from .._propagate import propagate
+from ._elements import ChiefOrbit, eci_to_lvlh, elements_to_state, kepler_eccentric_anomaly, lvlh_to_eci
+
+__all__ = [
+    "j2_acceleration",
+    "eci_rhs",
+    "relative_eci_rhs",
+    "mean_element_rates",
+    "mean_elements",
+    "mean_state",
+    "j2_gradient_lvlh",
+    "thesis_relative_rhs",
+    "RelativeTrajectory",
+    "propagate_chief",
+    "propagate_relative",
+]
+
+
+def j2_acceleration(r: Float[Array, "3"], mu, r_earth, j2) -> Float[Array, "3"]:
+    """J2 part of the Earth's gravity in ECI (km/s²), thesis eq. A-68 (Vallado eq. 8-30):
+
+        a = −(3/2) J2 μ R²/r⁵ · (x(1 − 5z²/r²), y(1 − 5z²/r²), z(3 − 5z²/r²)).
+    """
+    r2 = jnp.dot(r, r)
+    k = -1.5 * j2 * mu * r_earth**2 / r2**2.5
+    s = 5.0 * r[2] ** 2 / r2
+    return k * r * jnp.stack([1.0 - s, 1.0 - s, 3.0 - s])
+
+
+def _gravity(r, mu, r_earth, j2):
+    return -mu * r / jnp.linalg.norm(r) ** 3 + j2_acceleration(r, mu, r_earth, j2)
+
+
+def eci_rhs(t, y: Float[Array, "6"], args) -> Float[Array, "6"]:
+    """Two-body + J2 vector field in ECI, f(t, y, args) with args = (μ, R, J2) (km, s).
+    J2 = 0 gives Kepler's problem (eq. 6-3)."""
+    del t
+    mu, r_earth, j2 = args
+    return jnp.concatenate([y[3:], _gravity(y[:3], mu, r_earth, j2)])
+
+
+def relative_eci_rhs(t, y: Float[Array, "12"], args) -> Float[Array, "12"]:
+    """Chief (6) and deputy-minus-chief offset (6) in ECI, args = (μ, R, J2): eq. 6-6,
+    δr̈ = g(r_c + δr) − g(r_c), with g the two-body + J2 gravity."""
+    del t
+    mu, r_earth, j2 = args
+    rc, dr = y[:3], y[6:9]
+    gc = _gravity(rc, mu, r_earth, j2)
+    return jnp.concatenate([y[3:6], gc, y[9:12], _gravity(rc + dr, mu, r_earth, j2) - gc])
+
+
+# ---------------------------------------------------------------------------------------
+# Mean elements (App D)
+
+
+def mean_element_rates(chief: ChiefOrbit, *, j2: bool = True, third_body: bool = False) -> Float[Array, "3"]:
+    """Secular rates (Ω̇, ω̇, Ṁ) in rad/s of the analytic propagator (App D).
+
+    J2 (eq. A-55 to A-57, Vallado eq. 9-41), with p = a(1 − e²), η = √(1 − e²):
+    Ω̇ = −(3/2) n J2 (R/p)² cos i, ω̇ = (3/4) n J2 (R/p)² (5 cos² i − 1),
+    Ṁ = n [1 + (3/4) J2 (R/p)² η (2 − 3 sin² i)] — the thesis's eq. A-57 prints the
+    first power of R/p (erratum E13). Sun and Moon (eq. A-58 to A-61, Wertz & Larson
+    1999 for near-circular orbits): Ω̇ = −(0.00154 + 0.00338) cos i / n_rev,
+    ω̇ = (0.00077 + 0.00169)(5 cos² i − 1)/n_rev in deg/day, n_rev in rev/day.
+    """
+    return _rates(chief.a, chief.e, chief.i, chief, j2, third_body)
+
+
+def _rates(a, e, i, earth, j2, third_body):
+    n = jnp.sqrt(earth.mu / a**3)
+    p = a * (1 - e**2)
+    eta = jnp.sqrt(1 - e**2)
+    ci, si = jnp.cos(i), jnp.sin(i)
+    k = earth.j2 * (earth.r_earth / p) ** 2 if j2 else 0.0
+    raan_dot = -1.5 * n * k * ci
+    argp_dot = 0.75 * n * k * (5 * ci**2 - 1)
+    m_dot = n * (1 + 0.75 * k * eta * (2 - 3 * si**2))
+    if third_body:
+        n_rev = n * 86400.0 / (2 * jnp.pi)
+        deg_day = jnp.pi / 180.0 / 86400.0
+        raan_dot = raan_dot - (0.00154 + 0.00338) * ci / n_rev * deg_day
+        argp_dot = argp_dot + (0.00077 + 0.00169) * (5 * ci**2 - 1) / n_rev * deg_day
+    return jnp.stack([raan_dot, argp_dot, m_dot])
+
+
+def mean_elements(chief: ChiefOrbit, t, *, j2: bool = True, third_body: bool = False, elements=None) -> Float[Array, "6"]:
+    """Mean elements at time t (s): Ω, ω, M advance at `mean_element_rates`; a, e, i fixed.
+
+    `elements` (a, e, i, Ω, ω, M) overrides the chief's own (e.g. a deputy's mean
+    elements, propagated with *its* rates in the chief's Earth model).
+    """
+    el = chief.elements if elements is None else jnp.asarray(elements, dtype=float)
+    rates = _rates(el[0], el[1], el[2], chief, j2, third_body)
+    return el.at[3:].add(rates * t)
+
+
+def mean_state(chief: ChiefOrbit, t, *, j2: bool = True, third_body: bool = False, elements=None) -> Float[Array, "6"]:
+    """ECI state of the analytic (mean-element) propagator at t (s): position from Kepler's
+    equation with the elements of `mean_elements`, velocity its exact time derivative
+    (Keplerian motion plus the secular rotation of the orbit)."""
+    t = jnp.asarray(t, dtype=float)
+
+    def pos(s):
+        return elements_to_state(mean_elements(chief, s, j2=j2, third_body=third_body, elements=elements), chief.mu)[:3]
+
+    r, v = jax.jvp(pos, (t,), (jnp.ones_like(t),))
+    return jnp.concatenate([r, v])
+
+
+# ---------------------------------------------------------------------------------------
+# The thesis's relative EOM (eq. 6-9, App E)
+
+
+def j2_gradient_lvlh(r_chief, inclination, arg_latitude, mu, r_earth, j2) -> Float[Array, "3 3"]:
+    """Linearised differential J2 acceleration matrix of thesis eq. A-66 (App E):
+    δa_J2 ≈ 6Γ M(i, θ) ρ with Γ = J2 μ R²/r⁵ (eq. A-67), in LVLH components.
+
+    Evaluated as printed except the (2,3)/(3,2) entries, which the thesis prints as
+    −¼ sin 2i sin θ; the gradient of eq. A-68 gives −¼ sin 2i cos θ (erratum E16,
+    checked against `jax.jacfwd` of `j2_acceleration` in tests/test_leo.py).
+    """
+    g = j2 * mu * r_earth**2 / r_chief**5
+    si, s2i = jnp.sin(inclination), jnp.sin(2 * inclination)
+    st, s2t, ct = jnp.sin(arg_latitude), jnp.sin(2 * arg_latitude), jnp.cos(arg_latitude)
+    m = jnp.array(
+        [
+            [1 - 3 * si**2 * st**2, si**2 * s2t, s2i * st],
+            [si**2 * s2t, si**2 * (1.75 * st**2 - 0.5) - 0.25, -0.25 * s2i * ct],
+            [s2i * st, -0.25 * s2i * ct, si**2 * (1.25 * st**2 + 0.5) - 0.75],
+        ]
+    )
+    return 6 * g * m
+
+
+def _chief_polar(chief, t, j2):
+    # r, θ (argument of latitude) and their rates of the mean-element chief; Ω̇ too.
+    el = mean_elements(chief, t, j2=j2)
+    a, e, i, _, w, m = el
+    rates = mean_element_rates(chief, j2=j2)
+    E = kepler_eccentric_anomaly(m, e)
+    nu = 2 * jnp.arctan2(jnp.sqrt(1 + e) * jnp.sin(E / 2), jnp.sqrt(1 - e) * jnp.cos(E / 2))
+    r = a * (1 - e * jnp.cos(E))
+    p = a * (1 - e**2)
+    # dν/dM = (a/r)² η; the chief's rates: Ṁ and ω̇ from the mean-element propagator.
+    eta = jnp.sqrt(1 - e**2)
+    nu_dot = rates[2] * (a / r) ** 2 * eta
+    r_dot = rates[2] * a * e * jnp.sin(E) / (1 - e * jnp.cos(E))
+    theta_dot = nu_dot + rates[1]
+    theta_ddot = -2 * r_dot * nu_dot / r
+    del p
+    return r, w + nu, theta_dot, theta_ddot, i, rates[0]
+
+
+def thesis_relative_rhs(t, y: Float[Array, "6"], args) -> Float[Array, "6"]:
+    """The thesis's LVLH relative EOM, f(t, y, args) with args = (chief, j2: bool).
+
+    Eq. A-62: ρ̈ = Cᵀ[−μ(r_c + ρ)/|r_c + ρ|³ + μ r_c/r_c³] − (2ω×ρ̇ + ω̇×ρ + ω×(ω×ρ))
+    + Acc_J2, with the chief on its mean-element orbit (App D), ω = (Ω̇ sin i sin θ, 0,
+    Ω̇ cos i + θ̇) (eq. A-63 to A-65; θ the argument of latitude) and Acc_J2 of eq. A-66
+    (`j2_gradient_lvlh`). With j2 = False it is eq. 6-9 exactly (Ω̇ = 0, no J2 term).
+    """
+    chief, j2 = args
+    rho, drho = y[:3], y[3:]
+    r, theta, theta_dot, theta_ddot, inc, raan_dot = _chief_polar(chief, t, j2)
+    w = jnp.stack([raan_dot * jnp.sin(inc) * jnp.sin(theta), 0.0 * theta, raan_dot * jnp.cos(inc) + theta_dot])
+    w_dot = jnp.stack([raan_dot * jnp.sin(inc) * jnp.cos(theta) * theta_dot, 0.0 * theta, theta_ddot])
+    rd = jnp.array([1.0, 0.0, 0.0]) * r + rho
+    grav = -chief.mu * rd / jnp.linalg.norm(rd) ** 3 + jnp.array([chief.mu / r**2, 0.0, 0.0])
+    acc = grav - (2 * jnp.cross(w, drho) + jnp.cross(w_dot, rho) + jnp.cross(w, jnp.cross(w, rho)))
+    if j2:
+        acc = acc + j2_gradient_lvlh(r, inc, theta, chief.mu, chief.r_earth, chief.j2) @ rho
+    return jnp.concatenate([drho, acc])
+
+
+# ---------------------------------------------------------------------------------------
+# Propagation
+
+
+class RelativeTrajectory(eqx.Module):
+    """A deputy's motion relative to the chief.
+
+    **Fields:** `ts` `(n,)` s; `states` `(n, 6)` LVLH relative states (km, km/s);
+    `chief` `(n, 6)` the chief's ECI states (km, km/s); `model` (static).
+    `rho` is the relative distance |ρ(t)| (km).
+    """
+
+    ts: Array
+    states: Array
+    chief: Array
+    model: str = eqx.field(static=True, default="nonlinear")
+
+    @property
+    def rho(self) -> Array:
+        return jnp.linalg.norm(self.states[:, :3], axis=-1)
+
+
+def _earth_args(chief, j2):
+    return (chief.mu, chief.r_earth, chief.j2 if j2 else jnp.zeros_like(chief.j2))
+
+
+def _chief_accel(chief_state, args):
+    return _gravity(chief_state[:3], *args)
+
+
+def _to_lvlh_many(chief_states, offsets, args):
+    def one(c, d):
+        return eci_to_lvlh(c, c + d, _chief_accel(c, args))
+
+    return jax.vmap(one)(chief_states, offsets)
+
+
+def initial_joint_state(chief: ChiefOrbit, relative_state, j2: bool):
+    """(chief ECI state, deputy − chief ECI offset) at t = 0 from an LVLH relative state."""
+    args = _earth_args(chief, j2)
+    c0 = chief.state()
+    d0 = lvlh_to_eci(c0, relative_state, _chief_accel(c0, args)) - c0
+    return jnp.concatenate([c0, d0]), args
+
+
+def _times(chief, n_orbits, ts, per_orbit=100):
+    if ts is None:
+        return jnp.linspace(0.0, n_orbits * chief.period, int(round(per_orbit * n_orbits)) + 1)
+    return jnp.asarray(ts, dtype=float)
+
+
+def propagate_chief(chief: ChiefOrbit, ts, *, j2: bool = True, numerical: bool = True, rtol=1e-12, atol=1e-12) -> Float[Array, "n 6"]:
+    """The chief's ECI states at times `ts` (s): numerical two-body + J2 (`eci_rhs`,
+    osculating elements at t = 0) or, with `numerical=False`, the analytic mean-element
+    propagator (`mean_state`)."""
+    check_x64()
+    ts = jnp.asarray(ts, dtype=float)
+    if not numerical:
+        return jax.vmap(lambda t: mean_state(chief, t, j2=j2))(ts)
+    traj = propagate(eci_rhs, chief.state(), ts[0], ts[-1], _earth_args(chief, j2), ts=ts, rtol=rtol, atol=atol)
+    return traj.ys
+
+
+_MODELS = ("nonlinear", "thesis")
+
+
+def propagate_relative(
+    chief: ChiefOrbit,
+    rel_state0: Float[Array, "6"],
+    n_orbits: float,
+    *,
+    j2: bool = True,
+    ts: Float[Array, " n"] | None = None,
+    model: str = "nonlinear",
+    rtol: float = 1e-12,
+    atol: float = 1e-13,
+    max_steps: int | None = None,
+) -> RelativeTrajectory:
+    """Propagate a deputy's LVLH relative state for `n_orbits` chief periods.
+
+    **Arguments:**
+
+    - `chief`: a `ChiefOrbit` (its elements are osculating at t = 0 for the numerical
+      model, mean for the thesis model).
+    - `rel_state0`: `(6,)` LVLH relative state (km, km/s) at t = 0.
+    - `n_orbits`: duration in Keplerian chief periods (`chief.period`).
+    - `j2`: include the J2 perturbation.
+    - `ts`: sample times (s); default 100 per orbit.
+    - `model`: `"nonlinear"` (two absolute ECI propagations differenced and rotated to
+      LVLH — the reference) or `"thesis"` (eq. 6-9 / A-62 + the linearised J2 of A-66).
+    - `rtol`, `atol`: Dopri8 tolerances (atol in km, km/s on the relative offset).
+
+    **Returns:** a `RelativeTrajectory`.
+    """
+    check_x64()
+    check_state(rel_state0, 6, "rel_state0")
+    if model not in _MODELS:
+        raise JaxffInputError(f"unknown model {model!r}; choose one of {_MODELS}")
+    if is_concrete(n_orbits) and not (np.isfinite(n_orbits) and float(n_orbits) > 0):
+        raise JaxffInputError(f"n_orbits must be a finite number > 0; got {n_orbits!r}")
+    ts = _times(chief, n_orbits, ts)
+    rel_state0 = jnp.asarray(rel_state0, dtype=float)
+    if model == "thesis":
+        traj = propagate(
+            thesis_relative_rhs, rel_state0, ts[0], ts[-1], (chief, bool(j2)), ts=ts, rtol=rtol, atol=atol,
+            max_steps=max_steps,
+        )
+        chief_states = jax.vmap(lambda t: mean_state(chief, t, j2=j2))(ts)
+        return RelativeTrajectory(ts=ts, states=traj.ys, chief=chief_states, model=model)
+    y0, args = initial_joint_state(chief, rel_state0, j2)
+    traj = propagate(relative_eci_rhs, y0, ts[0], ts[-1], args, ts=ts, rtol=rtol, atol=atol, max_steps=max_steps)
+    states = _to_lvlh_many(traj.ys[:, :6], traj.ys[:, 6:], args)
+    return RelativeTrajectory(ts=ts, states=states, chief=traj.ys[:, :6], model=model)
+
