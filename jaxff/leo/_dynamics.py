@@ -180,16 +180,21 @@ def _chief_polar(chief, t, j2):
 
 
 def thesis_relative_rhs(t, y: Float[Array, "6"], args) -> Float[Array, "6"]:
-    """The thesis's LVLH relative EOM, f(t, y, args) with args = (chief, j2: bool).
+    """The thesis's LVLH relative EOM, f(t, y, args) with args = (chief, j2: bool[, secular: bool]).
 
     Eq. A-62: ρ̈ = Cᵀ[−μ(r_c + ρ)/|r_c + ρ|³ + μ r_c/r_c³] − (2ω×ρ̇ + ω̇×ρ + ω×(ω×ρ))
     + Acc_J2, with the chief on its mean-element orbit (App D), ω = (Ω̇ sin i sin θ, 0,
     Ω̇ cos i + θ̇) (eq. A-63 to A-65; θ the argument of latitude) and Acc_J2 of eq. A-66
     (`j2_gradient_lvlh`). With j2 = False it is eq. 6-9 exactly (Ω̇ = 0, no J2 term).
+
+    `secular=False` (model "linear_j2" of `propagate_relative`) keeps the chief Keplerian
+    (θ̇ = h/r², Ω̇ = 0) and adds only eq. A-66: the thesis's reading with the secular
+    chief (default) is linearly unstable over tens of orbits (docs/leo.md).
     """
-    chief, j2 = args
+    chief, j2 = args[:2]
+    secular = args[2] if len(args) > 2 else True
     rho, drho = y[:3], y[3:]
-    r, theta, theta_dot, theta_ddot, inc, raan_dot = _chief_polar(chief, t, j2)
+    r, theta, theta_dot, theta_ddot, inc, raan_dot = _chief_polar(chief, t, j2 and secular)
     w = jnp.stack([raan_dot * jnp.sin(inc) * jnp.sin(theta), 0.0 * theta, raan_dot * jnp.cos(inc) + theta_dot])
     w_dot = jnp.stack([raan_dot * jnp.sin(inc) * jnp.cos(theta) * theta_dot, 0.0 * theta, theta_ddot])
     rd = jnp.array([1.0, 0.0, 0.0]) * r + rho
@@ -263,7 +268,7 @@ def propagate_chief(chief: ChiefOrbit, ts, *, j2: bool = True, numerical: bool =
     return traj.ys
 
 
-_MODELS = ("nonlinear", "thesis")
+_MODELS = ("nonlinear", "thesis", "linear_j2")
 
 
 def propagate_relative(
@@ -289,7 +294,9 @@ def propagate_relative(
     - `j2`: include the J2 perturbation.
     - `ts`: sample times (s); default 100 per orbit.
     - `model`: `"nonlinear"` (two absolute ECI propagations differenced and rotated to
-      LVLH — the reference) or `"thesis"` (eq. 6-9 / A-62 + the linearised J2 of A-66).
+      LVLH — the reference), `"thesis"` (eq. 6-9 / A-62 with the mean-element chief +
+      the linearised J2 of A-66), or `"linear_j2"` (eq. 6-9 with a Keplerian chief +
+      A-66; bounded where "thesis" is not).
     - `rtol`, `atol`: Dopri8 tolerances (atol in km, km/s on the relative offset).
 
     **Returns:** a `RelativeTrajectory`.
@@ -302,9 +309,9 @@ def propagate_relative(
         raise JaxffInputError(f"n_orbits must be a finite number > 0; got {n_orbits!r}")
     ts = _times(chief, n_orbits, ts)
     rel_state0 = jnp.asarray(rel_state0, dtype=float)
-    if model == "thesis":
+    if model in ("thesis", "linear_j2"):
         traj = propagate(
-            thesis_relative_rhs, rel_state0, ts[0], ts[-1], (chief, bool(j2)), ts=ts, rtol=rtol, atol=atol,
+            thesis_relative_rhs, rel_state0, ts[0], ts[-1], (chief, bool(j2), model == "thesis"), ts=ts, rtol=rtol, atol=atol,
             max_steps=max_steps,
         )
         chief_states = jax.vmap(lambda t: mean_state(chief, t, j2=j2))(ts)
