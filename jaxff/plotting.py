@@ -270,3 +270,55 @@ def plot_scan_heatmap(scan, statistic="sigma_req", *, ax=None, scale=1.0, unit="
     ax.set_xlabel("elevation α [deg]")
     ax.set_ylabel("azimuth β [deg]")
     return ax
+
+
+def plot_leo_rho(runs, *, ax=None, period=None, rho_req=1.0, title=None):
+    """Relative distance ρ(t) [km] of LEO deputies against chief orbits (Fig. 8-1, 8-9, 8-24).
+
+    `runs`: `(label, RelativeTrajectory)` pairs (or `KeepingResult`); `period` (s) scales the
+    time axis to orbits (default: seconds); `rho_req` draws the required distance.
+    """
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(8, 3.5))
+    scale, unit = (1.0, "t [s]") if period is None else (1.0 / float(period), "chief orbits")
+    for label, tr in runs:
+        ax.plot(np.asarray(tr.ts) * scale, np.asarray(tr.rho), lw=1, label=label)
+    if rho_req is not None:
+        ax.axhline(rho_req, color="k", lw=0.5, ls=":")
+    ax.set_xlabel(unit)
+    ax.set_ylabel("ρ [km]")
+    if title:
+        ax.set_title(title)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def plot_leo_projections(runs, *, fig=None, title=None):
+    """LVLH projections x–y, y–z, x–z and the 3-D relative orbit [km] (Fig. 8-2, 8-10):
+    x radial, y along-track, z cross-track. `runs`: `(label, RelativeTrajectory)` pairs."""
+    plt = _plt()
+    if fig is None:
+        fig = plt.figure(figsize=(10, 8))
+    for k, (i, j, a, b) in enumerate([(0, 1, "x", "y"), (1, 2, "y", "z"), (0, 2, "x", "z")]):
+        ax = fig.add_subplot(2, 2, k + 1)
+        for label, tr in runs:
+            s = np.asarray(tr.states)
+            ax.plot(s[:, i], s[:, j], lw=0.6, label=label)
+        ax.set_xlabel(f"{a} [km]")
+        ax.set_ylabel(f"{b} [km]")
+        ax.set_aspect("equal", "datalim")
+        ax.grid(alpha=0.3)
+    ax = fig.add_subplot(2, 2, 4, projection="3d")
+    for label, tr in runs:
+        s = np.asarray(tr.states)
+        ax.plot(s[:, 0], s[:, 1], s[:, 2], lw=0.6, label=label)
+    ax.set_xlabel("x [km]")
+    ax.set_ylabel("y [km]")
+    ax.set_zlabel("z [km]")
+    ax.legend()
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -228,6 +228,13 @@ def test_pco_tables_8_2_to_8_4(phase):
     else:
         np.testing.assert_allclose(dx, 3.33 * math.cos(math.radians(phase)), rtol=0.03)
         np.testing.assert_allclose(dvy, -1.5 * N * dx, rtol=0.05)
+    # With that offset as δa = −(16/3) J2 (R/a) sin 2i ρ cos α (one coefficient fitted to
+    # x0 at 60°), all six components of the three tables agree to the 0.1 m and
+    # 1e-4 m/s (measured ≤ 0.073 m, ≤ 4.2e-5 m/s): ẏ0 at 60° and 30° is a prediction.
+    da = -(16 / 3) * float(CHIEF.j2 * CHIEF.r_earth / CHIEF.a) * math.sin(2 * float(CHIEF.i)) * math.cos(math.radians(phase))
+    s_fit = np.asarray(leo.pco_initial_conditions(CHIEF, 1.0, math.radians(phase), delta_a=da)) * 1e3
+    np.testing.assert_allclose(s_fit[:3], pos_t, atol=0.1)
+    np.testing.assert_allclose(s_fit[3:], vel_t, atol=1e-4)
 
 
 def test_pco_table_8_5_phase_0_mirror_sense():
@@ -380,3 +387,14 @@ def test_design_functions_reject_bad_input():
         leo.energy_matching(CHIEF, jnp.zeros(6), "w")
     with pytest.raises(JaxffInputError, match="n_orbits"):
         leo.propagate_relative(CHIEF, jnp.zeros(6).at[0].set(0.1), -1)
+
+
+def test_optics_batch_equals_one_at_a_time():
+    pos = jnp.array([[-0.5, 0.0, 1.0], [0.0, 0.8660254, 0.4330127], [0.25, 1.0, 0.5]])
+    batch = leo.optics(CHIEF, pos)
+    assert batch.state0.shape == (3, 6) and batch.singular_values.shape == (3, 3)
+    for k in range(3):
+        one = leo.optics(CHIEF, pos[k])
+        # vmap changes XLA's fusion, not the algorithm: 1e-12 m/s agreement (measured ~1e-16 km/s).
+        np.testing.assert_allclose(batch.state0[k], one.state0, atol=1e-15)
+        assert int(batch.iterations[k]) == int(one.iterations)

@@ -30,7 +30,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp
 import numpy as np
 import matplotlib.pyplot as plt
-from jaxff import leo
+from jaxff import leo, plotting
 
 FAST = os.environ.get("JAXFF_FAST", "0") == "1"
 SPO = 20 if FAST else 60                       # samples per orbit
@@ -45,26 +45,10 @@ def fly(s0, orbits, j2=True, model="nonlinear"):
     return leo.propagate_relative(chief, s0, orbits, j2=j2, ts=ts, model=model)
 
 def rho_plot(ax, runs, title):
-    for label, tr in runs:
-        ax.plot(np.asarray(tr.ts) / T, np.asarray(tr.rho), label=label, lw=1)
-    ax.axhline(1.0, color="k", lw=0.5, ls=":")
-    ax.set_xlabel("chief orbits"); ax.set_ylabel("ρ [km]"); ax.set_title(title); ax.legend(); ax.grid(alpha=0.3)
+    plotting.plot_leo_rho(runs, ax=ax, period=T, title=title)
 
 def projections(runs, title):
-    fig = plt.figure(figsize=(10, 8))
-    pairs = [(0, 1, "x", "y"), (1, 2, "y", "z"), (0, 2, "x", "z")]
-    for k, (i, j, a, b) in enumerate(pairs):
-        ax = fig.add_subplot(2, 2, k + 1)
-        for label, tr in runs:
-            s = np.asarray(tr.states)
-            ax.plot(s[:, i], s[:, j], lw=0.6, label=label)
-        ax.set_xlabel(f"{a} [km]"); ax.set_ylabel(f"{b} [km]"); ax.set_aspect("equal", "datalim"); ax.grid(alpha=0.3)
-    ax = fig.add_subplot(2, 2, 4, projection="3d")
-    for label, tr in runs:
-        s = np.asarray(tr.states)
-        ax.plot(s[:, 0], s[:, 1], s[:, 2], lw=0.6, label=label)
-    ax.set_xlabel("x [km]"); ax.set_ylabel("y [km]"); ax.set_zlabel("z [km]"); ax.legend()
-    fig.suptitle(title); fig.tight_layout(); plt.show()
+    plotting.plot_leo_projections(runs, title=title); plt.show()
 
 def drift(tr):
     r = np.asarray(tr.rho)
@@ -130,24 +114,29 @@ code("""CASES = {
              yz=[0.2165054, 0.8660254, 0.4330127], xz=[0.0, 0.8660254, 0.4330127]),
     0: dict(thesis_pco=[0.0, 1000.0, 0.0, 0.52832, 0.0, 1.0551], yz=[0.25, 1.0, 0.5], xz=[0.0, 1.0, 0.5]),
 }
+def thesis_da(phase):   # erratum E17: the δa that Tables 8.3/8.4 contain (empirical fit)
+    return -(16 / 3) * float(chief.j2 * chief.r_earth / chief.a) * math.sin(2 * float(chief.i)) * math.cos(math.radians(phase))
+
 designs = {}
 for phase, c in CASES.items():
     pco = leo.pco_initial_conditions(chief, 1.0, math.radians(phase))
+    pco_fit = leo.pco_initial_conditions(chief, 1.0, math.radians(phase), delta_a=thesis_da(phase))
     pure = leo.optics(chief, pco[:3], velocity_guess=jnp.zeros(3))
     yz = leo.optics(chief, jnp.array(c["yz"]))
     xzp = jnp.array(c["xz"])
     xz = leo.optics(chief, xzp, velocity_guess=leo.cw_velocity_guess(chief, xzp, "xz"))
     designs[phase] = dict(pco=pco, pure=pure.state0, yz=yz.state0, xz=xz.state0)
-    print(f"Table 8.{ {60: 3, 30: 4, 0: 5}[phase] } (phase {phase}°)  thesis PCO   jaxff PCO   jaxff pure   jaxff OPTICs-YZ   jaxff OPTICs-XZ")
+    print(f"Table 8.{ {60: 3, 30: 4, 0: 5}[phase] } (phase {phase}°)  thesis PCO   jaxff PCO  PCO δa(E17)   jaxff pure   jaxff OPTICs-YZ   jaxff OPTICs-XZ")
     for k, name in enumerate(rows):
-        print(f"  {name:10} {c['thesis_pco'][k]:>12.6g} {float(pco[k]) * M:>11.6g} {float(pure.state0[k]) * M:>12.6g} "
+        print(f"  {name:10} {c['thesis_pco'][k]:>12.6g} {float(pco[k]) * M:>11.6g} {float(pco_fit[k]) * M:>12.6g} {float(pure.state0[k]) * M:>12.6g} "
               f"{float(yz.state0[k]) * M:>16.6g} {float(xz.state0[k]) * M:>16.6g}")
     print(f"  OPTICs residuals [m]: pure {float(pure.residual) * M:.2e}, YZ {float(yz.residual) * M:.2e}, XZ {float(xz.residual) * M:.2e}")""")
 
 md("""Compared with the thesis's PCO columns: y₀ and z₀ agree to ≤ 0.07 m, ẋ₀ and ż₀ to ≤ 2e-5 m/s at every phase, and at 90° x₀ and
 ẏ₀ agree too. At 60° and 30°, x₀ and ẏ₀ differ by an offset that is exactly a semi-major-axis difference of the thesis's
-deputy (δa ≈ −3.33 cos α m, with ẏ₀ shifted by −(3/2) n δa) that eq. 7-16 to 7-21 do not contain; Table 8.5's PCO column
-is the mirror in-plane sense (docs/errata.md E17).""")
+deputy (δa ≈ −3.33 cos α m, with ẏ₀ shifted by −(3/2) n δa) that eq. 7-16 to 7-21 do not contain. With the empirical
+δa = −(16/3) J2 (R/a) sin 2i ρ cos α (column "PCO δa(E17)") every component agrees to ≤ 0.073 m and ≤ 4.2e-5 m/s.
+Table 8.5's PCO column is the mirror in-plane sense, and does not carry that δa (docs/errata.md E17).""")
 
 code("""for phase in (60, 30, 0):
     d = designs[phase]

@@ -135,17 +135,20 @@ def _check_rho(rho, name="rho"):
             raise JaxffInputError(f"{name} must be finite and > 0 (km); got {rho!r}")
 
 
-def pco_elements(chief: ChiefOrbit, rho: ArrayLike, phase: ArrayLike) -> Float[Array, "6"]:
+def pco_elements(chief: ChiefOrbit, rho: ArrayLike, phase: ArrayLike, *, delta_a: ArrayLike = 0.0) -> Float[Array, "6"]:
     """Deputy mean elements of the projected circular orbit (PCO) of radius ρ (km) and
     phase α (rad), thesis eq. 7-16 to 7-21 (Alfriend et al. 2010 §5.7) for a
     near-circular chief:
 
         δi = (ρ/a) cos α,  δΩ = −ρ sin α / (a sin i),
         (e cos ω, e sin ω)_d = (e cos ω, e sin ω)_c + (ρ/2a)(sin α, cos α),
-        λ_d = λ_c − δΩ cos i  (λ = ω + M),  a_d = a_c.
+        λ_d = λ_c − δΩ cos i  (λ = ω + M),  a_d = a_c + δa.
 
     Linearised, the relative orbit is x = −(ρ/2) sin(u+α), y = −ρ cos(u+α),
     z = ρ sin(u+α) (u the chief's argument of latitude): the sense of Tables 8.2 to 8.4.
+    `delta_a` (km, default 0 as in 7.1) adds a semi-major-axis offset, e.g. a J2 drift
+    compensation; the thesis's Tables 8.3 and 8.4 need δa = −(16/3) J2 (R/a) sin 2i ρ cos α
+    (erratum E17, an empirical fit).
     """
     _check_rho(rho)
     rho, al = jnp.asarray(rho, dtype=float), jnp.asarray(phase, dtype=float)
@@ -157,10 +160,12 @@ def pco_elements(chief: ChiefOrbit, rho: ArrayLike, phase: ArrayLike) -> Float[A
     e_d = jnp.hypot(q1, q2)
     w_d = jnp.arctan2(q2, q1)
     lam_d = w + m - draan * jnp.cos(i)
-    return jnp.stack([a, e_d, i + di, raan + draan, w_d, lam_d - w_d])
+    return jnp.stack([a + jnp.asarray(delta_a, dtype=float), e_d, i + di, raan + draan, w_d, lam_d - w_d])
 
 
-def pco_initial_conditions(chief: ChiefOrbit, rho: ArrayLike, phase: ArrayLike, *, j2: bool = True) -> Float[Array, "6"]:
+def pco_initial_conditions(
+    chief: ChiefOrbit, rho: ArrayLike, phase: ArrayLike, *, j2: bool = True, delta_a: ArrayLike = 0.0
+) -> Float[Array, "6"]:
     """PCO relative LVLH state (km, km/s) at t = 0 for radius ρ (km), phase α (rad).
 
     The deputy elements of `pco_elements`, both orbits on the mean-element propagator
@@ -168,7 +173,7 @@ def pco_initial_conditions(chief: ChiefOrbit, rho: ArrayLike, phase: ArrayLike, 
     Table 8.2 (α = 90°): (−500.07, −0.02, 999.96) m, ẏ₀ = 1.0567 m/s.
     """
     check_x64()
-    return relative_state_from_elements(chief, pco_elements(chief, rho, phase), 0.0, j2=j2)
+    return relative_state_from_elements(chief, pco_elements(chief, rho, phase, delta_a=delta_a), 0.0, j2=j2)
 
 
 def grom_elements(chief: ChiefOrbit, along_track: ArrayLike, cross_track: ArrayLike, psi: ArrayLike) -> Float[Array, "6"]:
@@ -341,7 +346,7 @@ class LEODesign(eqx.Module):
     @property
     def condition(self) -> Array:
         """σ₁/σ₃ of Φ_rv(T) (∞ when singular, as in CW)."""
-        return self.singular_values[0] / self.singular_values[-1]
+        return self.singular_values[..., 0] / self.singular_values[..., -1]
 
 
 def _return_map(chief, position, model, j2, rtol, atol):
@@ -361,7 +366,6 @@ def _return_map(chief, position, model, j2, rtol, atol):
     return f
 
 
-@eqx.filter_jit
 def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol, atol):
     residual = _return_map(chief, position, model, j2, rtol, atol)
 
@@ -400,6 +404,13 @@ def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol,
     return v, k, jnp.linalg.norm(f), ctrl, s, rank, converged
 
 
+@eqx.filter_jit
+def _optics_batch(chief, positions, v0s, tol, max_iter, rcond, *, model, j2, rtol, atol):
+    return jax.vmap(
+        lambda p, v: _optics_solve(chief, p, v, tol, max_iter, rcond, model=model, j2=j2, rtol=rtol, atol=atol)
+    )(positions, v0s)
+
+
 def optics(
     chief: ChiefOrbit,
     position: Float[Array, "3"],
@@ -420,7 +431,8 @@ def optics(
     **Arguments:**
 
     - `chief`: the `ChiefOrbit`; one period is `chief.period` (Keplerian, 2π/n).
-    - `position`: `(3,)` LVLH relative position (km). The thesis's variants are
+    - `position`: `(3,)` or `(..., 3)` LVLH relative positions (km), solved as one `vmap`
+      batch. The thesis's variants are
       positions: "pure" (the PCO position for the phase), "circular YZ forced" and
       "circular XZ forced" (Tables 8.2 to 8.5 list them), each started from
       `cw_velocity_guess(chief, position, "yz" | "xz")`.
@@ -441,22 +453,29 @@ def optics(
     if model not in ("nonlinear", "thesis"):
         raise JaxffInputError(f"unknown model {model!r}; choose 'nonlinear' or 'thesis'")
     position = jnp.asarray(position, dtype=float)
-    if is_concrete(position) and not np.any(np.asarray(position) != 0):
+    if is_concrete(position) and np.any(np.all(np.asarray(position) == 0, axis=-1)):
         raise JaxffInputError("position must not be the chief itself (rho = 0)")
-    v0 = cw_velocity_guess(chief, position, "yz") if velocity_guess is None else jnp.asarray(velocity_guess, dtype=float)
-    check_state(v0, 3, "velocity_guess")
-    v, k, res, ctrl, s, rank, conv = _optics_solve(
-        chief, position, v0, jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(rcond),
+    batch = position.shape[:-1]
+    flat = position.reshape(-1, 3)
+    if velocity_guess is None:
+        v0 = jax.vmap(lambda p: cw_velocity_guess(chief, p, "yz"))(flat)
+    else:
+        check_state(velocity_guess, 3, "velocity_guess")
+        v0 = jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
+    v, k, res, ctrl, s, rank, conv = _optics_batch(
+        chief, flat, v0, jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(rcond),
         model=model, j2=bool(j2), rtol=rtol, atol=atol,
     )
+    shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
     design = LEODesign(
-        state0=jnp.concatenate([position, v]), converged=conv, iterations=k, residual=res,
-        controllable_residual=ctrl, singular_values=s, rank=rank,
+        state0=shape(jnp.concatenate([flat, v], axis=-1)), converged=shape(conv), iterations=shape(k),
+        residual=shape(res), controllable_residual=shape(ctrl), singular_values=shape(s), rank=shape(rank),
     )
+    conv, ctrl, k, res, s = (jnp.max(a) if i != 0 else jnp.all(a) for i, a in enumerate((conv, ctrl, k, res, s)))
     if throw and is_concrete(conv) and not bool(conv):
         raise ConvergenceError(
-            f"leo.optics did not converge: controllable return error {float(ctrl):.3e} km > tol {tol:.1e} "
-            f"after {int(k)} of {max_iter} iterations (total |rho(T) - rho0| = {float(res):.3e} km, "
-            f"singular values of Phi_rv {np.asarray(s)})"
+            f"leo.optics did not converge: worst controllable return error {float(ctrl):.3e} km > tol {tol:.1e} "
+            f"after up to {int(k)} of {max_iter} iterations (total |rho(T) - rho0| = {float(res):.3e} km, "
+            f"largest singular value of Phi_rv {float(s):.4g} s)"
         )
     return design
