@@ -115,18 +115,47 @@ def plot_integrals(ts, integrals, *, axes=None, period=2 * np.pi):
     return axes
 
 
-def plot_orbit_3d(ys, *, ax=None, system=None, label=None, mark_points=None, mu=None):
-    """3-D synodic trajectory `ys` `(n, 6)`; in km if a `CR3BP` `system` is given."""
+def _mark_bodies(ax, system, mu, mark_points, mark_earth, scale):
+    mu = system.mu if (mu is None and system is not None) else mu
+    if mu is None:
+        return
+    if mark_points:
+        from ._libration import libration_points
+
+        L = np.asarray(libration_points(mu))[[p - 1 for p in mark_points]] * scale
+        ax.scatter(L[:, 0], L[:, 1], L[:, 2], c="r", marker="+", s=60, label="L" + ",L".join(str(p) for p in mark_points))
+    if mark_earth:
+        ax.scatter([(1 - mu) * scale], [0.0], [0.0], c="tab:blue", marker="o", s=40, label="Earth")
+
+
+def plot_orbit_3d(ys, *, ax=None, system=None, label=None, mark_points=None, mu=None, mark_earth=False):
+    """3-D synodic trajectory `ys` `(n, 6)`; in km if a `CR3BP` `system` is given.
+    `mark_points` (e.g. `(1,)`) marks libration points and `mark_earth` the secondary at
+    x = 1 − μ (μ from `system` or `mu`)."""
     ax = _ax(ax, projection="3d")
     ys = np.asarray(ys)
     scale = 1.0 if system is None else system.length_km
     unit = "[-]" if system is None else "[km]"
     ax.plot(ys[:, 0] * scale, ys[:, 1] * scale, ys[:, 2] * scale, lw=0.8, label=label)
-    if mark_points and mu is not None:
-        from ._libration import libration_points
+    _mark_bodies(ax, system, mu, mark_points, mark_earth, scale)
+    ax.set_xlabel(f"x {unit}")
+    ax.set_ylabel(f"y {unit}")
+    ax.set_zlabel(f"z {unit}")
+    return ax
 
-        L = np.asarray(libration_points(mu))[[p - 1 for p in mark_points]] * scale
-        ax.scatter(L[:, 0], L[:, 1], L[:, 2], c="r", marker="+")
+
+def plot_family_3d(trajectories, *, ax=None, system=None, mark_points=None, mark_earth=False, cmap="viridis", every=1):
+    """A family of orbits `(m, n, 6)` in 3-D, coloured by member (thesis Fig. 3-8, 3-11);
+    km with a `CR3BP` `system`; libration points / Earth marked as in `plot_orbit_3d`."""
+    plt = _plt()
+    ax = _ax(ax, projection="3d")
+    trajectories = np.asarray(trajectories)[::every]
+    scale = 1.0 if system is None else system.length_km
+    unit = "[-]" if system is None else "[km]"
+    colors = plt.get_cmap(cmap)(np.linspace(0, 1, len(trajectories)))
+    for ys, c in zip(trajectories, colors):
+        ax.plot(ys[:, 0] * scale, ys[:, 1] * scale, ys[:, 2] * scale, lw=0.6, color=c)
+    _mark_bodies(ax, system, None, mark_points, mark_earth, scale)
     ax.set_xlabel(f"x {unit}")
     ax.set_ylabel(f"y {unit}")
     ax.set_zlabel(f"z {unit}")

@@ -114,21 +114,21 @@ def _check_chief(a, e, i, raan, argp, mean_anomaly, mu, r_earth, j2):
         if v.dtype in (np.float32, np.float16):
             raise JaxffInputError(f"ChiefOrbit {name} was given as {v.dtype}; jaxff works in float64.")
         if not np.all(np.isfinite(v)):
-            raise JaxffInputError(f"ChiefOrbit {name} must be finite; got {v!r}.")
+            raise JaxffInputError(f"ChiefOrbit {name} must be finite; got {v.tolist()!r}.")
     if np.any(mu <= 0):
-        raise JaxffInputError(f"mu must be > 0 (km^3/s^2); got {mu!r}.")
+        raise JaxffInputError(f"mu must be > 0 (km^3/s^2); got {mu.tolist()!r}.")
     if np.any(e < 0) or np.any(e >= 1):
-        raise JaxffInputError(f"eccentricity must satisfy 0 <= e < 1 (closed orbits only); got e={e!r}.")
+        raise JaxffInputError(f"eccentricity must satisfy 0 <= e < 1 (closed orbits only); got e={e.tolist()!r}.")
     if np.any(a <= 0):
-        raise JaxffInputError(f"semi-major axis must be > 0 km; got a={a!r}.")
+        raise JaxffInputError(f"semi-major axis must be > 0 km; got a={a.tolist()!r}.")
     if np.any(a * (1 - e) <= r_earth):
         raise JaxffInputError(
-            f"periapsis radius a(1-e) = {np.asarray(a * (1 - e))!r} km is inside the Earth "
+            f"periapsis radius a(1-e) = {np.asarray(a * (1 - e)).tolist()!r} km is inside the Earth "
             f"(R = {float(r_earth)} km): a is in km, not in Earth radii or metres."
         )
     if np.any(i < 0) or np.any(i > np.pi):
         raise JaxffInputError(
-            f"inclination i={i!r} is outside [0, pi] rad: angles are radians "
+            f"inclination i={i.tolist()!r} is outside [0, pi] rad: angles are radians "
             "(use ChiefOrbit.from_degrees or np.radians)."
         )
 
