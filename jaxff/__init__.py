@@ -10,6 +10,9 @@ before using it (every solver raises a clear error otherwise).
 
 __version__ = "0.1.0"
 
+from . import ephemeris as ephemeris  # noqa: E402  (jaxff.ephemeris.julian_date, DE421, …)
+from . import leo as leo  # noqa: E402  (jaxff.leo.ChiefOrbit, jaxff.leo.optics, …)
+from . import perturbations as perturbations  # noqa: E402
 from ._cr3bp import cr3bp_inertial_rhs as cr3bp_inertial_rhs
 from ._cr3bp import cr3bp_jacobian as cr3bp_jacobian
 from ._cr3bp import cr3bp_rhs as cr3bp_rhs
@@ -27,7 +30,9 @@ from ._frames import rotation_z as rotation_z
 from ._frames import synodic_to_inertial as synodic_to_inertial
 from ._libration import ROUTH_MU as ROUTH_MU
 from ._libration import LibrationStability as LibrationStability
-from ._libration import collinear_eigenvalues_closed_form as collinear_eigenvalues_closed_form
+from ._libration import (
+    collinear_eigenvalues_closed_form as collinear_eigenvalues_closed_form,
+)
 from ._libration import collinear_gamma as collinear_gamma
 from ._libration import collinear_quintic_coefficients as collinear_quintic_coefficients
 from ._libration import libration_eigenvalues as libration_eigenvalues
@@ -44,6 +49,10 @@ from ._nbody import sun_bary_satellite_case as sun_bary_satellite_case
 from ._nbody import three_body_rhs as three_body_rhs
 from ._nbody import three_body_rotating_rhs as three_body_rotating_rhs
 from ._nbody import to_center_of_mass_frame as to_center_of_mass_frame
+from ._persist import FORMAT_VERSION as FORMAT_VERSION
+from ._persist import load as load
+from ._persist import load_metadata as load_metadata
+from ._persist import save as save
 from ._propagate import RK4 as RK4
 from ._propagate import Trajectory as Trajectory
 from ._propagate import flow as flow
@@ -51,6 +60,18 @@ from ._propagate import flow_stm as flow_stm
 from ._propagate import flow_stm_variational as flow_stm_variational
 from ._propagate import propagate as propagate
 from ._propagate import variational_rhs as variational_rhs
+from ._sections import Crossing as Crossing
+from ._sections import SectionCrossings as SectionCrossings
+from ._sections import first_crossing as first_crossing
+from ._sections import poincare_map as poincare_map
+from ._sections import section_crossings as section_crossings
+from ._status import Status as Status
+from ._symmetry import mirror_state as mirror_state
+from ._symmetry import symmetric_pair as symmetric_pair
+from ._systems import CR3BP as CR3BP
+from ._systems import EARTH_MOON as EARTH_MOON
+from ._systems import G_THESIS as G_THESIS
+from ._systems import SUN_EARTH_THESIS as SUN_EARTH_THESIS
 from .formation import AlphaOptimisation as AlphaOptimisation
 from .formation import Chief as Chief
 from .formation import Formation as Formation
@@ -97,18 +118,3 @@ from .periodic import richardson_halo as richardson_halo
 from .periodic import richardson_lyapunov as richardson_lyapunov
 from .periodic import richardson_orbit as richardson_orbit
 from .periodic import stability_indices as stability_indices
-from ._sections import Crossing as Crossing
-from ._sections import SectionCrossings as SectionCrossings
-from ._sections import first_crossing as first_crossing
-from ._sections import poincare_map as poincare_map
-from ._sections import section_crossings as section_crossings
-from ._symmetry import mirror_state as mirror_state
-from ._symmetry import symmetric_pair as symmetric_pair
-from ._systems import CR3BP as CR3BP
-from ._systems import EARTH_MOON as EARTH_MOON
-from ._systems import G_THESIS as G_THESIS
-from ._systems import SUN_EARTH_THESIS as SUN_EARTH_THESIS
-
-from . import ephemeris as ephemeris  # noqa: E402  (jaxff.ephemeris.julian_date, DE421, …)
-from . import perturbations as perturbations  # noqa: E402
-from . import leo as leo  # noqa: E402  (jaxff.leo.ChiefOrbit, jaxff.leo.optics, …)

@@ -161,7 +161,7 @@ def _chief(opts, log):
     import jax.numpy as jnp
 
     import jaxff
-    from jaxff.perturbations import DisturbedModel, SRP, disturbed_rhs
+    from jaxff.perturbations import SRP, DisturbedModel, disturbed_rhs
 
     sysm = jaxff.SUN_EARTH_THESIS
     point = _point(opts)

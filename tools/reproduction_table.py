@@ -130,18 +130,11 @@ def _same(old, new):
 
 
 def main(argv):
-    text = render(rows())
-    if "--check" in argv:
-        if not OUT.exists() or not _same(OUT.read_text(), text):
-            sys.stderr.write("docs/reproduction.md is stale: run python tools/reproduction_table.py\n")
-            import difflib
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+    from _generated import write_or_check
 
-            sys.stderr.writelines(difflib.unified_diff(OUT.read_text().splitlines(True) if OUT.exists() else [], text.splitlines(True)))
-            return 1
-        return 0
-    OUT.write_text(text)
-    print(f"wrote {OUT}")
-    return 0
+    text = render(rows())
+    return write_or_check(OUT, text, argv, same=_same)
 
 
 if __name__ == "__main__":

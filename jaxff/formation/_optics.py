@@ -24,6 +24,7 @@ from jaxtyping import Array, ArrayLike, Float
 from .._cr3bp import cr3bp_rhs
 from .._errors import ConvergenceError, JaxffInputError, check_state, check_x64, is_concrete
 from .._propagate import flow
+from .._status import solver_status
 from ..periodic._correct import _newton
 
 __all__ = ["Chief", "FormationDesign", "formation_offset", "optics"]
@@ -85,6 +86,11 @@ class FormationDesign(eqx.Module):
     converged: Array
     iterations: Array
     residual: Array
+
+    @property
+    def status(self) -> Array:
+        """`jaxff.Status` codes (as data), shaped like `converged`."""
+        return solver_status(self.converged, self.residual)
 
 
 def _return_residual(chief, offset, v, rtol, atol):

@@ -31,6 +31,7 @@ from jax.sharding import Mesh, PartitionSpec
 from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
+from .._persist import atomic_savez
 from ._metrics import N_SAMPLES, _as_chief, _batch_stats, _samples
 from ._optics import Chief, _solve_one, formation_offset
 
@@ -83,13 +84,21 @@ class FormationScan(eqx.Module):
         h = a[i + 1] - a[i]
         return float(a[i] + 0.5 * h * (y0 - y2) / (y0 - 2 * y1 + y2))
 
-    def save(self, path) -> None:
-        np.savez(path, **{k: np.asarray(getattr(self, k)) for k in self.__dataclass_fields__})
+    def save(self, path, **metadata) -> None:
+        """`jaxff.save(self, path, **metadata)`: exact `.npz` with a version header."""
+        from .._persist import save
+
+        save(self, path, **metadata)
 
     @classmethod
     def load(cls, path) -> "FormationScan":
-        with np.load(path) as d:
-            return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+        """`jaxff.load(path)`, checked to be a `FormationScan`."""
+        from .._persist import load
+
+        obj = load(path)
+        if not isinstance(obj, cls):
+            raise JaxffInputError(f"{path} holds a {type(obj).__name__}, not a FormationScan")
+        return obj
 
 
 def _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol):
@@ -115,9 +124,7 @@ def _mesh(devices):
 
 
 def _save_atomic(path, **arrays):
-    tmp = f"{path}.tmp.npz"
-    np.savez(tmp, **arrays)
-    os.replace(tmp, path)
+    atomic_savez(path, **arrays)
 
 
 def formation_scan(
@@ -172,7 +179,9 @@ def formation_scan(
         key_path = os.path.join(checkpoint, "grid.npy")
         if os.path.exists(key_path) and not np.array_equal(np.load(key_path), key):
             raise JaxffInputError(f"checkpoint folder {checkpoint} holds a different scan; use an empty folder")
-        np.save(key_path, key)
+        tmp = f"{key_path}.tmp-{os.getpid()}.npy"
+        np.save(tmp, key)
+        os.replace(tmp, key_path)  # atomic, like the chunks
     outs = []
     t_start = time.time()
     args = (jnp.asarray(rho, dtype=float), ts, jnp.asarray(tol), jnp.asarray(max_iter))

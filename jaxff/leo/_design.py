@@ -25,6 +25,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import ConvergenceError, JaxffInputError, check_state, check_x64, is_concrete
 from .._propagate import flow
+from .._status import solver_status
 from ._dynamics import (
     _earth_args,
     _to_lvlh_many,
@@ -342,6 +343,14 @@ class LEODesign(eqx.Module):
     controllable_residual: Array
     singular_values: Array
     rank: Array
+
+    @property
+    def status(self) -> Array:
+        """`jaxff.Status` codes (as data). The rank deficiency the minimum-norm step handles
+        is not an error; with `rcond=0` a condition above 1e12 reports ILL_CONDITIONED."""
+        s = self.singular_values
+        solved = jnp.take_along_axis(s, jnp.clip(self.rank - 1, 0, 2)[..., None].astype(int), axis=-1)[..., 0]
+        return solver_status(self.converged, self.residual, s[..., 0] / solved)
 
     @property
     def condition(self) -> Array:

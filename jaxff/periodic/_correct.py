@@ -28,6 +28,7 @@ from .._errors import (
 )
 from .._propagate import flow
 from .._sections import _first_crossing
+from .._status import Status, solver_status
 
 __all__ = [
     "PeriodicOrbit",
@@ -59,6 +60,11 @@ class PeriodicOrbit(eqx.Module):
     - `iterations`: Newton iterations taken.
     - `residual`: max-norm of (ẋ, ż, y) at τ, nondimensional.
     - `method`: a label of the correction used (static).
+    - `condition`: 2-norm condition number of the last Newton Jacobian (None where the
+      solver does not report it).
+
+    `status` gives the `jaxff.Status` code (as data): converged, max iterations,
+    non-finite, or ill-conditioned (condition > 1e12).
     """
 
     state0: Float[Array, "6"]
@@ -68,6 +74,11 @@ class PeriodicOrbit(eqx.Module):
     iterations: Array
     residual: Array
     method: str = eqx.field(static=True, default="")
+    condition: Array = None
+
+    @property
+    def status(self) -> Array:
+        return solver_status(self.converged, self.residual, self.condition)
 
 
 def _symmetric_residual(field, base, kind, rtol, atol):
@@ -86,8 +97,8 @@ def _symmetric_residual(field, base, kind, rtol, atol):
 def _correct(field, base, tau, *, kind, tol, max_iter, rtol, atol):
     free = jnp.array(_KINDS[kind][0])
     u0 = jnp.concatenate([base[free], tau[None]])
-    u, k, res = _newton(_symmetric_residual(field, base, kind, rtol, atol), u0, tol, max_iter)
-    return base.at[free].set(u[:-1]), u[-1], k, res
+    u, k, res, cnd = _newton(_symmetric_residual(field, base, kind, rtol, atol), u0, tol, max_iter, with_condition=True)
+    return base.at[free].set(u[:-1]), u[-1], k, res, cnd
 
 
 def _step(jac, f, weight):
@@ -101,7 +112,7 @@ def _step(jac, f, weight):
     return -jnp.linalg.lstsq(jac, f)[0]  # over-determined: Gauss–Newton
 
 
-def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4):
+def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4, with_condition=False):
     """Newton's method in a `lax.while_loop`, with Jacobians from `jax.jacfwd`.
 
     One forward-mode solve per trial point yields both the residual (the primal)
@@ -148,7 +159,9 @@ def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4):
         return un, fn, jn, k + 1
 
     f0, jac0 = value_and_jac(u0)
-    u, f, _, k = jax.lax.while_loop(cond, body, (u0, f0, jac0, jnp.asarray(0)))
+    u, f, jac, k = jax.lax.while_loop(cond, body, (u0, f0, jac0, jnp.asarray(0)))
+    if with_condition:  # 2-norm condition number of the last Jacobian (ill-conditioning report)
+        return u, k, norm(f), jnp.linalg.cond(jac)
     return u, k, norm(f)
 
 
@@ -162,7 +175,7 @@ def _dyn(value, dtype=float):
 def _raise_if_failed(orbit, throw, tol, max_iter, name, what):
     if throw and is_concrete(orbit.converged) and not bool(orbit.converged):
         raise ConvergenceError(
-            f"{name} did not converge: residual {what} = {float(orbit.residual):.3e} > tol = "
+            f"{name} did not converge ({Status(int(orbit.status)).name}): residual {what} = {float(orbit.residual):.3e} > tol = "
             f"{tol:.1e} after {int(orbit.iterations)} of {max_iter} iterations "
             f"(state0 = {np.asarray(orbit.state0)}, T = {float(orbit.period):.6f})."
         )
@@ -223,7 +236,7 @@ def correct_halo(
     mu_arr = jnp.asarray(mu, dtype=float)
     tau0 = jnp.asarray(half_period_guess, dtype=float)
     field = (cr3bp_rhs, mu_arr) if vector_field is None else (vector_field, args)
-    state0, tau, k, res = _correct(
+    state0, tau, k, res, cnd = _correct(
         field, base, tau0, kind=f"halo-{fix}", tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
     )
     orbit = PeriodicOrbit(
@@ -234,6 +247,7 @@ def correct_halo(
         iterations=k,
         residual=res,
         method=f"half-period symmetric correction, {fix} fixed (thesis 3.2.2 method 1)",
+        condition=cnd,
     )
     _raise_if_failed(orbit, throw, tol, max_iter, "correct_halo", "max|(xdot, zdot, y)(T/2)|")
     return orbit
@@ -264,13 +278,13 @@ def correct_lyapunov(
     check_finite_scalar(half_period_guess, "half_period_guess")
     base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 2, 3, 5])].set(0.0)
     mu_arr = jnp.asarray(mu, dtype=float)
-    state0, tau, k, res = _correct(
+    state0, tau, k, res, cnd = _correct(
         (cr3bp_rhs, mu_arr), base, jnp.asarray(half_period_guess, dtype=float), kind="lyapunov-x", tol=_dyn(tol),
         max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol,
     )
     orbit = PeriodicOrbit(
         state0=state0, period=2.0 * tau, mu=mu_arr, converged=res <= tol, iterations=k, residual=res,
-        method="planar Lyapunov half-period correction, x fixed",
+        method="planar Lyapunov half-period correction, x fixed", condition=cnd,
     )
     _raise_if_failed(orbit, throw, tol, max_iter, "correct_lyapunov", "max|(xdot, y)(T/2)|")
     return orbit

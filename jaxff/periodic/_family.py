@@ -26,6 +26,7 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import JaxffInputError, check_mu, check_x64, is_concrete
 from .._propagate import _sampled, flow_stm
+from .._status import solver_status
 from ._correct import _KINDS, PeriodicOrbit, _dyn, _newton, _symmetric_residual, correct_halo
 from ._richardson import _coefficients, _point_index, _state_and_period
 from ._stability import _pair
@@ -58,6 +59,11 @@ class OrbitFamily(eqx.Module):
 
     def __len__(self) -> int:
         return int(self.state0.shape[0])
+
+    @property
+    def status(self) -> Array:
+        """`jaxff.Status` code of every member (as data)."""
+        return solver_status(self.converged, self.residual)
 
     def __getitem__(self, i) -> PeriodicOrbit:
         return PeriodicOrbit(

@@ -26,10 +26,11 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._cr3bp import cr3bp_rhs
-from .._errors import JaxffInputError
+from .._errors import JaxffInputError, is_concrete
 from .._systems import CR3BP, SUN_EARTH_THESIS
 from ..ephemeris._mean_elements import MeanElementEphemeris
 from ..ephemeris._synodic import synodic_axes
@@ -82,8 +83,9 @@ class DisturbedModel(eqx.Module):
         if planet_form not in _FORMS:
             raise JaxffInputError(f"planet_form must be one of {_FORMS}; got {planet_form!r}")
         self.system = system
-        self.epoch_jd = jnp.asarray(epoch_jd, dtype=float)
         self.ephemeris = MeanElementEphemeris() if ephemeris is None else ephemeris
+        _check_epoch(epoch_jd, self.ephemeris)
+        self.epoch_jd = jnp.asarray(epoch_jd, dtype=float)
         self.srp = srp
         self.planets = tuple(planets)
         self.planet_form = planet_form
@@ -102,6 +104,22 @@ class DisturbedModel(eqx.Module):
         axes = synodic_axes(self.ephemeris, jd)
         r = jnp.stack([self.ephemeris.heliocentric(p, jd) for p in self.planets])
         return (r @ axes.T) / self.system.length_km
+
+
+#: Table A.1's polynomials are fitted for 1950–2050 (the thesis's Ref. [88]); 1900–2100 is accepted.
+MEAN_ELEMENTS_JD_SPAN = (2415020.5, 2488069.5)
+
+
+def _check_epoch(epoch_jd, ephemeris):
+    if not is_concrete(epoch_jd):
+        return
+    from ..ephemeris._de421 import DE421, JD_MAX, JD_MIN
+
+    jd = np.asarray(epoch_jd, dtype=float)
+    lo, hi, what = (JD_MIN, JD_MAX, "DE421 (1900-01-01 to 2050-12-31)") if isinstance(ephemeris, DE421) else (
+        *MEAN_ELEMENTS_JD_SPAN, "the thesis's mean elements (Table A.1, fitted 1950-2050; accepted 1900-2100)")
+    if not np.all(np.isfinite(jd)) or np.any(jd < lo) or np.any(jd > hi):
+        raise JaxffInputError(f"epoch JD {jd.tolist()!r} is outside the span of {what}: JD {lo} to {hi}")
 
 
 def _gm_unit(system):
