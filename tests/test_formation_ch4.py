@@ -180,6 +180,18 @@ def test_tables_4_8_and_4_15(point, chief_l1, chief_l2):
     i = int(np.argmin(scan.sigma[0]))
     lo, hi = float(scan.rho_min[0, i]) * KM, float(scan.rho_max[0, i]) * KM
     assert abs(lo - (0.84 if point == "L1" else 0.82)) < 0.02 and abs(hi - 1.0) < 0.01, (lo, hi)
+    # The linearised scan (the chief's STM sampled once): same argmins everywhere, and every
+    # statistic within 5e-4 ρ (0.5 m for 1 km; the neglected second-order terms are
+    # ~ρ²·|∂²Φ|, measured ≤ 0.25 m), OPTICs velocities within 1e-4 relative.
+    lin = jaxff.formation_scan(chief, RHO, GRID, GRID, chunk=64, n_samples=500, progress=False, method="linear")
+    for stat in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max"):
+        np.testing.assert_allclose(getattr(lin, stat), getattr(scan, stat), rtol=0, atol=5e-4 * RHO, err_msg=stat)
+    for stat in table:
+        row9 = np.degrees(lin.best_alpha(stat))[:9], np.degrees(scan.best_alpha(stat))[:9]
+        np.testing.assert_array_equal(*row9)  # β = 90° is the exact tie discussed above
+    dv_lin = np.asarray(lin.state0[..., 3:] - chief.state0[3:])
+    dv_nl = np.asarray(scan.state0[..., 3:] - chief.state0[3:])
+    assert np.max(np.abs(dv_lin - dv_nl)) < 1e-4 * np.max(np.abs(dv_nl))
 
 
 def test_optimise_alpha_matches_the_fine_grid(chief_l1, chief_l2):

@@ -127,7 +127,7 @@ def test_scan_killed_with_sigkill_loses_no_finished_chunk(tmp_path):
     import sys
     import time
 
-    ckpt, out_a, out_b = tmp_path / "ckpt", tmp_path / "a.npz", tmp_path / "b.npz"
+    ckpt, out_a = tmp_path / "ckpt", tmp_path / "a.npz"
     proc = subprocess.Popen([sys.executable, "-c", _SCAN, str(ckpt), str(out_a)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None:
@@ -144,8 +144,10 @@ def test_scan_killed_with_sigkill_loses_no_finished_chunk(tmp_path):
             assert d["sigma"].shape == (1,)
     r = subprocess.run([sys.executable, "-c", _SCAN, str(ckpt), str(out_a)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
-    r = subprocess.run([sys.executable, "-c", _SCAN, str(tmp_path / "fresh"), str(out_b)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
-    a, b = jaxff.load(out_a), jaxff.load(out_b)
+    # The uninterrupted reference, computed in this process by the same code.
+    o = jaxff.correct_halo(jaxff.SUN_EARTH_THESIS.mu, jnp.array([0.991841763696132, 0, -0.001871684394736, 0, -0.011750780966904, 0]), 1.53, fix="x")
+    b = jaxff.formation_scan(jaxff.Chief.from_orbit(o), 1.0 / 1.496e8, jnp.radians(jnp.arange(0.0, 181.0, 20.0)),
+                             jnp.radians(jnp.arange(0.0, 181.0, 45.0)), chunk=1, n_samples=200, progress=False)
+    a = jaxff.load(out_a)
     for k in ("sigma", "sigma_req", "max_dev", "state0"):
         assert np.asarray(getattr(a, k)).tobytes() == np.asarray(getattr(b, k)).tobytes(), k

@@ -97,7 +97,7 @@ def test_determinism_bit_identical_across_runs():
     a = jax.jit(lambda s: jaxff.flow(jaxff.cr3bp_rhs, s, 0.0, 1.0, MU))(HALO.state0)
     b = jax.jit(lambda s: jaxff.flow(jaxff.cr3bp_rhs, s, 0.0, 1.0, MU))(HALO.state0)
     assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
-    runs = [subprocess.run([sys.executable, "-c", _DETERMINISM], capture_output=True, text=True, timeout=300) for _ in range(2)]
-    assert runs[0].returncode == 0, runs[0].stderr[-2000:]
-    assert runs[0].stdout == runs[1].stdout  # two processes, same bits
-    assert runs[0].stdout.split()[0] == np.asarray(HALO.state0).tobytes().hex()  # and the same as this one
+    run = subprocess.run([sys.executable, "-c", _DETERMINISM], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    # Another process (fresh JIT compilation) gives the same bits as this one.
+    assert run.stdout.split() == [np.asarray(HALO.state0).tobytes().hex(), float(HALO.period).hex()]

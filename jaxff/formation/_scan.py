@@ -32,7 +32,8 @@ from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
 from .._persist import atomic_savez
-from ._metrics import N_SAMPLES, _as_chief, _batch_stats, _samples
+from .._propagate import _sampled, variational_rhs
+from ._metrics import N_SAMPLES, _as_chief, _batch_stats, _samples, _stats
 from ._optics import Chief, _solve_one, formation_offset
 
 __all__ = ["FormationScan", "formation_scan"]
@@ -118,6 +119,27 @@ def _scan_chunk(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol, mesh
     return core(chief, offsets, v0, rho_req, ts, tol, max_iter)
 
 
+@eqx.filter_jit
+def _chief_stm_samples(chief, ts, rtol, atol):
+    # Φ(t, t₀) along the chief at the sample times, from the 42 variational equations.
+    y0 = jnp.concatenate([chief.state0, jnp.eye(6).ravel()])
+    sol = _sampled(variational_rhs, y0, ts[0], ts[-1], (chief.vector_field, chief.args), ts, rtol=rtol, atol=atol)
+    return sol.ys[:, 6:].reshape(-1, 6, 6)
+
+
+@jax.jit
+def _linear_chunk(phis, chief_state, offsets, rho_req):
+    # Linearised OPTICs about the chief: Φ_rr δr + Φ_rv δv = δr at T, then δX(t) = Φ(t) δX₀.
+    phi_t = phis[-1]
+    rr, rv = phi_t[:3, :3], phi_t[:3, 3:]
+    dv = jnp.linalg.solve(rv, ((jnp.eye(3) - rr) @ offsets.T)).T
+    dx = jnp.concatenate([offsets, dv], axis=-1)
+    res = jnp.max(jnp.abs(dx @ phi_t[:3].T - offsets), axis=-1)  # the linear map's own return error
+    rel = jnp.einsum("tij,mj->mti", phis[:, :3, :], dx)
+    states = chief_state[None] + dx
+    return (states, res) + _stats(jnp.linalg.norm(rel, axis=-1), rho_req)
+
+
 def _mesh(devices):
     devices = jax.local_devices() if devices is None else list(devices)
     return None if len(devices) < 2 else Mesh(np.array(devices), ("devices",))
@@ -142,6 +164,7 @@ def formation_scan(
     max_iter: int = 30,
     rtol: float = 1e-13,
     atol: float = 1e-13,
+    method: str = "newton",
 ) -> FormationScan:
     """α×β scan: OPTICs for a deputy at every (α, β), then its ρ(t) statistics.
 
@@ -156,6 +179,12 @@ def formation_scan(
     - `checkpoint`: folder for finished chunks; a rerun with the same grid skips them.
     - `devices`: JAX devices to shard over (default all local devices).
     - `tol`, `max_iter`, `rtol`, `atol`: as `optics` and `formation_metrics`.
+    - `method`: `"newton"` (default: OPTICs by Newton and a nonlinear ρ(t) for every
+      deputy) or `"linear"`: OPTICs and ρ(t) linearised about the chief, from its state
+      transition matrix sampled once (δv solves Φ_rr δr + Φ_rv δv = δr at T; δX(t) =
+      Φ(t) δX₀). Error ∝ ρ: for ρ = 1 km at L1, σ within 6e-5 relative (9 mm) and every
+      Table 4.8 argmin equal (docs/formation.md); ~50× faster. `residual` is then the
+      linear map's own return error.
 
     **Returns:** a `FormationScan` with arrays shaped `(len(betas), len(alphas))`.
     """
@@ -166,6 +195,8 @@ def formation_scan(
         raise JaxffInputError(f"rho must be > 0; got {rho!r}")
     if int(chunk) < 1:
         raise JaxffInputError(f"chunk must be >= 1; got {chunk!r}")
+    if method not in ("newton", "linear"):
+        raise JaxffInputError(f"method must be 'newton' or 'linear'; got {method!r}")
     mesh = _mesh(devices)
     n_dev = 1 if mesh is None else mesh.devices.size
     chunk = -(-int(chunk) // n_dev) * n_dev
@@ -175,7 +206,7 @@ def formation_scan(
     ts = _samples(chief, int(n_samples))
     if checkpoint is not None:
         os.makedirs(checkpoint, exist_ok=True)
-        key = np.concatenate([offsets.ravel(), np.asarray(chief.state0), [float(chief.period), float(n_samples), chunk]])
+        key = np.concatenate([offsets.ravel(), np.asarray(chief.state0), [float(chief.period), float(n_samples), chunk, float(method == "linear")]])
         key_path = os.path.join(checkpoint, "grid.npy")
         if os.path.exists(key_path) and not np.array_equal(np.load(key_path), key):
             raise JaxffInputError(f"checkpoint folder {checkpoint} holds a different scan; use an empty folder")
@@ -185,6 +216,7 @@ def formation_scan(
     outs = []
     t_start = time.time()
     args = (jnp.asarray(rho, dtype=float), ts, jnp.asarray(tol), jnp.asarray(max_iter))
+    phis = _chief_stm_samples(chief, ts, rtol, atol) if method == "linear" else None
     for i in range(0, n, chunk):
         path = None if checkpoint is None else os.path.join(checkpoint, f"chunk_{i // chunk:06d}.npz")
         m = min(chunk, n - i)
@@ -195,8 +227,11 @@ def formation_scan(
             off = offsets[i : i + chunk]
             if m < chunk:
                 off = np.concatenate([off, np.repeat(off[-1:], chunk - m, axis=0)])
-            v0 = np.broadcast_to(np.asarray(chief.state0[3:]), off.shape)
-            res = _scan_chunk(chief, jnp.asarray(off), jnp.asarray(v0), *args, rtol, atol, mesh)
+            if phis is not None:
+                res = _linear_chunk(phis, chief.state0, jnp.asarray(off), args[0])
+            else:
+                v0 = np.broadcast_to(np.asarray(chief.state0[3:]), off.shape)
+                res = _scan_chunk(chief, jnp.asarray(off), jnp.asarray(v0), *args, rtol, atol, mesh)
             res = [np.asarray(a)[:m] for a in res]
             outs.append(res)
             if path is not None:

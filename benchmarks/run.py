@@ -1,0 +1,347 @@
+"""jaxff side by side with scipy and heyoka, same run, same machine (issue 7).
+
+    pip install -e ".[bench]"
+    python benchmarks/run.py                 # all default cases, a table on stdout
+    python benchmarks/run.py --json out.json --cases halo,optics,scan19
+
+Each case: the median of repeated warm runs (JIT compiled beforehand; the first call's
+time, i.e. the compile, is reported separately), the ratio against each peer measured in
+this run, and each implementation's residual, so that the comparison is at equal accuracy.
+Peers: scipy `solve_ivp` DOP853 with the 42 variational equations; heyoka.py Taylor
+integration with `var_ode_sys` (tolerance 1e-15, its default), one Python-driven Newton
+loop as for scipy. The thesis's published times (Appendix I, Matlab 2012a) are quoted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxff  # noqa: E402
+from jaxff import leo  # noqa: E402
+
+MU = jaxff.SUN_EARTH_THESIS.mu
+KM = jaxff.SUN_EARTH_THESIS.length_km
+GUESS = np.array([0.991841763696132, 0, -0.001871684394736, 0, -0.011750780966904, 0])  # Table 3.3 guess
+CHIEF_L1 = np.array([0.988863916985417, 0.0, 0.002283164826074, 0.0, 0.009797574474637, 0.0])  # Table 4.1
+THESIS_TIMES = {  # Appendix I (Matlab 2012a), as published
+    "halo": "Table A.4: 4 Newton iterations at 4.8 s/iteration (dt = 1 h over one period)",
+    "leo": "Table A.6: 47.5 s (6 Newton iterations, 7.9 s/iteration, dt = 1 s over 99 min)",
+}
+
+
+def _timeit(fn, repeats):
+    t = time.perf_counter()
+    out = fn()
+    first = time.perf_counter() - t
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), first, out
+
+
+# --------------------------------------------------------------------------------------
+# peers: the CR3BP with its variational equations
+
+
+def _cr3bp_np(s):
+    x, y, z, vx, vy, vz = s
+    r1 = math.sqrt((x + MU) ** 2 + y * y + z * z)
+    r2 = math.sqrt((x - 1 + MU) ** 2 + y * y + z * z)
+    a = (1 - MU) / r1**3
+    b = MU / r2**3
+    return np.array([vx, vy, vz, 2 * vy + x - a * (x + MU) - b * (x - 1 + MU), -2 * vx + y - a * y - b * y, -a * z - b * z]), (a, b, r1, r2)
+
+
+def _scipy_var_rhs(t, y):
+    s = y[:6]
+    f, (a, b, r1, r2) = _cr3bp_np(s)
+    x, yy, z = s[:3]
+    d1 = np.array([x + MU, yy, z])
+    d2 = np.array([x - 1 + MU, yy, z])
+    uxx = np.eye(3) * (1 - a - b)
+    uxx[2, 2] = -a - b
+    uxx += 3 * (1 - MU) * np.outer(d1, d1) / r1**5 + 3 * MU * np.outer(d2, d2) / r2**5
+    A = np.zeros((6, 6))
+    A[:3, 3:] = np.eye(3)
+    A[3:, :3] = uxx
+    A[3, 4], A[4, 3] = 2.0, -2.0
+    phi = y[6:].reshape(6, 6)
+    return np.concatenate([f, (A @ phi).ravel()])
+
+
+def _scipy_flow_stm(s0, t1, tol):
+    from scipy.integrate import solve_ivp
+
+    sol = solve_ivp(_scipy_var_rhs, (0.0, t1), np.concatenate([s0, np.eye(6).ravel()]), method="DOP853", rtol=tol, atol=tol)
+    y = sol.y[:, -1]
+    return y[:6], y[6:].reshape(6, 6)
+
+
+_HY = {}
+
+
+def _heyoka_integrator():
+    if "ta" not in _HY:
+        import heyoka as hy
+
+        x, y, z, vx, vy, vz = hy.make_vars("x", "y", "z", "vx", "vy", "vz")
+        mu = hy.par[0]
+        r1 = hy.sqrt((x + mu) ** 2 + y**2 + z**2)
+        r2 = hy.sqrt((x - 1 + mu) ** 2 + y**2 + z**2)
+        sys_ = [(x, vx), (y, vy), (z, vz),
+                (vx, 2 * vy + x - (1 - mu) * (x + mu) / r1**3 - mu * (x - 1 + mu) / r2**3),
+                (vy, -2 * vx + y - (1 - mu) * y / r1**3 - mu * y / r2**3),
+                (vz, -(1 - mu) * z / r1**3 - mu * z / r2**3)]
+        t = time.perf_counter()
+        _HY["ta"] = hy.taylor_adaptive(hy.var_ode_sys(sys_, hy.var_args.vars, order=1), list(GUESS), pars=[MU], compact_mode=True)
+        _HY["build_s"] = time.perf_counter() - t
+    return _HY["ta"]
+
+
+def _heyoka_flow_stm(s0, t1):
+    ta = _heyoka_integrator()
+    ta.time = 0.0
+    ta.state[:6] = s0
+    ta.state[6:] = np.eye(6).ravel()
+    ta.propagate_until(t1)
+    return ta.state[:6].copy(), ta.state[6:].reshape(6, 6).copy()
+
+
+def _newton_halo(flow_stm, tol=1e-12, max_iter=30):
+    # Thesis 3.2.2 method 1 (x fixed): unknowns (z, ẏ, τ), residual (ẋ, ż, y)(τ).
+    u = np.array([GUESS[2], GUESS[4], 1.53])
+    for k in range(max_iter):
+        s0 = np.array([GUESS[0], 0, u[0], 0, u[1], 0])
+        xf, phi = flow_stm(s0, u[2])
+        f = xf[[3, 5, 1]]
+        res = np.max(np.abs(f))
+        if res <= tol:
+            return u, k, res
+        fdot, _ = _cr3bp_np(xf)
+        jac = np.column_stack([phi[[3, 5, 1]][:, [2, 4]], fdot[[3, 5, 1]]])
+        u = u - np.linalg.solve(jac, f)
+    return u, max_iter, res
+
+
+def _newton_optics(flow_stm, chief_state, period, offset, tol=1e-13, max_iter=30):
+    r0 = chief_state[:3] + offset
+    v = chief_state[3:].copy()
+    for k in range(max_iter):
+        xf, phi = flow_stm(np.concatenate([r0, v]), period)
+        f = xf[:3] - r0
+        res = np.max(np.abs(f))
+        if res <= tol:
+            return v, k, res
+        v = v - np.linalg.solve(phi[:3, 3:], f)
+    return v, max_iter, res
+
+
+# --------------------------------------------------------------------------------------
+# cases
+
+
+def case_halo(repeats):
+    g = jnp.asarray(GUESS)
+    med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
+    row = dict(case="halo correction, Table 3.3 guess -> residual <= 1e-12", jaxff_s=med, jaxff_first_s=first,
+               jaxff_residual=float(o.residual), goal="<= 1.0x heyoka", thesis=THESIS_TIMES["halo"])
+    for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-12)), ("heyoka", _heyoka_flow_stm)):
+        try:
+            pm, _, (u, k, res) = _timeit(lambda: _newton_halo(fs), max(1, repeats // 3))
+            row[f"{name}_s"], row[f"{name}_residual"] = pm, float(res)
+        except ImportError:
+            row[f"{name}_s"] = None
+    if row.get("heyoka_s"):
+        row["met"] = med <= row["heyoka_s"]
+    return row
+
+
+def _chief():
+    orbit = jaxff.correct_halo(MU, jnp.asarray(CHIEF_L1), 1.53, fix="z")
+    return jaxff.Chief.from_orbit(orbit), orbit
+
+
+def case_optics(repeats):
+    chief, orbit = _chief()
+    off = jaxff.formation_offset(1.0 / KM, math.radians(-30.0), math.radians(90.0))
+    med, first, d = _timeit(lambda: jax.block_until_ready(jaxff.optics(chief, off)), repeats)
+    row = dict(case="one deputy OPTICs (Table 4.1, 1 km)", jaxff_s=med, jaxff_first_s=first,
+               jaxff_residual=float(d.residual), goal="<= 5 ms", met=med <= 5e-3)
+    s0, T, o = np.asarray(orbit.state0), float(orbit.period), np.asarray(off)
+    for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-13)), ("heyoka", _heyoka_flow_stm)):
+        try:
+            pm, _, (v, k, res) = _timeit(lambda: _newton_optics(fs, s0, T, o), max(1, repeats // 3))
+            row[f"{name}_s"], row[f"{name}_residual"] = pm, float(res)
+        except ImportError:
+            row[f"{name}_s"] = None
+    return row
+
+
+def _heyoka_scan(chief_state, period, offsets, n_samples):
+    # The same scan with heyoka: OPTICs by the Newton loop above, then ρ(t) on a grid
+    # (propagate_grid on the state part of a plain integrator).
+    import heyoka as hy
+
+    if "plain" not in _HY:
+        x, y, z, vx, vy, vz = hy.make_vars("x", "y", "z", "vx", "vy", "vz")
+        mu = hy.par[0]
+        r1 = hy.sqrt((x + mu) ** 2 + y**2 + z**2)
+        r2 = hy.sqrt((x - 1 + mu) ** 2 + y**2 + z**2)
+        sys_ = [(x, vx), (y, vy), (z, vz),
+                (vx, 2 * vy + x - (1 - mu) * (x + mu) / r1**3 - mu * (x - 1 + mu) / r2**3),
+                (vy, -2 * vx + y - (1 - mu) * y / r1**3 - mu * y / r2**3),
+                (vz, -(1 - mu) * z / r1**3 - mu * z / r2**3)]
+        _HY["plain"] = hy.taylor_adaptive(sys_, list(GUESS), pars=[MU], compact_mode=True)
+    ta = _HY["plain"]
+    grid = np.linspace(0.0, period, n_samples)
+    ta.time = 0.0
+    ta.state[:] = chief_state
+    chief = ta.propagate_grid(grid)[-1][:, :3]
+    out = []
+    for off in offsets:
+        v, _, _ = _newton_optics(_heyoka_flow_stm, chief_state, period, off)
+        ta.time = 0.0
+        ta.state[:] = np.concatenate([chief_state[:3] + off, v])
+        rho = np.linalg.norm(ta.propagate_grid(grid)[-1][:, :3] - chief, axis=1)
+        out.append(rho.std())
+    return np.array(out)
+
+
+def case_scan19(repeats):
+    chief, orbit = _chief()
+    grid = jnp.radians(jnp.arange(0.0, 181.0, 10.0))
+    n = 4000
+    lin = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=361, n_samples=n, progress=False, method="linear").sigma)  # noqa: E731
+    new = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma)  # noqa: E731
+    med, first, sig_lin = _timeit(lin, repeats)
+    nm, nf, sig = _timeit(new, 1)
+    row = dict(case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief", jaxff_s=med, jaxff_first_s=first,
+               jaxff_method="linear (chief STM)", newton_s=nm, newton_first_s=nf,
+               linear_vs_newton_sigma_max_rel=float(np.nanmax(np.abs(np.asarray(sig_lin) - np.asarray(sig)) / np.asarray(sig))),
+               goal="<= 0.25 s warm, >= 2x faster than heyoka", n_samples=n)
+    try:
+        a, b = np.meshgrid(np.asarray(grid), np.asarray(grid))
+        offs = np.asarray(jaxff.formation_offset(1.0 / KM, a.ravel(), b.ravel()))
+        t = time.perf_counter()
+        hs = _heyoka_scan(np.asarray(orbit.state0), float(orbit.period), offs, n)
+        row["heyoka_s"] = time.perf_counter() - t
+        row["heyoka_vs_jaxff_sigma_max_rel"] = float(np.nanmax(np.abs(hs - np.asarray(sig).ravel()) / np.asarray(sig).ravel()))
+        row["met"] = med <= 0.25 and 2 * med <= row["heyoka_s"]
+    except ImportError:
+        row["heyoka_s"] = None
+        row["met"] = med <= 0.25
+    return row
+
+
+def case_scan181(repeats):
+    import resource
+
+    chief, _ = _chief()
+    grid = jnp.radians(jnp.arange(0.0, 181.0, 1.0))
+    run = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=1024, n_samples=4000, progress=False, method="linear").sigma)  # noqa: E731
+    med, first, _ = _timeit(run, max(1, repeats // 5))
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # GiB (ru_maxrss is KiB on Linux)
+    return dict(case="181x181 (1 deg) scan, linear, 4000 samples", jaxff_s=med, jaxff_first_s=first, peak_rss_gib=peak,
+                goal="<= 20 s, peak memory <= 4 GiB", met=med <= 20 and peak <= 4)
+
+
+def case_family(repeats):
+    azs = jnp.linspace(1.0e5, 8.0e5, 400) / KM
+    run = lambda: jax.block_until_ready(jaxff.halo_family_richardson(MU, 1, azs).state0)  # noqa: E731
+    med, first, _ = _timeit(run, max(1, repeats // 3))
+    fam = jaxff.halo_family_richardson(MU, 1, azs)
+    return dict(case="L1 halo family, 400 members (Richardson guesses, one vmap)", jaxff_s=med, jaxff_first_s=first,
+                jaxff_residual=float(jnp.max(fam.residual)), converged=int(jnp.sum(fam.converged)), goal="<= 2 s", met=med <= 2.0)
+
+
+def case_leo(repeats):
+    c = leo.ChiefOrbit.from_degrees(7092, 0, 70, 45, 0, 0)
+    pos = jnp.array([0.0, 0.8660254, 0.4330127])
+    guess = leo.cw_velocity_guess(c, pos, "xz")
+
+    def run():
+        d = leo.optics(c, pos, velocity_guess=guess)
+        return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90).states)
+
+    med, first, _ = _timeit(run, repeats)
+    return dict(case="LEO OPTICs + 90-orbit J2 relative propagation (100 samples/orbit)", jaxff_s=med, jaxff_first_s=first,
+                goal="<= 50 ms", met=med <= 0.05, thesis=THESIS_TIMES["leo"])
+
+
+def case_gradient(repeats):
+    chief, _ = _chief()
+    a, b = jnp.asarray(math.radians(100.0)), jnp.asarray(0.0)
+    f = lambda: jax.block_until_ready(jaxff.formation_objective(chief, 1.0 / KM, a, b))  # noqa: E731
+    g = lambda: jax.block_until_ready(jaxff.formation_gradient(chief, 1.0 / KM, a, b))  # noqa: E731
+    fm, ff, _ = _timeit(f, repeats)
+    gm, gf, _ = _timeit(g, repeats)
+    return dict(case="gradient of sigma_req w.r.t. (alpha, beta) through OPTICs", jaxff_s=gm, jaxff_first_s=gf,
+                forward_s=fm, forward_first_s=ff, ratio_to_forward=gm / fm, goal="<= 3x one forward solve", met=gm / fm <= 3)
+
+
+CASES = dict(halo=case_halo, optics=case_optics, scan19=case_scan19, scan181=case_scan181, family=case_family, leo=case_leo,
+             gradient=case_gradient)
+
+
+def _fmt(v, unit="s"):
+    if v is None:
+        return "—"
+    return f"{v * 1e3:.1f} ms" if v < 1 else f"{v:.2f} s"
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--cases", default=",".join(CASES))
+    p.add_argument("--repeats", type=int, default=9)
+    p.add_argument("--json")
+    ns = p.parse_args(argv)
+    machine = dict(python=platform.python_version(), jax=jax.__version__, jaxff=jaxff.__version__, cpu=platform.processor() or platform.machine(),
+                   cores=os.cpu_count(), devices=[str(d) for d in jax.devices()])
+    try:
+        import heyoka
+
+        machine["heyoka"] = heyoka.__version__
+    except ImportError:
+        machine["heyoka"] = None
+    rows = []
+    for name in ns.cases.split(","):
+        print(f"running {name} ...", file=sys.stderr, flush=True)
+        rows.append(dict(name=name, **CASES[name](ns.repeats)))
+    if "build_s" in _HY:
+        machine["heyoka_integrator_build_s"] = _HY["build_s"]
+    print(f"\njaxff {machine['jaxff']}, jax {machine['jax']}, heyoka {machine['heyoka']}, {machine['cores']} cores\n")
+    print("| case | jaxff (warm) | first call | scipy | heyoka | jaxff/heyoka | goal | met |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        ratio = f"{r['jaxff_s'] / r['heyoka_s']:.2f}" if r.get("heyoka_s") else "—"
+        print(f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['jaxff_first_s'])} | {_fmt(r.get('scipy_s'))} | "
+              f"{_fmt(r.get('heyoka_s'))} | {ratio} | {r['goal']} | {'yes' if r.get('met') else 'no'} |")
+    for r in rows:
+        keys = ("ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "newton_s", "thesis",
+                "converged", "peak_rss_gib", "forward_s")
+        extra = {k: v for k, v in r.items() if "residual" in k or k in keys}
+        if extra:
+            print(f"  {r['name']}: {extra}")
+    if ns.json:
+        with open(ns.json, "w") as f:
+            json.dump(dict(machine=machine, cases=rows), f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
