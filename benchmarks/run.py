@@ -95,18 +95,24 @@ def _scipy_flow_stm(s0, t1, tol):
 _HY = {}
 
 
+def _heyoka_cr3bp():
+    import heyoka as hy
+
+    x, y, z, vx, vy, vz = hy.make_vars("x", "y", "z", "vx", "vy", "vz")
+    mu = hy.par[0]
+    r1 = hy.sqrt((x + mu) ** 2 + y**2 + z**2)
+    r2 = hy.sqrt((x - 1 + mu) ** 2 + y**2 + z**2)
+    return [(x, vx), (y, vy), (z, vz),
+            (vx, 2 * vy + x - (1 - mu) * (x + mu) / r1**3 - mu * (x - 1 + mu) / r2**3),
+            (vy, -2 * vx + y - (1 - mu) * y / r1**3 - mu * y / r2**3),
+            (vz, -(1 - mu) * z / r1**3 - mu * z / r2**3)]
+
+
 def _heyoka_integrator():
     if "ta" not in _HY:
         import heyoka as hy
 
-        x, y, z, vx, vy, vz = hy.make_vars("x", "y", "z", "vx", "vy", "vz")
-        mu = hy.par[0]
-        r1 = hy.sqrt((x + mu) ** 2 + y**2 + z**2)
-        r2 = hy.sqrt((x - 1 + mu) ** 2 + y**2 + z**2)
-        sys_ = [(x, vx), (y, vy), (z, vz),
-                (vx, 2 * vy + x - (1 - mu) * (x + mu) / r1**3 - mu * (x - 1 + mu) / r2**3),
-                (vy, -2 * vx + y - (1 - mu) * y / r1**3 - mu * y / r2**3),
-                (vz, -(1 - mu) * z / r1**3 - mu * z / r2**3)]
+        sys_ = _heyoka_cr3bp()
         t = time.perf_counter()
         _HY["ta"] = hy.taylor_adaptive(hy.var_ode_sys(sys_, hy.var_args.vars, order=1), list(GUESS), pars=[MU], compact_mode=True)
         _HY["build_s"] = time.perf_counter() - t
@@ -138,9 +144,12 @@ def _newton_halo(flow_stm, tol=1e-12, max_iter=30):
     return u, max_iter, res
 
 
-def _newton_optics(flow_stm, chief_state, period, offset, tol=1e-13, max_iter=30):
+def _newton_optics(flow_stm, chief_state, period, offset, tol=1e-13, max_iter=30, chief_stm=None):
+    # With the chief's monodromy, every implementation starts from the same linear seed.
     r0 = chief_state[:3] + offset
     v = chief_state[3:].copy()
+    if chief_stm is not None:
+        v = v + np.linalg.solve(chief_stm[:3, 3:], (np.eye(3) - chief_stm[:3, :3]) @ offset)
     for k in range(max_iter):
         xf, phi = flow_stm(np.concatenate([r0, v]), period)
         f = xf[:3] - r0
@@ -178,14 +187,15 @@ def _chief():
 
 def case_optics(repeats):
     chief, orbit = _chief()
+    chief = chief.with_stm()  # the chief's monodromy, computed once per chief: linear seed
     off = jaxff.formation_offset(1.0 / KM, math.radians(-30.0), math.radians(90.0))
     med, first, d = _timeit(lambda: jax.block_until_ready(jaxff.optics(chief, off)), repeats)
-    row = dict(case="one deputy OPTICs (Table 4.1, 1 km)", jaxff_s=med, jaxff_first_s=first,
-               jaxff_residual=float(d.residual), goal="<= 5 ms", met=med <= 5e-3)
-    s0, T, o = np.asarray(orbit.state0), float(orbit.period), np.asarray(off)
+    row = dict(case="one deputy OPTICs (Table 4.1, 1 km), chief STM seed", jaxff_s=med, jaxff_first_s=first,
+               jaxff_residual=float(d.residual), jaxff_iterations=int(d.iterations), goal="<= 5 ms", met=med <= 5e-3)
+    s0, T, o, phi = np.asarray(orbit.state0), float(orbit.period), np.asarray(off), np.asarray(chief.stm)
     for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-13)), ("heyoka", _heyoka_flow_stm)):
         try:
-            pm, _, (v, k, res) = _timeit(lambda: _newton_optics(fs, s0, T, o), max(1, repeats // 3))
+            pm, _, (v, k, res) = _timeit(lambda: _newton_optics(fs, s0, T, o, chief_stm=phi), max(1, repeats // 3))
             row[f"{name}_s"], row[f"{name}_residual"] = pm, float(res)
         except ImportError:
             row[f"{name}_s"] = None
@@ -198,14 +208,7 @@ def _heyoka_scan(chief_state, period, offsets, n_samples):
     import heyoka as hy
 
     if "plain" not in _HY:
-        x, y, z, vx, vy, vz = hy.make_vars("x", "y", "z", "vx", "vy", "vz")
-        mu = hy.par[0]
-        r1 = hy.sqrt((x + mu) ** 2 + y**2 + z**2)
-        r2 = hy.sqrt((x - 1 + mu) ** 2 + y**2 + z**2)
-        sys_ = [(x, vx), (y, vy), (z, vz),
-                (vx, 2 * vy + x - (1 - mu) * (x + mu) / r1**3 - mu * (x - 1 + mu) / r2**3),
-                (vy, -2 * vx + y - (1 - mu) * y / r1**3 - mu * y / r2**3),
-                (vz, -(1 - mu) * z / r1**3 - mu * z / r2**3)]
+        sys_ = _heyoka_cr3bp()
         _HY["plain"] = hy.taylor_adaptive(sys_, list(GUESS), pars=[MU], compact_mode=True)
     ta = _HY["plain"]
     grid = np.linspace(0.0, period, n_samples)
@@ -278,8 +281,15 @@ def case_leo(repeats):
         d = leo.optics(c, pos, velocity_guess=guess)
         return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90).states)
 
-    med, first, _ = _timeit(run, repeats)
+    med, first, ref = _timeit(run, repeats)
+
+    def loose():  # the tolerance chosen by measured accuracy: 1.2 cm over 90 orbits
+        d = leo.optics(c, pos, velocity_guess=guess)
+        return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90, rtol=1e-9, atol=1e-10).states)
+
+    lm, _, lo = _timeit(loose, repeats)
     return dict(case="LEO OPTICs + 90-orbit J2 relative propagation (100 samples/orbit)", jaxff_s=med, jaxff_first_s=first,
+                rtol_1e9_s=lm, rtol_1e9_max_error_km=float(jnp.max(jnp.abs(lo[:, :3] - ref[:, :3]))),
                 goal="<= 50 ms", met=med <= 0.05, thesis=THESIS_TIMES["leo"])
 
 
@@ -332,7 +342,7 @@ def main(argv=None):
         print(f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['jaxff_first_s'])} | {_fmt(r.get('scipy_s'))} | "
               f"{_fmt(r.get('heyoka_s'))} | {ratio} | {r['goal']} | {'yes' if r.get('met') else 'no'} |")
     for r in rows:
-        keys = ("ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "newton_s", "thesis",
+        keys = ("rtol_1e9_s", "rtol_1e9_max_error_km", "jaxff_iterations", "ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "newton_s", "thesis",
                 "converged", "peak_rss_gib", "forward_s")
         extra = {k: v for k, v in r.items() if "residual" in k or k in keys}
         if extra:

@@ -277,3 +277,16 @@ def test_scan_sharded_over_two_cpu_devices(chief_l1):
         sharded = np.load(os.path.join(tmp, "sigma_req.npy"))
     single = jaxff.formation_scan(chief_l1, RHO, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False)
     np.testing.assert_allclose(sharded, single.sigma_req, rtol=1e-4)
+
+
+def test_chief_stm_seed_needs_one_newton_step(chief_l1):
+    # Seeding OPTICs with the linearised solution (the chief's monodromy, issue 7): for the
+    # Table 4.1 deputy one Newton step reaches the 1e-13 tolerance, where the chief's
+    # velocity as the guess needs two; both land on the same velocity (to 1e-15).
+    off = jaxff.formation_offset(RHO, np.radians(-30.0), np.radians(90.0))
+    plain = jaxff.optics(chief_l1, off)
+    seeded = jaxff.optics(chief_l1.with_stm(), off)
+    assert int(seeded.iterations) == 1 < int(plain.iterations)
+    np.testing.assert_allclose(seeded.state0, plain.state0, rtol=0, atol=1e-15)
+    with pytest.raises(jaxff.JaxffInputError, match="with_stm"):
+        chief_l1.linear_velocity(off)

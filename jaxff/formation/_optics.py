@@ -23,7 +23,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._cr3bp import cr3bp_rhs
 from .._errors import ConvergenceError, JaxffInputError, check_state, check_x64, is_concrete
-from .._propagate import flow
+from .._propagate import flow, flow_stm
 from .._status import solver_status
 from ..periodic._correct import _newton
 
@@ -35,8 +35,12 @@ class Chief(eqx.Module):
 
     **Fields:** `state0` `(6,)` nondimensional synodic; `period` T; `t0` start time
     (nondimensional, since the model's epoch for a disturbed field); `args` of the
-    field (μ for the CR3BP, a `DisturbedModel`); `vector_field` (static).
-    `Chief.from_orbit(orbit)` wraps a CR3BP `PeriodicOrbit`.
+    field (μ for the CR3BP, a `DisturbedModel`); `vector_field` (static); `stm` the
+    chief's Φ(t₀ + T, t₀) or None. `Chief.from_orbit(orbit)` wraps a CR3BP `PeriodicOrbit`.
+
+    With `stm` (`chief.with_stm()`), `optics` starts each deputy from the linearised
+    solution δv = Φ_rv⁻¹ (I − Φ_rr) δr instead of the chief's velocity: for km-size
+    offsets one Newton step then reaches the tolerance (half the solves).
     """
 
     state0: Float[Array, "6"]
@@ -44,19 +48,36 @@ class Chief(eqx.Module):
     t0: Array
     args: object
     vector_field: object = eqx.field(static=True, default=cr3bp_rhs)
+    stm: Array | None = None
 
-    def __init__(self, state0, period, *, t0=0.0, args=None, vector_field=cr3bp_rhs):
+    def __init__(self, state0, period, *, t0=0.0, args=None, vector_field=cr3bp_rhs, stm=None):
         check_state(state0, 6, "chief state0")
         self.state0 = jnp.asarray(state0, dtype=float)
         self.period = jnp.asarray(period, dtype=float)
         self.t0 = jnp.asarray(t0, dtype=float)
         self.args = args
         self.vector_field = vector_field
+        self.stm = None if stm is None else jnp.asarray(stm, dtype=float)
 
     @classmethod
-    def from_orbit(cls, orbit) -> "Chief":
+    def from_orbit(cls, orbit, *, with_stm: bool = False) -> "Chief":
         """A chief on a CR3BP `PeriodicOrbit` (x–z plane start, t0 = 0)."""
-        return cls(orbit.state0, orbit.period, args=orbit.mu)
+        chief = cls(orbit.state0, orbit.period, args=orbit.mu)
+        return chief.with_stm() if with_stm else chief
+
+    def with_stm(self, *, rtol: float = 1e-13, atol: float = 1e-13) -> "Chief":
+        """This chief with its one-period state transition matrix (`flow_stm`) attached."""
+        _, phi = flow_stm(self.vector_field, self.state0, self.t0, self.t0 + self.period, self.args, rtol=rtol, atol=atol)
+        return Chief(self.state0, self.period, t0=self.t0, args=self.args, vector_field=self.vector_field, stm=phi)
+
+    def linear_velocity(self, offset: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
+        """Deputy velocities of the OPTICs problem linearised about the chief (needs `stm`):
+        Φ_rr δr + Φ_rv δv = δr after one period, δv = Φ_rv⁻¹ (I − Φ_rr) δr."""
+        if self.stm is None:
+            raise JaxffInputError("this Chief has no stm: use chief.with_stm()")
+        rr, rv = self.stm[:3, :3], self.stm[:3, 3:]
+        dv = jnp.linalg.solve(rv, (jnp.eye(3) - rr) @ jnp.reshape(offset, (-1, 3)).T).T
+        return (self.state0[3:] + dv).reshape(jnp.shape(offset))
 
 
 def formation_offset(rho: ArrayLike, alpha: ArrayLike, beta: ArrayLike) -> Float[Array, "... 3"]:
@@ -153,7 +174,8 @@ def optics(
     - `offset`: `(3,)` or `(n, 3)` deputy offsets from the chief, nondimensional
       synodic (`formation_offset(rho / length_km, alpha, beta)`); all deputies are
       solved as one `vmap` batch. A zero offset corrects the chief itself (Table 4.1).
-    - `velocity_guess`: first guess; default the chief's velocity (thesis 4.3).
+    - `velocity_guess`: first guess; default the chief's velocity (thesis 4.3), or the
+      linearised solution when the chief carries its `stm` (`Chief.with_stm`).
     - `tol`: convergence on max |Δr| (1e-13 ≈ 1.5 cm for Sun–Earth).
     - `max_iter`, `rtol`, `atol`: Newton limit and integrator tolerances.
     - `throw`: raise `ConvergenceError` if any deputy fails (outside `jit`).
@@ -169,6 +191,8 @@ def optics(
         raise JaxffInputError(f"offset must be (..., 3); got shape {offset.shape}")
     batch = offset.shape[:-1]
     flat = offset.reshape(-1, 3)
+    if velocity_guess is None and chief.stm is not None:
+        velocity_guess = chief.linear_velocity(flat).reshape(batch + (3,))
     v0 = jnp.broadcast_to(chief.state0[3:], flat.shape) if velocity_guess is None else jnp.broadcast_to(
         jnp.asarray(velocity_guess, dtype=float), batch + (3,)
     ).reshape(-1, 3)

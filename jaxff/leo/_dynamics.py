@@ -19,6 +19,7 @@ Units: km, km/s, s, radians.
 
 from __future__ import annotations
 
+import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -316,8 +317,23 @@ def propagate_relative(
         )
         chief_states = jax.vmap(lambda t: mean_state(chief, t, j2=j2))(ts)
         return RelativeTrajectory(ts=ts, states=traj.ys, chief=chief_states, model=model)
+    check_state(ts, None, "ts")
+    states, chief_states, ok = _reference(chief, rel_state0, ts, bool(j2), rtol, atol, 200_000 if max_steps is None else int(max_steps))
+    if is_concrete(ok) and not bool(ok):
+        raise JaxffInputError("propagate_relative: the integration stopped early (max_steps reached or step collapse); "
+                              "raise max_steps or check the initial state")
+    return RelativeTrajectory(ts=ts, states=states, chief=chief_states, model=model)
+
+
+@eqx.filter_jit
+def _reference(chief, rel_state0, ts, j2, rtol, atol, max_steps):
+    # One compiled function: LVLH -> ECI, the 12-state solve, ECI -> LVLH at every sample
+    # (op-by-op dispatch of the conversions cost more than the integration itself).
+    from .._propagate import _solve
+
     y0, args = initial_joint_state(chief, rel_state0, j2)
-    traj = propagate(relative_eci_rhs, y0, ts[0], ts[-1], args, ts=ts, rtol=rtol, atol=atol, max_steps=max_steps)
-    states = _to_lvlh_many(traj.ys[:, :6], traj.ys[:, 6:], args)
-    return RelativeTrajectory(ts=ts, states=states, chief=traj.ys[:, :6], model=model)
+    sol = _solve(relative_eci_rhs, y0, ts[0], ts[-1], args, ts, method="dopri8", rtol=rtol, atol=atol, dt=None,
+                 max_steps=max_steps, dense=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False)
+    ys = sol.ys
+    return _to_lvlh_many(ys[:, :6], ys[:, 6:], args), ys[:, :6], sol.result == diffrax.RESULTS.successful
 
