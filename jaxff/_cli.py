@@ -34,7 +34,8 @@ DESIGN_DEFAULTS = dict(
 )
 SCAN_DEFAULTS = dict(
     point="L1", chief=None, amplitude_km=None, epoch="2018-06-01T12:00", model="cr3bp", planets="complete",
-    ephemeris="mean", rho_km=1.0, alpha_step_deg=10.0, beta_step_deg=10.0, chunk=64, samples=2000, out="jaxff-scan",
+    ephemeris="mean", rho_km=1.0, alpha_step_deg=10.0, beta_step_deg=10.0, chunk=64, samples=2000, method="newton",
+    out="jaxff-scan",
 )
 LEO_DEFAULTS = dict(
     a_km=7092.0, e=0.0, i_deg=70.0, raan_deg=45.0, argp_deg=0.0, m_deg=0.0, phase_deg=30.0, rho_km=1.0, orbits=30,
@@ -80,6 +81,8 @@ def _parser():
     s.add_argument("--alpha-step-deg", type=float, default=None, help="α grid step over [0°, 180°] (default 10)")
     s.add_argument("--beta-step-deg", type=float, default=None, help="β grid step over [0°, 180°] (default 10)")
     s.add_argument("--chunk", type=int, default=None, help="grid points per batch (default 64)")
+    s.add_argument("--method", choices=["newton", "linear"], default=None,
+                   help="newton: OPTICs + nonlinear ρ(t) per deputy (default); linear: about the chief's STM, ~50× faster")
 
     le = sub.add_parser("leo", help="LEO design and comparison: PCO, GROM, OPTICs")
     le.add_argument("--config", help="TOML file; its [leo] table sets defaults")
@@ -356,8 +359,11 @@ def _scan(opts, log):
     betas = np.arange(0.0, 180.0 + 1e-9, db)
     ckpt = os.path.join(opts["out"], "checkpoint")
     log(f"scan: {len(betas)}×{len(alphas)} = {len(alphas) * len(betas)} deputies, chunks of {chunk}, checkpoint {ckpt}/")
+    method = str(opts["method"])
+    if method not in ("newton", "linear"):
+        raise CLIError(f"method must be newton or linear; got {method!r}")
     scan = jaxff.formation_scan(chief, rho_km / km, jnp.radians(alphas), jnp.radians(betas), chunk=chunk,
-                                n_samples=samples, checkpoint=ckpt, progress=True)
+                                n_samples=samples, checkpoint=ckpt, progress=True, method=method)
     figures = {}
     for stat in ("sigma", "sigma_req", "max_dev"):
         ax = plotting.plot_scan_heatmap(scan, stat, scale=km)
@@ -372,7 +378,7 @@ def _scan(opts, log):
     report = [
         f"# jaxff scan — one deputy at {meta['point']}, ρ = {rho_km} km",
         "",
-        f"- grid: α 0–180° step {da}°, β 0–180° step {db}° ({arrays['sigma'].size} points, {results['n_failed']} failed)",
+        f"- grid: α 0–180° step {da}°, β 0–180° step {db}° ({arrays['sigma'].size} points, {results['n_failed']} failed), method {method}",
         f"- minimum σ_req = {arrays['sigma_req'][i, j] * km:.4f} km at α = {alphas[j]:.1f}°, β = {betas[i]:.1f}°",
         "",
         "| β [deg] | best α for σ | best α for σ_req | best α for max dev |",

@@ -100,3 +100,14 @@ def test_scan_interrupted_with_ctrl_c_resumes_to_the_same_arrays(tmp_path):
     a, b = np.load(ref / "arrays.npz"), np.load(out / "arrays.npz")
     for k in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max", "converged"):
         assert np.array_equal(a[k], b[k]), k  # bit for bit
+
+
+def test_scan_linear_method_agrees_with_newton(tmp_path):
+    base = ["scan", "--alpha-step-deg", "30", "--beta-step-deg", "45", "--samples", "300"]
+    assert main(base + ["--out", str(tmp_path / "n")]) == 0
+    assert main(base + ["--method", "linear", "--out", str(tmp_path / "l")]) == 0
+    a, b = np.load(tmp_path / "n" / "arrays.npz"), np.load(tmp_path / "l" / "arrays.npz")
+    km = 149597870.66
+    # Within 5e-4 ρ (0.5 m for ρ = 1 km), as tests/test_formation_ch4.py for the library call.
+    np.testing.assert_allclose(b["sigma"], a["sigma"], rtol=0, atol=5e-4 / km)
+    assert "method linear" in (tmp_path / "l" / "report.md").read_text()
