@@ -166,9 +166,12 @@ def _newton_optics(flow_stm, chief_state, period, offset, tol=1e-13, max_iter=30
 
 def case_halo(repeats):
     g = jnp.asarray(GUESS)
-    med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
-    row = dict(case="halo correction, Table 3.3 guess -> residual <= 1e-12", jaxff_s=med, jaxff_first_s=first,
-               jaxff_residual=float(o.residual), goal="<= 1.0x heyoka", thesis=THESIS_TIMES["halo"])
+    am, _, ao = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
+    # The fast path: 40 fixed Dopri8 steps per half period (same orbit as 120 steps to 1e-15).
+    med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", steps=40)), repeats)
+    row = dict(case="halo correction, Table 3.3 guess -> residual <= 1e-12 (40 fixed steps)", jaxff_s=med, jaxff_first_s=first,
+               jaxff_residual=float(o.residual), adaptive_s=am, fixed_vs_adaptive_z0=float(abs(o.state0[2] - ao.state0[2])),
+               goal="<= 1.0x heyoka", thesis=THESIS_TIMES["halo"])
     for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-12)), ("heyoka", _heyoka_flow_stm)):
         try:
             pm, _, (u, k, res) = _timeit(lambda: _newton_halo(fs), max(1, repeats // 3))
@@ -187,10 +190,13 @@ def _chief():
 
 def case_optics(repeats):
     chief, orbit = _chief()
-    chief = chief.with_stm()  # the chief's monodromy, computed once per chief: linear seed
+    plain = jaxff.optics(chief, jaxff.formation_offset(1.0 / KM, math.radians(-30.0), math.radians(90.0)))
+    # The chief's monodromy (once per chief) seeds Newton; 120 fixed Dopri8 steps per period.
+    chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120).with_stm()
     off = jaxff.formation_offset(1.0 / KM, math.radians(-30.0), math.radians(90.0))
     med, first, d = _timeit(lambda: jax.block_until_ready(jaxff.optics(chief, off)), repeats)
-    row = dict(case="one deputy OPTICs (Table 4.1, 1 km), chief STM seed", jaxff_s=med, jaxff_first_s=first,
+    row = dict(case="one deputy OPTICs (Table 4.1, 1 km), STM seed, 120 fixed steps", jaxff_s=med, jaxff_first_s=first,
+               fixed_vs_adaptive_v=float(jnp.max(jnp.abs(d.state0 - plain.state0))),
                jaxff_residual=float(d.residual), jaxff_iterations=int(d.iterations), goal="<= 5 ms", met=med <= 5e-3)
     s0, T, o, phi = np.asarray(orbit.state0), float(orbit.period), np.asarray(off), np.asarray(chief.stm)
     for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-13)), ("heyoka", _heyoka_flow_stm)):
@@ -277,19 +283,18 @@ def case_leo(repeats):
     pos = jnp.array([0.0, 0.8660254, 0.4330127])
     guess = leo.cw_velocity_guess(c, pos, "xz")
 
-    def run():
+    def adaptive():  # the default: adaptive Dopri8 at rtol 1e-12, 100 samples per orbit
         d = leo.optics(c, pos, velocity_guess=guess)
         return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90).states)
 
-    med, first, ref = _timeit(run, repeats)
-
-    def loose():  # the tolerance chosen by measured accuracy: 1.2 cm over 90 orbits
+    def fixed():  # 50 fixed Dopri8 steps per orbit in a lax.scan, sampled at every step
         d = leo.optics(c, pos, velocity_guess=guess)
-        return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90, rtol=1e-9, atol=1e-10).states)
+        return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90, steps_per_orbit=50).states)
 
-    lm, _, lo = _timeit(loose, repeats)
-    return dict(case="LEO OPTICs + 90-orbit J2 relative propagation (100 samples/orbit)", jaxff_s=med, jaxff_first_s=first,
-                rtol_1e9_s=lm, rtol_1e9_max_error_km=float(jnp.max(jnp.abs(lo[:, :3] - ref[:, :3]))),
+    am, _, ref = _timeit(adaptive, repeats)
+    med, first, fx = _timeit(fixed, repeats)
+    return dict(case="LEO OPTICs + 90-orbit J2 relative propagation (fixed steps, 50/orbit)", jaxff_s=med, jaxff_first_s=first,
+                adaptive_s=am, fixed_vs_adaptive_max_km=float(jnp.max(jnp.abs(fx[:, :3] - ref[::2, :3]))),
                 goal="<= 50 ms", met=med <= 0.05, thesis=THESIS_TIMES["leo"])
 
 
@@ -342,7 +347,7 @@ def main(argv=None):
         print(f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['jaxff_first_s'])} | {_fmt(r.get('scipy_s'))} | "
               f"{_fmt(r.get('heyoka_s'))} | {ratio} | {r['goal']} | {'yes' if r.get('met') else 'no'} |")
     for r in rows:
-        keys = ("rtol_1e9_s", "rtol_1e9_max_error_km", "jaxff_iterations", "ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "newton_s", "thesis",
+        keys = ("adaptive_s", "fixed_vs_adaptive_max_km", "fixed_vs_adaptive_z0", "fixed_vs_adaptive_v", "jaxff_iterations", "ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "newton_s", "thesis",
                 "converged", "peak_rss_gib", "forward_s")
         extra = {k: v for k, v in r.items() if "residual" in k or k in keys}
         if extra:

@@ -136,6 +136,25 @@ def _sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, dense=False,
     )
 
 
+def _rk8_fixed(vector_field, y0, t0, h, n, args, save=False):
+    """`n` explicit steps of size `h` of the Dormand–Prince 8(7) tableau (its 8th-order
+    weights, no error control) in a `lax.scan`: the fast path for smooth, well-resolved
+    problems (differentiable in y0, t0, h and args). Returns the end state, or every
+    state `(n + 1, d)` with `save`."""
+    tab = diffrax.Dopri8.tableau
+
+    def step(carry, _):
+        t, y = carry
+        ks = [vector_field(t, y, args)]
+        for c, a in zip(tab.c, tab.a_lower):
+            ks.append(vector_field(t + float(c) * h, y + h * sum(float(w) * k for w, k in zip(a, ks) if w != 0), args))
+        y = y + h * sum(float(b) * k for b, k in zip(tab.b_sol, ks) if b != 0)
+        return (t + h, y), (y if save else None)
+
+    (_, y), ys = jax.lax.scan(step, (jnp.asarray(t0, dtype=float), y0), None, length=n)
+    return jnp.concatenate([y0[None], ys]) if save else y
+
+
 def _check_common(state0, t0, t1, method, dt):
     check_x64()
     check_state(state0, None, "state0")

@@ -290,3 +290,10 @@ def test_chief_stm_seed_needs_one_newton_step(chief_l1):
     np.testing.assert_allclose(seeded.state0, plain.state0, rtol=0, atol=1e-15)
     with pytest.raises(jaxff.JaxffInputError, match="with_stm"):
         chief_l1.linear_velocity(off)
+    # Fixed Dopri8 steps for the return map (Chief.steps, the benchmark's fast path): 120 per
+    # period give the adaptive answer to 1e-13 (measured 3e-14 ≈ 1e-9 m/s).
+    fast = jaxff.optics(jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, steps=120).with_stm(), off)
+    assert bool(fast.converged)
+    np.testing.assert_allclose(fast.state0, plain.state0, rtol=0, atol=1e-13)
+    with pytest.raises(jaxff.JaxffInputError, match="steps"):
+        jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, steps=4)

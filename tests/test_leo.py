@@ -398,3 +398,16 @@ def test_optics_batch_equals_one_at_a_time():
         # vmap changes XLA's fusion, not the algorithm: 1e-12 m/s agreement (measured ~1e-16 km/s).
         np.testing.assert_allclose(batch.state0[k], one.state0, atol=1e-15)
         assert int(batch.iterations[k]) == int(one.iterations)
+
+
+def test_fixed_step_propagation_matches_adaptive():
+    # 50 fixed Dopri8 steps per orbit vs the adaptive 1e-12 solve: 5e-9 km over 90 orbits
+    # (benchmarks); over 10 orbits we require 1e-7 km (0.1 mm).
+    rel0 = leo.pco_initial_conditions(CHIEF, 1.0, math.radians(30))
+    ref = leo.propagate_relative(CHIEF, rel0, 10, ts=jnp.linspace(0, 10 * T, 501))
+    fx = leo.propagate_relative(CHIEF, rel0, 10, steps_per_orbit=50)
+    assert fx.states.shape == (501, 6)
+    np.testing.assert_allclose(fx.ts, ref.ts, rtol=1e-14)
+    np.testing.assert_allclose(fx.states, ref.states, atol=1e-7)
+    with pytest.raises(JaxffInputError, match="steps_per_orbit"):
+        leo.propagate_relative(CHIEF, rel0, 10, steps_per_orbit=50, ts=jnp.linspace(0, T, 3))

@@ -88,3 +88,17 @@ def test_bad_input():
         jaxff.correct_halo(0.7, GUESS_L1, 1.53)
     with pytest.raises(jaxff.JaxffInputError, match="non-finite"):
         jaxff.correct_halo(MU, GUESS_L1.at[0].set(jnp.inf), 1.53)
+
+
+def test_fixed_step_correction_is_the_same_orbit(halo_l1):
+    # correct_halo(steps=n): fixed Dopri8 steps over the half period (the benchmark's fast
+    # path). 60 and 120 steps agree to 1e-14 in z0 (converged in n), and with the adaptive
+    # 1e-13 solve to 1e-13 (measured 5e-14: the adaptive solve's own tolerance).
+    a = jaxff.correct_halo(MU, GUESS_L1, 1.53, fix="x", steps=60)
+    b = jaxff.correct_halo(MU, GUESS_L1, 1.53, fix="x", steps=120)
+    assert bool(a.converged) and float(a.residual) <= 1e-12
+    np.testing.assert_allclose(a.state0, b.state0, atol=1e-14)
+    np.testing.assert_allclose(a.state0, halo_l1.state0, atol=1e-13)
+    np.testing.assert_allclose(a.period, halo_l1.period, atol=2e-12)
+    with pytest.raises(jaxff.JaxffInputError, match="steps"):
+        jaxff.correct_halo(MU, GUESS_L1, 1.53, steps=3)

@@ -23,7 +23,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._cr3bp import cr3bp_rhs
 from .._errors import ConvergenceError, JaxffInputError, check_state, check_x64, is_concrete
-from .._propagate import flow, flow_stm
+from .._propagate import _rk8_fixed, flow, flow_stm
 from .._status import solver_status
 from ..periodic._correct import _newton
 
@@ -36,7 +36,9 @@ class Chief(eqx.Module):
     **Fields:** `state0` `(6,)` nondimensional synodic; `period` T; `t0` start time
     (nondimensional, since the model's epoch for a disturbed field); `args` of the
     field (μ for the CR3BP, a `DisturbedModel`); `vector_field` (static); `stm` the
-    chief's Φ(t₀ + T, t₀) or None. `Chief.from_orbit(orbit)` wraps a CR3BP `PeriodicOrbit`.
+    chief's Φ(t₀ + T, t₀) or None; `steps` (static): OPTICs' one-period return map by
+    this many fixed Dopri8 steps instead of the adaptive solve (faster; 80 steps for a
+    Sun–Earth halo agree with the adaptive solve to 1e-13 in the deputy velocity). `Chief.from_orbit(orbit)` wraps a CR3BP `PeriodicOrbit`.
 
     With `stm` (`chief.with_stm()`), `optics` starts each deputy from the linearised
     solution δv = Φ_rv⁻¹ (I − Φ_rr) δr instead of the chief's velocity: for km-size
@@ -49,8 +51,9 @@ class Chief(eqx.Module):
     args: object
     vector_field: object = eqx.field(static=True, default=cr3bp_rhs)
     stm: Array | None = None
+    steps: int | None = eqx.field(static=True, default=None)
 
-    def __init__(self, state0, period, *, t0=0.0, args=None, vector_field=cr3bp_rhs, stm=None):
+    def __init__(self, state0, period, *, t0=0.0, args=None, vector_field=cr3bp_rhs, stm=None, steps=None):
         check_state(state0, 6, "chief state0")
         self.state0 = jnp.asarray(state0, dtype=float)
         self.period = jnp.asarray(period, dtype=float)
@@ -58,17 +61,21 @@ class Chief(eqx.Module):
         self.args = args
         self.vector_field = vector_field
         self.stm = None if stm is None else jnp.asarray(stm, dtype=float)
+        if steps is not None and (int(steps) != steps or int(steps) < 8):
+            raise JaxffInputError(f"steps must be an integer >= 8; got {steps!r}")
+        self.steps = None if steps is None else int(steps)
 
     @classmethod
-    def from_orbit(cls, orbit, *, with_stm: bool = False) -> "Chief":
+    def from_orbit(cls, orbit, *, with_stm: bool = False, steps: int | None = None) -> "Chief":
         """A chief on a CR3BP `PeriodicOrbit` (x–z plane start, t0 = 0)."""
-        chief = cls(orbit.state0, orbit.period, args=orbit.mu)
+        chief = cls(orbit.state0, orbit.period, args=orbit.mu, steps=steps)
         return chief.with_stm() if with_stm else chief
 
     def with_stm(self, *, rtol: float = 1e-13, atol: float = 1e-13) -> "Chief":
         """This chief with its one-period state transition matrix (`flow_stm`) attached."""
         _, phi = flow_stm(self.vector_field, self.state0, self.t0, self.t0 + self.period, self.args, rtol=rtol, atol=atol)
-        return Chief(self.state0, self.period, t0=self.t0, args=self.args, vector_field=self.vector_field, stm=phi)
+        return Chief(self.state0, self.period, t0=self.t0, args=self.args, vector_field=self.vector_field, stm=phi,
+                     steps=self.steps)
 
     def linear_velocity(self, offset: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
         """Deputy velocities of the OPTICs problem linearised about the chief (needs `stm`):
@@ -118,7 +125,10 @@ def _return_residual(chief, offset, v, rtol, atol):
     """Eq. 4-18: r(t₀ + T) − r(t₀) for the deputy at r_c(t₀) + offset with velocity v."""
     r0 = chief.state0[:3] + offset
     x = jnp.concatenate([r0, v])
-    xf = flow(chief.vector_field, x, chief.t0, chief.t0 + chief.period, chief.args, rtol=rtol, atol=atol)
+    if chief.steps is None:
+        xf = flow(chief.vector_field, x, chief.t0, chief.t0 + chief.period, chief.args, rtol=rtol, atol=atol)
+    else:
+        xf = _rk8_fixed(chief.vector_field, x, chief.t0, chief.period / chief.steps, chief.steps, chief.args)
     return xf[:3] - r0
 
 

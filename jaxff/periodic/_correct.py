@@ -26,7 +26,7 @@ from .._errors import (
     check_x64,
     is_concrete,
 )
-from .._propagate import flow
+from .._propagate import _rk8_fixed, flow
 from .._sections import _first_crossing
 from .._status import Status, solver_status
 
@@ -81,23 +81,27 @@ class PeriodicOrbit(eqx.Module):
         return solver_status(self.converged, self.residual, self.condition)
 
 
-def _symmetric_residual(field, base, kind, rtol, atol):
+def _symmetric_residual(field, base, kind, rtol, atol, steps=None):
     """u = (unknown coordinates, τ) ↦ the components of X(τ) that must vanish."""
     free, comps = (jnp.array(c) for c in _KINDS[kind])
     vf, args = field
 
     def residual(u):
-        xf = flow(vf, base.at[free].set(u[:-1]), 0.0, u[-1], args, rtol=rtol, atol=atol)
+        x0 = base.at[free].set(u[:-1])
+        if steps is None:
+            xf = flow(vf, x0, 0.0, u[-1], args, rtol=rtol, atol=atol)
+        else:
+            xf = _rk8_fixed(vf, x0, 0.0, u[-1] / steps, steps, args)
         return xf[comps]
 
     return residual
 
 
 @eqx.filter_jit
-def _correct(field, base, tau, *, kind, tol, max_iter, rtol, atol):
+def _correct(field, base, tau, *, kind, tol, max_iter, rtol, atol, steps=None):
     free = jnp.array(_KINDS[kind][0])
     u0 = jnp.concatenate([base[free], tau[None]])
-    u, k, res, cnd = _newton(_symmetric_residual(field, base, kind, rtol, atol), u0, tol, max_iter, with_condition=True)
+    u, k, res, cnd = _newton(_symmetric_residual(field, base, kind, rtol, atol, steps), u0, tol, max_iter, with_condition=True)
     return base.at[free].set(u[:-1]), u[-1], k, res, cnd
 
 
@@ -204,6 +208,7 @@ def correct_halo(
     throw: bool = True,
     vector_field=None,
     args=None,
+    steps: int | None = None,
 ) -> PeriodicOrbit:
     """Correct a symmetric halo (or planar Lyapunov) orbit by Newton's method.
 
@@ -225,6 +230,9 @@ def correct_halo(
     - `vector_field`, `args`: another field f(t, y, args) to correct in, e.g.
       `perturbations.disturbed_rhs` with a `DisturbedModel` (thesis 3.3.3.1: the same
       symmetric conditions imposed in the disturbed dynamics). Default `cr3bp_rhs`, μ.
+    - `steps`: instead of the adaptive solve, this many fixed Dopri8 steps over [0, τ]
+      (`lax.scan`; ~3× faster). For Sun–Earth halos 40–120 steps give the same orbit to
+      1e-15 in z₀ and within 5e-14 of the adaptive one (tests/test_periodic.py).
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
@@ -232,12 +240,20 @@ def correct_halo(
     check_finite_scalar(half_period_guess, "half_period_guess")
     if fix not in ("x", "z"):
         raise JaxffInputError(f"fix must be 'x' or 'z'; got {fix!r}")
-    base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
+    if is_concrete(state0_guess):  # NumPy here: an eager JAX scatter costs ~1 ms per call
+        base = np.array(state0_guess, dtype=float)
+        base[[1, 3, 5]] = 0.0
+        base = jnp.asarray(base)
+    else:
+        base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
     mu_arr = jnp.asarray(mu, dtype=float)
     tau0 = jnp.asarray(half_period_guess, dtype=float)
     field = (cr3bp_rhs, mu_arr) if vector_field is None else (vector_field, args)
+    if steps is not None and int(steps) < 8:
+        raise JaxffInputError(f"steps must be an integer >= 8; got {steps!r}")
     state0, tau, k, res, cnd = _correct(
-        field, base, tau0, kind=f"halo-{fix}", tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
+        field, base, tau0, kind=f"halo-{fix}", tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol,
+        steps=None if steps is None else int(steps),
     )
     orbit = PeriodicOrbit(
         state0=state0,

@@ -263,6 +263,7 @@ def halo_family_richardson(
     max_iter: int = 50,
     rtol: float = 1e-13,
     atol: float = 1e-13,
+    steps: int | None = None,
 ) -> OrbitFamily:
     """A halo family from Richardson guesses, every member corrected at once (`vmap`).
 
@@ -273,7 +274,8 @@ def halo_family_richardson(
     - `northern`: as `richardson_halo`.
     - `fix`: coordinate held at the Richardson value during correction (`"z"`
       default: it stays well-posed towards the bifurcation, where z → 0).
-    - `tol`, `max_iter`, `rtol`, `atol`: as `correct_halo`.
+    - `tol`, `max_iter`, `rtol`, `atol`, `steps`: as `correct_halo` (`steps`: fixed
+      Dopri8 steps per half period instead of the adaptive solve).
 
     **Returns:** an `OrbitFamily` ordered like `azs`.
     """
@@ -286,7 +288,8 @@ def halo_family_richardson(
 
     def one(az):
         s0, period = _state_and_period(co, az, None, northern)
-        return correct_halo(mu, s0, 0.5 * period, fix=fix, tol=tol, max_iter=max_iter, rtol=rtol, atol=atol, throw=False)
+        return correct_halo(mu, s0, 0.5 * period, fix=fix, tol=tol, max_iter=max_iter, rtol=rtol, atol=atol, throw=False,
+                            steps=steps)
 
     orbits = jax.vmap(one)(azs)
     return OrbitFamily(
