@@ -220,8 +220,11 @@ def _write(out, results, arrays, report_lines, figures):
     tmp = os.path.join(out, "arrays.tmp.npz")
     np.savez(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
     os.replace(tmp, os.path.join(out, "arrays.npz"))
+    import matplotlib.pyplot as plt
+
     for name, fig in figures.items():
         fig.savefig(os.path.join(out, name), dpi=110)
+        plt.close(fig)  # a long-lived caller (main() in a notebook or tests) must not pile them up
     with open(os.path.join(out, "report.md"), "w") as f:
         f.write("\n".join(report_lines) + "\n")
 

@@ -3,6 +3,7 @@
 import matplotlib
 
 matplotlib.use("Agg")
+import matplotlib.pyplot  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -22,6 +23,7 @@ def test_family_and_orbit_mark_the_libration_point_and_earth():
     np.testing.assert_allclose(pts[0][:1], L1[0] * SYS.length_km, rtol=1e-12)  # L1 marker in km
     np.testing.assert_allclose(pts[1][:1], (1 - SYS.mu) * SYS.length_km, rtol=1e-12)  # Earth
     assert len(ax.lines) == 3
+    matplotlib.pyplot.close(ax.figure)
 
 
 def test_leo_figures_have_units():
@@ -33,3 +35,4 @@ def test_leo_figures_have_units():
     fig = plotting.plot_leo_projections([("PCO", tr)])
     labels = [(a.get_xlabel(), a.get_ylabel()) for a in fig.axes[:3]]
     assert labels == [("x [km]", "y [km]"), ("y [km]", "z [km]"), ("x [km]", "z [km]")]
+    matplotlib.pyplot.close("all")
