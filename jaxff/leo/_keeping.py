@@ -15,7 +15,6 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-
 from jaxtyping import Array, Float
 
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
@@ -104,6 +103,3 @@ def formation_keeping(
     states = _to_lvlh_many(ys[:, :6], ys[:, 6:], args)
     norms = jnp.linalg.norm(dvs, axis=-1)
     return KeepingResult(ts=ts, states=states, dv=dvs, dv_norm=norms, total_dv=jnp.sum(norms))
-
-
-
