@@ -210,16 +210,16 @@ def _write(out, results, arrays, report_lines, figures):
     import numpy as np
 
     from . import __version__
+    from ._persist import atomic_savez, atomic_write
 
     os.makedirs(out, exist_ok=True)
     results = dict(results, jaxff_version=__version__, created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
-    tmp = os.path.join(out, "results.json.tmp")
-    with open(tmp, "w") as f:
-        json.dump(results, f, indent=2)
-    os.replace(tmp, os.path.join(out, "results.json"))
-    tmp = os.path.join(out, "arrays.tmp.npz")
-    np.savez(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
-    os.replace(tmp, os.path.join(out, "arrays.npz"))
+    def write_json(tmp):
+        with open(tmp, "w") as f:
+            json.dump(results, f, indent=2)
+
+    atomic_write(os.path.join(out, "results.json"), write_json)
+    atomic_savez(os.path.join(out, "arrays.npz"), **{k: np.asarray(v) for k, v in arrays.items()})
     import matplotlib.pyplot as plt
 
     for name, fig in figures.items():

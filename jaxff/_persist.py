@@ -19,7 +19,7 @@ import numpy as np
 
 from ._errors import JaxffInputError
 
-__all__ = ["FORMAT_VERSION", "save", "load", "load_metadata", "atomic_savez"]
+__all__ = ["FORMAT_VERSION", "save", "load", "load_metadata", "atomic_savez", "atomic_write"]
 
 #: Version of the on-disk layout; a loader accepts only its own.
 FORMAT_VERSION = 1
@@ -46,16 +46,23 @@ def _name(obj):
     return f"{type(obj).__module__.split('._')[0]}.{type(obj).__name__}"
 
 
-def atomic_savez(path, **arrays) -> None:
-    """`np.savez` to `path` through a temporary file and an atomic rename."""
+def atomic_write(path, write, suffix="") -> None:
+    """Call `write(tmp)` for a temporary file beside `path`, then rename it onto `path`
+    atomically; the temporary is removed if `write` fails. `suffix` keeps writers that
+    append an extension (np.save adds .npy, np.savez .npz) from renaming the file."""
     path = os.fspath(path)
-    tmp = f"{path}.tmp-{os.getpid()}.npz"
+    tmp = f"{path}.tmp-{os.getpid()}{suffix}"
     try:
-        np.savez(tmp, **arrays)
+        write(tmp)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+def atomic_savez(path, **arrays) -> None:
+    """`np.savez` to `path` through a temporary file and an atomic rename."""
+    atomic_write(path, lambda tmp: np.savez(tmp, **arrays), ".npz")
 
 
 def save(result, path, **metadata) -> None:

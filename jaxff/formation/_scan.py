@@ -31,7 +31,7 @@ from jax.sharding import Mesh, PartitionSpec
 from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
-from .._persist import atomic_savez
+from .._persist import atomic_savez, atomic_write
 from .._propagate import _sampled, variational_rhs
 from ._metrics import N_SAMPLES, _as_chief, _batch_stats, _samples, _stats
 from ._optics import Chief, _solve_one, formation_offset
@@ -145,10 +145,6 @@ def _mesh(devices):
     return None if len(devices) < 2 else Mesh(np.array(devices), ("devices",))
 
 
-def _save_atomic(path, **arrays):
-    atomic_savez(path, **arrays)
-
-
 def formation_scan(
     chief: Chief,
     rho: float,
@@ -210,9 +206,7 @@ def formation_scan(
         key_path = os.path.join(checkpoint, "grid.npy")
         if os.path.exists(key_path) and not np.array_equal(np.load(key_path), key):
             raise JaxffInputError(f"checkpoint folder {checkpoint} holds a different scan; use an empty folder")
-        tmp = f"{key_path}.tmp-{os.getpid()}.npy"
-        np.save(tmp, key)
-        os.replace(tmp, key_path)  # atomic, like the chunks
+        atomic_write(key_path, lambda tmp: np.save(tmp, key), ".npy")  # atomic, like the chunks
     outs = []
     t_start = time.time()
     args = (jnp.asarray(rho, dtype=float), ts, jnp.asarray(tol), jnp.asarray(max_iter))
@@ -235,7 +229,7 @@ def formation_scan(
             res = [np.asarray(a)[:m] for a in res]
             outs.append(res)
             if path is not None:
-                _save_atomic(path, **dict(zip(("state0", "residual") + _STATS, res)))
+                atomic_savez(path, **dict(zip(("state0", "residual") + _STATS, res)))
         if progress:
             done = min(i + chunk, n)
             el = time.time() - t_start

@@ -26,6 +26,7 @@ from jaxtyping import Array, ArrayLike, Float
 from .._errors import ConvergenceError, JaxffInputError, check_state, check_x64, is_concrete
 from .._propagate import flow
 from .._status import solver_status
+from ..periodic._correct import _value_and_jacfwd
 from ._dynamics import (
     _earth_args,
     _to_lvlh_many,
@@ -378,13 +379,7 @@ def _return_map(chief, position, model, j2, rtol, atol):
 def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol, atol):
     residual = _return_map(chief, position, model, j2, rtol, atol)
 
-    def value_and_jac(v):
-        def twice(u):
-            r = residual(u)
-            return r, r
-
-        jac, f = jax.jacfwd(twice, has_aux=True)(v)
-        return f, jac
+    value_and_jac = _value_and_jacfwd(residual)
 
     def step(f, jac):
         u, s, vt = jnp.linalg.svd(jac)
@@ -480,7 +475,7 @@ def optics(
         state0=shape(jnp.concatenate([flat, v], axis=-1)), converged=shape(conv), iterations=shape(k),
         residual=shape(res), controllable_residual=shape(ctrl), singular_values=shape(s), rank=shape(rank),
     )
-    conv, ctrl, k, res, s = (jnp.max(a) if i != 0 else jnp.all(a) for i, a in enumerate((conv, ctrl, k, res, s)))
+    conv, ctrl, k, res, s = jnp.all(conv), jnp.max(ctrl), jnp.max(k), jnp.max(res), jnp.max(s)  # worst deputy
     if throw and is_concrete(conv) and not bool(conv):
         raise ConvergenceError(
             f"leo.optics did not converge: worst controllable return error {float(ctrl):.3e} km > tol {tol:.1e} "

@@ -169,14 +169,12 @@ def _chief_polar(chief, t, j2):
     E = kepler_eccentric_anomaly(m, e)
     nu = 2 * jnp.arctan2(jnp.sqrt(1 + e) * jnp.sin(E / 2), jnp.sqrt(1 - e) * jnp.cos(E / 2))
     r = a * (1 - e * jnp.cos(E))
-    p = a * (1 - e**2)
     # dν/dM = (a/r)² η; the chief's rates: Ṁ and ω̇ from the mean-element propagator.
     eta = jnp.sqrt(1 - e**2)
     nu_dot = rates[2] * (a / r) ** 2 * eta
     r_dot = rates[2] * a * e * jnp.sin(E) / (1 - e * jnp.cos(E))
     theta_dot = nu_dot + rates[1]
     theta_ddot = -2 * r_dot * nu_dot / r
-    del p
     return r, w + nu, theta_dot, theta_ddot, i, rates[0]
 
 

@@ -116,6 +116,21 @@ def _step(jac, f, weight):
     return -jnp.linalg.lstsq(jac, f)[0]  # over-determined: Gauss–Newton
 
 
+def _value_and_jacfwd(residual):
+    """u ↦ (residual(u), ∂residual/∂u) from one forward-mode pass: the primal is also the
+    aux output of `jacfwd`, so the solve inside `residual` is traced once."""
+
+    def value_and_jac(u):
+        def twice(v):
+            r = residual(v)
+            return r, r
+
+        jac, f = jax.jacfwd(twice, has_aux=True)(u)
+        return f, jac
+
+    return value_and_jac
+
+
 def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4, with_condition=False):
     """Newton's method in a `lax.while_loop`, with Jacobians from `jax.jacfwd`.
 
@@ -126,13 +141,7 @@ def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4, with_conditio
     """
     weight = jnp.ones_like(u0) if weight is None else jnp.asarray(weight, dtype=float)
 
-    def value_and_jac(u):
-        def twice(v):
-            r = residual(v)  # one traced solve: the primal is also the aux output
-            return r, r
-
-        jac, f = jax.jacfwd(twice, has_aux=True)(u)
-        return f, jac
+    value_and_jac = _value_and_jacfwd(residual)
 
     def norm(f):
         return jnp.where(jnp.all(jnp.isfinite(f)), jnp.max(jnp.abs(f)), jnp.inf)
