@@ -274,8 +274,12 @@ def case_family(repeats):
     run = lambda: jax.block_until_ready(jaxff.halo_family_richardson(MU, 1, azs).state0)  # noqa: E731
     med, first, _ = _timeit(run, max(1, repeats // 3))
     fam = jaxff.halo_family_richardson(MU, 1, azs)
+    # The same family with 30 fixed Dopri8 steps per half period.
+    fixed = lambda: jax.block_until_ready(jaxff.halo_family_richardson(MU, 1, azs, steps=30).state0)  # noqa: E731
+    fm, ff, fs = _timeit(fixed, max(1, repeats // 3))
     return dict(case="L1 halo family, 400 members (Richardson guesses, one vmap)", jaxff_s=med, jaxff_first_s=first,
-                jaxff_residual=float(jnp.max(fam.residual)), converged=int(jnp.sum(fam.converged)), goal="<= 2 s", met=med <= 2.0)
+                jaxff_residual=float(jnp.max(fam.residual)), converged=int(jnp.sum(fam.converged)), fixed_s=fm, fixed_first_s=ff,
+                fixed_vs_adaptive_state=float(jnp.max(jnp.abs(fs - fam.state0))), goal="<= 2 s", met=med <= 2.0)
 
 
 def case_leo(repeats):
@@ -347,7 +351,7 @@ def main(argv=None):
         print(f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['jaxff_first_s'])} | {_fmt(r.get('scipy_s'))} | "
               f"{_fmt(r.get('heyoka_s'))} | {ratio} | {r['goal']} | {'yes' if r.get('met') else 'no'} |")
     for r in rows:
-        keys = ("adaptive_s", "fixed_vs_adaptive_max_km", "fixed_vs_adaptive_z0", "fixed_vs_adaptive_v", "jaxff_iterations", "ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "newton_s", "thesis",
+        keys = ("adaptive_s", "fixed_s", "fixed_first_s", "fixed_vs_adaptive_state", "fixed_vs_adaptive_max_km", "fixed_vs_adaptive_z0", "fixed_vs_adaptive_v", "jaxff_iterations", "ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "newton_s", "thesis",
                 "converged", "peak_rss_gib", "forward_s")
         extra = {k: v for k, v in r.items() if "residual" in k or k in keys}
         if extra:

@@ -80,3 +80,40 @@ def test_correction_input_errors():
         jaxff.correct_halo(MU, GUESS_L1.at[0].set(jnp.nan), 1.53)
     with pytest.raises(jaxff.ConvergenceError, match="iterations"):
         jaxff.correct_halo_crossing(MU, GUESS_L1, max_iter=1, tol=1e-15)
+
+
+def _reference_newton(f, df, u, tol, max_iter, backtrack=4):
+    # The damped Newton rule of periodic._correct._newton, written out in NumPy: a full
+    # step, halved up to `backtrack` times while it does not reduce |f|.
+    fu, k = f(u), 0
+    while abs(fu) > tol and k < max_iter:
+        du, h = -fu / df(u), 1.0
+        un = u + du
+        for _ in range(backtrack):
+            if abs(f(un)) < abs(fu):
+                break
+            h *= 0.5
+            un = u + h * du
+        u, fu, k = un, f(un), k + 1
+    return u, k, abs(fu)
+
+
+@pytest.mark.parametrize("u0", [1.0, 1.5, 3.0])
+def test_newton_loop_against_a_plain_reference(u0):
+    # The solver loop runs over trial points (one residual evaluation site in the
+    # compiled graph). On f = arctan (plain Newton diverges from |u0| > 1.39, so the
+    # halving is exercised from 1.5 and 3.0) it must take the same iterates as the
+    # written-out rule: same iteration count, same root.
+    import jax
+
+    from jaxff.periodic._correct import _newton
+
+    u, k, res = _newton(lambda u: jnp.arctan(u), jnp.array([u0]), 1e-14, 50)
+    ru, rk, rres = _reference_newton(np.arctan, lambda u: 1.0 / (1.0 + u * u), u0, 1e-14, 50)
+    assert int(k) == rk and abs(float(u[0]) - ru) < 1e-15 and float(res) <= 1e-14
+    # Under vmap every lane advances on its own: the batch equals the single solves.
+    ub, kb, _ = jax.vmap(lambda v: _newton(lambda u: jnp.arctan(u), v, 1e-14, 50))(jnp.array([[u0], [0.2]]))
+    assert int(kb[0]) == rk and abs(float(ub[0, 0]) - ru) < 1e-15
+    # max_iter = 0 reports the guess's residual without a step.
+    u, k, res = _newton(lambda u: jnp.arctan(u), jnp.array([u0]), 1e-14, 0)
+    assert int(k) == 0 and float(u[0]) == u0 and float(res) == pytest.approx(np.arctan(u0), rel=1e-15)

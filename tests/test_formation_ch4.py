@@ -228,6 +228,25 @@ def test_optics_implicit_derivative_against_finite_differences(chief_l1):
     np.testing.assert_allclose(jax.jacfwd(f)(a), (f(a + h) - f(a - h)) / (2 * h), rtol=5e-4)
 
 
+def test_optics_derivative_paths_agree(chief_l1):
+    # The JVP rule has two paths: offset-only tangents ride on Newton's solves
+    # (∂F/∂offset = Φ_rr − I as extra tangents), any chief tangent takes one more
+    # solve. The deputy starts at r_c + offset, so moving the chief's position by e
+    # must give the same dv* as moving the offset by e: both are the same implicit
+    # derivative, computed by different code (observed 2e-13 relative; 1e-10 allows
+    # for two integrations at rtol 1e-13 amplified by the conditioning of Φ_rv).
+    off = jaxff.formation_offset(RHO, 1.2, 0.3)
+    e = jnp.array([0.3, -0.5, 0.8])
+    by_offset = jax.jvp(lambda o: jaxff.optics(chief_l1, o, throw=False).state0[3:], (off,), (e,))[1]
+
+    def moved(s):
+        c = jaxff.Chief(chief_l1.state0.at[:3].add(s * e), chief_l1.period, args=chief_l1.args)
+        return jaxff.optics(c, off, velocity_guess=chief_l1.state0[3:], throw=False).state0[3:]
+
+    by_chief = jax.jvp(moved, (0.0,), (1.0,))[1]
+    np.testing.assert_allclose(by_chief, by_offset, rtol=1e-10, atol=1e-10 * float(jnp.max(jnp.abs(by_offset))))
+
+
 def test_drift_over_several_periods(chief_l1):
     # Beyond one period the unstable mode takes over: the return error grows by about
     # λ_max ≈ 1.6e3 per period until ρ leaves the ±20 % band.

@@ -19,6 +19,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.custom_derivatives import SymbolicZero
 from jaxtyping import Array, ArrayLike, Float
 
 from .._cr3bp import cr3bp_rhs
@@ -144,14 +145,35 @@ def _implicit_velocity(chief, offset, v0, tol, max_iter, rtol, atol):
     return v, k.astype(float), res
 
 
-@_implicit_velocity.defjvp
+@functools.partial(_implicit_velocity.defjvp, symbolic_zeros=True)
 def _implicit_velocity_jvp(rtol, atol, primals, tangents):
     chief, offset, v0, tol, max_iter = primals
     d_chief, d_offset = tangents[:2]  # v* depends on neither the first guess nor tol
+    is_zero = lambda t: isinstance(t, SymbolicZero)  # noqa: E731
+    if all(is_zero(t) for t in jax.tree_util.tree_leaves(d_chief, is_leaf=is_zero)):
+        # Only the offset moves (the (α, β) gradients): ∂F/∂offset = Φ_rr − I rides on
+        # Newton's own solves as three more tangents, so no extra integration is needed.
+        def value_and_jac(v):
+            def f(w):
+                r = _return_residual(chief, offset + w[:3], v + w[3:], rtol, atol)
+                return r, r
+
+            jac, r = jax.jacfwd(f, has_aux=True)(jnp.zeros(6))
+            return r, jac[:, 3:], jac  # jac = [Φ_rr − I | Φ_rv] at v
+
+        v, k, res, jac = _newton(None, v0, tol, max_iter, value_and_jac=value_and_jac)
+        dv = jnp.zeros_like(v) if is_zero(d_offset) else -jnp.linalg.solve(jac[:, 3:], jac[:, :3] @ d_offset)
+        return (v, k.astype(float), res), (dv, jnp.zeros_like(res), jnp.zeros_like(res))
+    d_chief = jax.tree_util.tree_map(lambda t: jnp.zeros(t.shape, t.dtype) if is_zero(t) else t, d_chief, is_leaf=is_zero)
+    d_offset = jnp.zeros_like(offset) if is_zero(d_offset) else d_offset
     v, k, res = _implicit_velocity(chief, offset, v0, tol, max_iter, rtol, atol)
-    jac_v = jax.jacfwd(lambda u: _return_residual(chief, offset, u, rtol, atol))(v)  # Φ_rv − 0
-    _, b = jax.jvp(lambda c, o: _return_residual(c, o, v, rtol, atol), (chief, offset), (d_chief, d_offset))
-    dv = -jnp.linalg.solve(jac_v, b)
+
+    def along(w):  # F(v + w[:3]; p + w[3] dp): one forward pass gives ∂F/∂v (Φ_rv) and ∂F/∂p dp
+        c = jax.tree_util.tree_map(lambda x, d: x if d.dtype == jax.dtypes.float0 else x + w[3] * d, chief, d_chief)
+        return _return_residual(c, offset + w[3] * d_offset, v + w[:3], rtol, atol)
+
+    jac = jax.jacfwd(along)(jnp.zeros(4))
+    dv = -jnp.linalg.solve(jac[:, :3], jac[:, 3])
     return (v, k, res), (dv, jnp.zeros_like(k), jnp.zeros_like(res))
 
 

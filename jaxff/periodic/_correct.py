@@ -131,51 +131,60 @@ def _value_and_jacfwd(residual):
     return value_and_jac
 
 
-def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4, with_condition=False):
+def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4, with_condition=False, value_and_jac=None):
     """Newton's method in a `lax.while_loop`, with Jacobians from `jax.jacfwd`.
 
     One forward-mode solve per trial point yields both the residual (the primal)
     and its Jacobian (the tangents). A step that does not reduce max|f| is halved
     up to `backtrack` times (only then are extra solves spent); a plain Newton step
     is taken whenever it reduces the residual, so quadratic convergence is kept.
-    """
-    weight = jnp.ones_like(u0) if weight is None else jnp.asarray(weight, dtype=float)
 
-    value_and_jac = _value_and_jacfwd(residual)
+    The loop runs over trial points, not Newton steps: each pass evaluates one trial
+    and either accepts it (a new Newton step starts from it) or halves the step. So the
+    solve inside `residual` appears once in the compiled graph (the first guess, the
+    full step and the backtracking share it), which cuts the compile time about
+    threefold; under `vmap` every lane advances independently.
+
+    `value_and_jac` (optional) replaces the `jacfwd` of `residual`: u ↦ (f, ∂f/∂u, aux),
+    where aux (e.g. ∂f/∂p for the parameters p, riding on the same solve) is returned,
+    taken at the solution, as a fourth output.
+    """
+    u0 = jnp.asarray(u0, dtype=float)
+    weight = jnp.ones_like(u0) if weight is None else jnp.asarray(weight, dtype=float)
+    with_aux = value_and_jac is not None
+    if not with_aux:
+        plain = _value_and_jacfwd(residual)
+        value_and_jac = lambda u: (*plain(u), None)  # noqa: E731
+    f_shape, j_shape, aux_shape = jax.eval_shape(value_and_jac, u0)
 
     def norm(f):
         return jnp.where(jnp.all(jnp.isfinite(f)), jnp.max(jnp.abs(f)), jnp.inf)
 
-    def cond(carry):
-        _, f, _, k = carry
+    def cond(c):
+        return c[-1]
+
+    def body(c):
+        u, f, jac, aux, du, ut, h, n_bt, k, first, _ = c
+        ft, jt, at = value_and_jac(ut)
+        accept = first | (norm(ft) < norm(f)) | (n_bt >= backtrack)
+        u, f, jac = (jnp.where(accept, new, old) for new, old in ((ut, u), (ft, f), (jt, jac)))
+        aux = jax.tree_util.tree_map(lambda new, old: jnp.where(accept, new, old), at, aux)
+        k = jnp.where(accept & ~first, k + 1, k)
+        du = jnp.where(accept, _step(jt, ft, weight), du)
+        h = jnp.where(accept, 1.0, 0.5 * h)
+        n_bt = jnp.where(accept, 0, n_bt + 1)
         res = norm(f)
-        return (res > tol) & (k < max_iter) & jnp.isfinite(res)
+        pending = ~accept | ((res > tol) & (k < max_iter) & jnp.isfinite(res))
+        return u, f, jac, aux, du, u + h * du, h, n_bt, k, jnp.asarray(False), pending
 
-    def body(carry):
-        u, f, jac, k = carry
-        du = _step(jac, f, weight)
-
-        def bt_cond(c):
-            _, fn, _, h, n = c
-            return (norm(fn) >= norm(f)) & (n < backtrack)
-
-        def bt_body(c):
-            _, _, _, h, n = c
-            h = 0.5 * h
-            un = u + h * du
-            fn, jn = value_and_jac(un)
-            return un, fn, jn, h, n + 1
-
-        un = u + du
-        fn, jn = value_and_jac(un)
-        un, fn, jn, _, _ = jax.lax.while_loop(bt_cond, bt_body, (un, fn, jn, 1.0, 0))
-        return un, fn, jn, k + 1
-
-    f0, jac0 = value_and_jac(u0)
-    u, f, jac, k = jax.lax.while_loop(cond, body, (u0, f0, jac0, jnp.asarray(0)))
+    zeros = lambda sd: jnp.zeros(sd.shape, sd.dtype)  # noqa: E731
+    init = (u0, zeros(f_shape), zeros(j_shape), jax.tree_util.tree_map(zeros, aux_shape), jnp.zeros_like(u0), u0,
+            jnp.asarray(1.0), jnp.asarray(0), jnp.asarray(0), jnp.asarray(True), jnp.asarray(True))
+    u, f, jac, aux, *_, k, _, _ = jax.lax.while_loop(cond, body, init)
+    out = (u, k, norm(f))
     if with_condition:  # 2-norm condition number of the last Jacobian (ill-conditioning report)
-        return u, k, norm(f), jnp.linalg.cond(jac)
-    return u, k, norm(f)
+        out += (jnp.linalg.cond(jac),)
+    return out + (aux,) if with_aux else out
 
 
 def _dyn(value, dtype=float):

@@ -252,6 +252,21 @@ def _arclength(mu, state0, tau, *, step, n, axis, sign, tol, max_iter, rtol, ato
     return _with_start(state0, tau, jnp.zeros((n - 1, 6)).at[:, _U].set(us[:, :3]), us[:, 3], ok, ks, rs)
 
 
+@eqx.filter_jit
+def _richardson_batch(mu, point_index, azs, *, northern, fix, tol, max_iter, rtol, atol, steps):
+    # One compiled program for the guesses and all corrections (run eagerly under vmap,
+    # the Richardson coefficients alone cost ~80 small compilations).
+    co = _coefficients(mu, point_index)
+
+    def one(az):
+        s0, period = _state_and_period(co, az, None, northern)
+        o = correct_halo(mu, s0, 0.5 * period, fix=fix, tol=tol, max_iter=max_iter, rtol=rtol, atol=atol, throw=False,
+                         steps=steps)
+        return o.state0, o.period, o.converged, o.iterations, o.residual
+
+    return jax.vmap(one)(azs)
+
+
 def halo_family_richardson(
     mu: ArrayLike,
     point: int,
@@ -284,17 +299,12 @@ def halo_family_richardson(
     azs = jnp.atleast_1d(jnp.asarray(azs, dtype=float))
     if is_concrete(azs) and (not np.all(np.isfinite(azs)) or np.any(np.asarray(azs) < 0)):
         raise JaxffInputError(f"azs must be finite and >= 0; got {np.asarray(azs)}")
-    co = _coefficients(jnp.asarray(mu, dtype=float), _point_index(point))
-
-    def one(az):
-        s0, period = _state_and_period(co, az, None, northern)
-        return correct_halo(mu, s0, 0.5 * period, fix=fix, tol=tol, max_iter=max_iter, rtol=rtol, atol=atol, throw=False,
-                            steps=steps)
-
-    orbits = jax.vmap(one)(azs)
+    state0, period, conv, iters, res = _richardson_batch(
+        jnp.asarray(mu, dtype=float), _point_index(point), azs, northern=northern, fix=fix, tol=tol, max_iter=max_iter,
+        rtol=rtol, atol=atol, steps=None if steps is None else int(steps),
+    )
     return OrbitFamily(
-        state0=orbits.state0, period=orbits.period, mu=jnp.asarray(mu, dtype=float), converged=orbits.converged,
-        iterations=orbits.iterations, residual=orbits.residual,
+        state0=state0, period=period, mu=jnp.asarray(mu, dtype=float), converged=conv, iterations=iters, residual=res,
         method=f"Richardson guesses corrected under vmap, {fix} fixed",
     )
 
