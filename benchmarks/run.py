@@ -231,6 +231,75 @@ def _heyoka_scan(chief_state, period, offsets, n_samples):
     return np.array(out)
 
 
+def _heyoka_batch(var):
+    # SIMD batch integrators (heyoka's batch mode, recommended_simd_size lanes).
+    import heyoka as hy
+
+    key = "batch_var" if var else "batch_plain"
+    if key not in _HY:
+        bs = hy.recommended_simd_size()
+        sys_ = _heyoka_cr3bp()
+        if var:
+            sys_ = hy.var_ode_sys(sys_, hy.var_args.vars, order=1)
+        _HY[key] = hy.taylor_adaptive_batch(sys_, np.zeros((42 if var else 6, bs)), pars=np.full((1, bs), MU), compact_mode=True)
+    return _HY[key]
+
+
+def _heyoka_scan_batch(chief_state, period, offsets, n_samples, tol=1e-13, max_iter=30):
+    # The Newton scan in heyoka's batch mode: one lane per deputy, Newton on all lanes
+    # together (a converged lane is frozen), then ρ(t) by a batch propagate_grid.
+    tv, tp = _heyoka_batch(True), _heyoka_batch(False)
+    bs = tv.batch_size
+    grid = np.repeat(np.linspace(0.0, period, n_samples)[:, None], bs, axis=1)
+    tp.set_time(0.0)
+    tp.state[:] = chief_state[:, None]
+    chief = tp.propagate_grid(grid)[-1][:, :3, :1]
+    eye = np.eye(6).ravel()[:, None]
+    out = np.empty(len(offsets))
+    for i0 in range(0, len(offsets), bs):
+        o = offsets[i0 : i0 + bs]
+        m = len(o)
+        r0 = chief_state[:3, None] + np.vstack([o, np.repeat(o[-1:], bs - m, axis=0)]).T
+        v = np.repeat(chief_state[3:, None], bs, axis=1)
+        done = np.zeros(bs, bool)
+        for _ in range(max_iter):
+            tv.set_time(0.0)
+            tv.state[:6] = np.vstack([r0, v])
+            tv.state[6:] = eye
+            tv.propagate_until(period)
+            f = tv.state[:3] - r0
+            done |= np.max(np.abs(f), axis=0) <= tol
+            if done.all():
+                break
+            phi = tv.state[6:].reshape(6, 6, bs)
+            for j in np.flatnonzero(~done):
+                v[:, j] -= np.linalg.solve(phi[:3, 3:, j], f[:, j])
+        tp.set_time(0.0)
+        tp.state[:] = np.vstack([r0, v])
+        ys = tp.propagate_grid(grid)[-1]  # (n, 6, bs)
+        out[i0 : i0 + m] = np.linalg.norm(ys[:, :3] - chief, axis=1).std(axis=0)[:m]
+    return out
+
+
+def _heyoka_scan_linear(chief_state, period, offsets, n_samples):
+    # jaxff's method="linear" with heyoka and NumPy, same algorithm: the chief's STM on the
+    # sample grid (one variational propagate_grid), δv = K δr, ρ(t)² = δrᵀ H(t) δr with
+    # H = AᵀA, A(t) = Φ_rr(t) + Φ_rv(t) K, evaluated as one BLAS product (t, 6) @ (6, m).
+    ta = _heyoka_integrator()
+    ta.time = 0.0
+    ta.state[:6] = chief_state
+    ta.state[6:] = np.eye(6).ravel()
+    phi = ta.propagate_grid(np.linspace(0.0, period, n_samples))[-1][:, 6:].reshape(n_samples, 6, 6)
+    m = phi[-1]
+    k = np.linalg.solve(m[:3, 3:], np.eye(3) - m[:3, :3])
+    a = phi[:, :3, :3] + phi[:, :3, 3:] @ k
+    h = np.einsum("tki,tkj->tij", a, a)
+    hh = np.stack([h[:, 0, 0], h[:, 1, 1], h[:, 2, 2], 2 * h[:, 0, 1], 2 * h[:, 0, 2], 2 * h[:, 1, 2]], axis=1)
+    o = offsets.T
+    oo = np.stack([o[0] ** 2, o[1] ** 2, o[2] ** 2, o[0] * o[1], o[0] * o[2], o[1] * o[2]])
+    return np.sqrt(hh @ oo).std(axis=0)
+
+
 def case_scan19(repeats):
     chief, orbit = _chief()
     grid = jnp.radians(jnp.arange(0.0, 181.0, 10.0))
@@ -239,17 +308,30 @@ def case_scan19(repeats):
     new = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma)  # noqa: E731
     med, first, sig_lin = _timeit(lin, repeats)
     nm, nf, sig = _timeit(new, 1)
+    fast_chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120).with_stm()  # seed + fixed steps
+    fast = lambda: jax.block_until_ready(jaxff.formation_scan(fast_chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma)  # noqa: E731
+    fm, _, sig_fast = _timeit(fast, 1)
     row = dict(case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief", jaxff_s=med, jaxff_first_s=first,
-               jaxff_method="linear (chief STM)", newton_s=nm, newton_first_s=nf,
+               jaxff_method="linear (chief STM)", newton_s=nm, newton_first_s=nf, newton_fast_s=fm,
+               newton_fast_vs_newton_sigma_max_rel=float(np.nanmax(np.abs(np.asarray(sig_fast) - np.asarray(sig)) / np.asarray(sig))),
                linear_vs_newton_sigma_max_rel=float(np.nanmax(np.abs(np.asarray(sig_lin) - np.asarray(sig)) / np.asarray(sig))),
                goal="<= 0.25 s warm, >= 2x faster than heyoka", n_samples=n)
     try:
         a, b = np.meshgrid(np.asarray(grid), np.asarray(grid))
         offs = np.asarray(jaxff.formation_offset(1.0 / KM, a.ravel(), b.ravel()))
+        s0, T = np.asarray(orbit.state0), float(orbit.period)
+        sig_n, sig_l = np.asarray(sig).ravel(), np.asarray(sig_lin).ravel()
         t = time.perf_counter()
-        hs = _heyoka_scan(np.asarray(orbit.state0), float(orbit.period), offs, n)
-        row["heyoka_s"] = time.perf_counter() - t
-        row["heyoka_vs_jaxff_sigma_max_rel"] = float(np.nanmax(np.abs(hs - np.asarray(sig).ravel()) / np.asarray(sig).ravel()))
+        hs = _heyoka_scan(s0, T, offs, n)
+        row["heyoka_serial_s"] = time.perf_counter() - t
+        _heyoka_scan_batch(s0, T, offs[:4], n)  # builds nothing new: warms the batch integrators
+        row["heyoka_batch_s"], _, hb = _timeit(lambda: _heyoka_scan_batch(s0, T, offs, n), 1)
+        row["heyoka_linear_s"], _, hl = _timeit(lambda: _heyoka_scan_linear(s0, T, offs, n), repeats)
+        row["heyoka_vs_jaxff_sigma_max_rel"] = float(np.nanmax(np.abs(hs - sig_n) / sig_n))
+        row["heyoka_batch_vs_serial_sigma_max_rel"] = float(np.nanmax(np.abs(hb - hs) / hs))
+        row["heyoka_linear_vs_jaxff_linear_sigma_max_rel"] = float(np.nanmax(np.abs(hl - sig_l) / sig_l))
+        # "the best heyoka implementation of the same scan": the fastest of the three.
+        row["heyoka_s"] = min(row["heyoka_serial_s"], row["heyoka_batch_s"], row["heyoka_linear_s"])
         row["met"] = med <= 0.25 and 2 * med <= row["heyoka_s"]
     except ImportError:
         row["heyoka_s"] = None
@@ -291,8 +373,8 @@ def case_leo(repeats):
         d = leo.optics(c, pos, velocity_guess=guess)
         return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90).states)
 
-    def fixed():  # 50 fixed Dopri8 steps per orbit in a lax.scan, sampled at every step
-        d = leo.optics(c, pos, velocity_guess=guess)
+    def fixed():  # 50 fixed Dopri8 steps per orbit in a lax.scan (OPTICs and propagation)
+        d = leo.optics(c, pos, velocity_guess=guess, steps=50)
         return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90, steps_per_orbit=50).states)
 
     am, _, ref = _timeit(adaptive, repeats)
@@ -351,7 +433,8 @@ def main(argv=None):
         print(f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['jaxff_first_s'])} | {_fmt(r.get('scipy_s'))} | "
               f"{_fmt(r.get('heyoka_s'))} | {ratio} | {r['goal']} | {'yes' if r.get('met') else 'no'} |")
     for r in rows:
-        keys = ("adaptive_s", "fixed_s", "fixed_first_s", "fixed_vs_adaptive_state", "fixed_vs_adaptive_max_km", "fixed_vs_adaptive_z0", "fixed_vs_adaptive_v", "jaxff_iterations", "ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "newton_s", "thesis",
+        keys = ("adaptive_s", "fixed_s", "fixed_first_s", "fixed_vs_adaptive_state", "fixed_vs_adaptive_max_km", "fixed_vs_adaptive_z0", "fixed_vs_adaptive_v", "jaxff_iterations", "ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "heyoka_serial_s", "heyoka_batch_s",
+                "heyoka_linear_s", "newton_fast_s", "newton_fast_vs_newton_sigma_max_rel", "heyoka_batch_vs_serial_sigma_max_rel", "heyoka_linear_vs_jaxff_linear_sigma_max_rel", "newton_s", "thesis",
                 "converged", "peak_rss_gib", "forward_s")
         extra = {k: v for k, v in r.items() if "residual" in k or k in keys}
         if extra:

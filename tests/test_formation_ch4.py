@@ -309,6 +309,11 @@ def test_chief_stm_seed_needs_one_newton_step(chief_l1):
     np.testing.assert_allclose(seeded.state0, plain.state0, rtol=0, atol=1e-15)
     with pytest.raises(jaxff.JaxffInputError, match="with_stm"):
         chief_l1.linear_velocity(off)
+    # The Newton scan takes the same seed from a chief with its STM: the same one-step
+    # solution, to the bit in its return residual (5.4e-14; from the chief's velocity 8.9e-15).
+    scan = jaxff.formation_scan(chief_l1.with_stm(), RHO, np.radians([-30.0]), np.radians([90.0]), chunk=1, n_samples=20, progress=False)
+    assert float(scan.residual[0, 0]) == float(seeded.residual) != float(plain.residual)
+    np.testing.assert_allclose(scan.state0[0, 0], seeded.state0, rtol=0, atol=1e-15)
     # Fixed Dopri8 steps for the return map (Chief.steps, the benchmark's fast path): 120 per
     # period give the adaptive answer to 1e-13 (measured 3e-14 ≈ 1e-9 m/s).
     fast = jaxff.optics(jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, steps=120).with_stm(), off)

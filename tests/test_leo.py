@@ -326,6 +326,13 @@ def test_optics_full_newton_option_and_failure_message():
     assert float(jnp.linalg.norm(full.state0[3:] - guess)) > 10 * float(jnp.linalg.norm(mn.state0[3:] - guess))
     with pytest.raises(ConvergenceError, match="controllable return error"):
         leo.optics(CHIEF, pos, max_iter=0, tol=1e-30)
+    # The fixed-step return map (steps=50, the benchmark's fast path) gives the adaptive
+    # velocity to 1e-14 km/s (measured 1.3e-16; Dopri8 at h = T/50 ≈ 2 min is far inside
+    # the adaptive rtol 1e-12). Bad step counts are refused.
+    fast = leo.optics(CHIEF, pos, velocity_guess=guess, steps=50)
+    np.testing.assert_allclose(fast.state0, mn.state0, rtol=0, atol=1e-14)
+    with pytest.raises(JaxffInputError, match="steps"):
+        leo.optics(CHIEF, pos, steps=3)
 
 
 def test_drift_over_90_orbits_optics_xz_beats_pco_at_30_deg():

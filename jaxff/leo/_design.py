@@ -24,12 +24,13 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import ConvergenceError, JaxffInputError, check_state, check_x64, is_concrete
-from .._propagate import flow
+from .._propagate import _rk8_fixed, flow
 from .._status import solver_status
 from ..periodic._correct import _value_and_jacfwd
 from ._dynamics import (
     _earth_args,
     _to_lvlh_many,
+    eci_rhs,
     initial_joint_state,
     mean_elements,
     relative_eci_rhs,
@@ -359,25 +360,44 @@ class LEODesign(eqx.Module):
         return self.singular_values[..., 0] / self.singular_values[..., -1]
 
 
-def _return_map(chief, position, model, j2, rtol, atol):
+def _return_map(chief, position, model, j2, rtol, atol, steps=None):
     t1 = chief.period
+
+    def solve(field, y0, args):  # adaptive Dopri8, or `steps` fixed Dopri8 steps (lax.scan)
+        if steps is None:
+            return flow(field, y0, 0.0, t1, args, rtol=rtol, atol=atol)
+        return _rk8_fixed(field, y0, 0.0, t1 / steps, steps, args)
+
     if model == "thesis":
         def f(v):
-            y = flow(thesis_relative_rhs, jnp.concatenate([position, v]), 0.0, t1, (chief, j2), rtol=rtol, atol=atol)
-            return y[:3] - position
+            return solve(thesis_relative_rhs, jnp.concatenate([position, v]), (chief, j2))[:3] - position
         return f
     args = _earth_args(chief, j2)
+    if steps is not None:
+        # Fixed steps: chief and deputy on the same step grid, the chief once (it does not
+        # depend on v), the deputy alone with the Jacobian's tangents: half the work and
+        # half the compiled graph of the joint 12-state solve. Differencing the two absolute
+        # states costs ~1e-16 × 7 000 km ≈ 1e-12 km, far below tol.
+        c0 = chief.state()
+        c1 = solve(eci_rhs, c0, args)
+
+        def f(v):
+            y0, _ = initial_joint_state(chief, jnp.concatenate([position, v]), j2)
+            d1 = solve(eci_rhs, y0[:6] + y0[6:], args)
+            return _to_lvlh_many(c1[None], (d1 - c1)[None], args)[0, :3] - position
+
+        return f
 
     def f(v):
         y0, _ = initial_joint_state(chief, jnp.concatenate([position, v]), j2)
-        y = flow(relative_eci_rhs, y0, 0.0, t1, args, rtol=rtol, atol=atol)
+        y = solve(relative_eci_rhs, y0, args)
         return _to_lvlh_many(y[None, :6], y[None, 6:], args)[0, :3] - position
 
     return f
 
 
-def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol, atol):
-    residual = _return_map(chief, position, model, j2, rtol, atol)
+def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol, atol, steps=None):
+    residual = _return_map(chief, position, model, j2, rtol, atol, steps)
 
     value_and_jac = _value_and_jacfwd(residual)
 
@@ -389,29 +409,30 @@ def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol,
         return -(vt.T @ (inv * proj)), jnp.linalg.norm(proj), s, jnp.sum(keep)
 
     def cond(c):
-        _, _, _, k, ctrl, dv = c
-        return (k < max_iter) & ((ctrl > tol) | (dv > tol * 1e-3)) & jnp.isfinite(ctrl)
+        _, _, _, k, ctrl, dv, first = c
+        return first | ((k < max_iter) & ((ctrl > tol) | (dv > tol * 1e-3)) & jnp.isfinite(ctrl))
 
     def body(c):
-        v, f, jac, k, _, _ = c
-        dv, _, _, _ = step(f, jac)
+        # One evaluation per pass (the first guess, then each step's point), so the solve
+        # appears once in the compiled graph, as in `periodic._correct._newton`.
+        v, f, jac, k, _, _, first = c
+        dv = jnp.where(first, 0.0, step(f, jac)[0])
         vn = v + dv
         fn, jn = value_and_jac(vn)
         _, ctrl, _, _ = step(fn, jn)
-        return vn, fn, jn, k + 1, ctrl, jnp.linalg.norm(dv)
+        return vn, fn, jn, jnp.where(first, k, k + 1), ctrl, jnp.where(first, jnp.inf, jnp.linalg.norm(dv)), jnp.asarray(False)
 
-    f0, j0 = value_and_jac(v0)
-    _, ctrl0, _, _ = step(f0, j0)
-    v, f, jac, k, ctrl, dv = jax.lax.while_loop(cond, body, (v0, f0, j0, jnp.asarray(0), ctrl0, jnp.asarray(jnp.inf)))
+    init = (v0, jnp.zeros_like(position), jnp.zeros((3, 3)), jnp.asarray(0), jnp.asarray(jnp.inf), jnp.asarray(jnp.inf), jnp.asarray(True))
+    v, f, jac, k, ctrl, dv, _ = jax.lax.while_loop(cond, body, init)
     _, ctrl, s, rank = step(f, jac)
     converged = (ctrl <= tol) & jnp.isfinite(jnp.linalg.norm(f))
     return v, k, jnp.linalg.norm(f), ctrl, s, rank, converged
 
 
 @eqx.filter_jit
-def _optics_batch(chief, positions, v0s, tol, max_iter, rcond, *, model, j2, rtol, atol):
+def _optics_batch(chief, positions, v0s, tol, max_iter, rcond, *, model, j2, rtol, atol, steps):
     return jax.vmap(
-        lambda p, v: _optics_solve(chief, p, v, tol, max_iter, rcond, model=model, j2=j2, rtol=rtol, atol=atol)
+        lambda p, v: _optics_solve(chief, p, v, tol, max_iter, rcond, model=model, j2=j2, rtol=rtol, atol=atol, steps=steps)
     )(positions, v0s)
 
 
@@ -427,6 +448,7 @@ def optics(
     max_iter: int = 20,
     rtol: float = 1e-12,
     atol: float = 1e-13,
+    steps: int | None = None,
     throw: bool = True,
 ) -> LEODesign:
     """LEO OPTICs (thesis 7.3): the deputy velocity whose position returns after one
@@ -448,6 +470,9 @@ def optics(
       module notes on the rank problem); `rcond=0` is the thesis's full Newton step.
     - `tol`: on the controllable return error (km; 1e-9 km = 1 µm).
     - `max_iter`, `rtol`, `atol`: iteration limit and Dopri8 tolerances.
+    - `steps`: instead of the adaptive solve, this many fixed Dopri8 steps over the period
+      (`lax.scan`; 50 give the adaptive velocity to 1e-15 km/s for the Table 8.1 chief,
+      tests/test_leo.py, and ~3× the speed).
     - `throw`: raise `ConvergenceError` (residual and iterations named) on failure.
 
     **Returns:** a `LEODesign`.
@@ -456,6 +481,8 @@ def optics(
     check_state(position, 3, "position")
     if model not in ("nonlinear", "thesis"):
         raise JaxffInputError(f"unknown model {model!r}; choose 'nonlinear' or 'thesis'")
+    if steps is not None and (int(steps) != steps or int(steps) < 8):
+        raise JaxffInputError(f"steps must be an integer >= 8; got {steps!r}")
     position = jnp.asarray(position, dtype=float)
     if is_concrete(position) and np.any(np.all(np.asarray(position) == 0, axis=-1)):
         raise JaxffInputError("position must not be the chief itself (rho = 0)")
@@ -468,7 +495,7 @@ def optics(
         v0 = jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
     v, k, res, ctrl, s, rank, conv = _optics_batch(
         chief, flat, v0, jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(rcond),
-        model=model, j2=bool(j2), rtol=rtol, atol=atol,
+        model=model, j2=bool(j2), rtol=rtol, atol=atol, steps=None if steps is None else int(steps),
     )
     shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
     design = LEODesign(
