@@ -408,7 +408,7 @@ def test_optics_batch_equals_one_at_a_time():
 
 
 def test_fixed_step_propagation_matches_adaptive():
-    # 50 fixed Dopri8 steps per orbit vs the adaptive 1e-12 solve: 5e-9 km over 90 orbits
+    # 50 fixed Dopri8 steps per orbit vs the adaptive 1e-12 solve: 1e-8 km over 90 orbits
     # (benchmarks); over 10 orbits we require 1e-7 km (0.1 mm).
     rel0 = leo.pco_initial_conditions(CHIEF, 1.0, math.radians(30))
     ref = leo.propagate_relative(CHIEF, rel0, 10, ts=jnp.linspace(0, 10 * T, 501))

@@ -409,22 +409,23 @@ def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol,
         return -(vt.T @ (inv * proj)), jnp.linalg.norm(proj), s, jnp.sum(keep)
 
     def cond(c):
-        _, _, _, k, ctrl, dv, first = c
+        k, ctrl, dv, first = c[4], c[5], c[6], c[-1]
         return first | ((k < max_iter) & ((ctrl > tol) | (dv > tol * 1e-3)) & jnp.isfinite(ctrl))
 
     def body(c):
-        # One evaluation per pass (the first guess, then each step's point), so the solve
-        # appears once in the compiled graph, as in `periodic._correct._newton`.
-        v, f, jac, k, _, _, first = c
-        dv = jnp.where(first, 0.0, step(f, jac)[0])
+        # One evaluation and one SVD per pass (the first guess, then each step's point): the
+        # solve and the SVD appear once each in the compiled graph. The SVD at the new point
+        # gives its controllable error and the next step.
+        v, _, _, step_next, k, _, _, _, _, first = c
+        dv = jnp.where(first, 0.0, step_next)
         vn = v + dv
         fn, jn = value_and_jac(vn)
-        _, ctrl, _, _ = step(fn, jn)
-        return vn, fn, jn, jnp.where(first, k, k + 1), ctrl, jnp.where(first, jnp.inf, jnp.linalg.norm(dv)), jnp.asarray(False)
+        step_n, ctrl, s, rank = step(fn, jn)
+        return vn, fn, jn, step_n, jnp.where(first, k, k + 1), ctrl, jnp.where(first, jnp.inf, jnp.linalg.norm(dv)), s, rank, jnp.asarray(False)
 
-    init = (v0, jnp.zeros_like(position), jnp.zeros((3, 3)), jnp.asarray(0), jnp.asarray(jnp.inf), jnp.asarray(jnp.inf), jnp.asarray(True))
-    v, f, jac, k, ctrl, dv, _ = jax.lax.while_loop(cond, body, init)
-    _, ctrl, s, rank = step(f, jac)
+    z3, inf = jnp.zeros_like(position), jnp.asarray(jnp.inf)
+    init = (v0, z3, jnp.zeros((3, 3)), z3, jnp.asarray(0), inf, inf, z3, jnp.asarray(0), jnp.asarray(True))
+    v, f, jac, _, k, ctrl, dv, s, rank, _ = jax.lax.while_loop(cond, body, init)
     converged = (ctrl <= tol) & jnp.isfinite(jnp.linalg.norm(f))
     return v, k, jnp.linalg.norm(f), ctrl, s, rank, converged
 

@@ -342,9 +342,13 @@ def propagate_relative(
 def _reference_fixed(chief, rel_state0, h, n_steps, j2):
     from .._propagate import _rk8_fixed
 
+    # Chief and deputy as a batch of two absolute J2 orbits on the same step grid (one
+    # 6-state field in the compiled graph, half the compile time of the 12-state offset
+    # form); differencing the absolute states costs ~1e-16 × 7 000 km ≈ 1e-12 km.
     y0, args = initial_joint_state(chief, rel_state0, j2)
-    ys = _rk8_fixed(relative_eci_rhs, y0, 0.0, h, n_steps, args, save=True)
-    return _to_lvlh_many(ys[:, :6], ys[:, 6:], args), ys[:, :6]
+    both = jnp.stack([y0[:6], y0[:6] + y0[6:]])
+    ys = jax.vmap(lambda s: _rk8_fixed(eci_rhs, s, 0.0, h, n_steps, args, save=True))(both)
+    return _to_lvlh_many(ys[0], ys[1] - ys[0], args), ys[0]
 
 
 @eqx.filter_jit
