@@ -208,6 +208,15 @@ def case_optics(repeats):
     return row
 
 
+def _np_stats(rho, rho_req, axis):
+    # The five statistics of formation_scan (σ, σ_req, max_dev, min, max), as jaxff's
+    # _stats computes them (one pass of four reductions): the peers do the same work.
+    d = rho - rho_req
+    m1, m2 = d.mean(axis=axis), np.mean(d * d, axis=axis)
+    lo, hi = rho.min(axis=axis), rho.max(axis=axis)
+    return np.sqrt(np.maximum(m2 - m1 * m1, 0.0)), np.sqrt(m2), np.maximum(hi - rho_req, rho_req - lo), lo, hi
+
+
 def _heyoka_scan(chief_state, period, offsets, n_samples):
     # The same scan with heyoka: OPTICs by the Newton loop above, then ρ(t) on a grid
     # (propagate_grid on the state part of a plain integrator).
@@ -227,7 +236,7 @@ def _heyoka_scan(chief_state, period, offsets, n_samples):
         ta.time = 0.0
         ta.state[:] = np.concatenate([chief_state[:3] + off, v])
         rho = np.linalg.norm(ta.propagate_grid(grid)[-1][:, :3] - chief, axis=1)
-        out.append(rho.std())
+        out.append(_np_stats(rho, np.linalg.norm(off), 0)[0])
     return np.array(out)
 
 
@@ -277,7 +286,8 @@ def _heyoka_scan_batch(chief_state, period, offsets, n_samples, tol=1e-13, max_i
         tp.set_time(0.0)
         tp.state[:] = np.vstack([r0, v])
         ys = tp.propagate_grid(grid)[-1]  # (n, 6, bs)
-        out[i0 : i0 + m] = np.linalg.norm(ys[:, :3] - chief, axis=1).std(axis=0)[:m]
+        rho = np.linalg.norm(ys[:, :3] - chief, axis=1)  # (n, bs)
+        out[i0 : i0 + m] = _np_stats(rho, np.linalg.norm(r0 - chief_state[:3, None], axis=0), 0)[0][:m]
     return out
 
 
@@ -297,22 +307,28 @@ def _heyoka_scan_linear(chief_state, period, offsets, n_samples):
     hh = np.stack([h[:, 0, 0], h[:, 1, 1], h[:, 2, 2], 2 * h[:, 0, 1], 2 * h[:, 0, 2], 2 * h[:, 1, 2]], axis=1)
     o = offsets.T
     oo = np.stack([o[0] ** 2, o[1] ** 2, o[2] ** 2, o[0] * o[1], o[0] * o[2], o[1] * o[2]])
-    return np.sqrt(hh @ oo).std(axis=0)
+    return _np_stats(np.sqrt(hh @ oo), np.linalg.norm(offsets, axis=1), 0)[0]
 
 
 def case_scan19(repeats):
     chief, orbit = _chief()
     grid = jnp.radians(jnp.arange(0.0, 181.0, 10.0))
     n = 4000
-    lin = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=361, n_samples=n, progress=False, method="linear").sigma)  # noqa: E731
+    # The linear scan with the fixed-step chief: Φ(t) by 129 Dopri8 steps and their dense output.
+    fixed_chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120)
+    lin = lambda: jax.block_until_ready(jaxff.formation_scan(fixed_chief, 1.0 / KM, grid, grid, chunk=361, n_samples=n, progress=False, method="linear").sigma)  # noqa: E731
+    lin_adaptive = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=361, n_samples=n, progress=False, method="linear").sigma)  # noqa: E731
     new = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma)  # noqa: E731
     med, first, sig_lin = _timeit(lin, repeats)
+    lam, _, sig_la = _timeit(lin_adaptive, repeats)
     nm, nf, sig = _timeit(new, 1)
     fast_chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120).with_stm()  # seed + fixed steps
     fast = lambda: jax.block_until_ready(jaxff.formation_scan(fast_chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma)  # noqa: E731
     fm, _, sig_fast = _timeit(fast, 1)
-    row = dict(case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief", jaxff_s=med, jaxff_first_s=first,
-               jaxff_method="linear (chief STM)", newton_s=nm, newton_first_s=nf, newton_fast_s=fm,
+    row = dict(case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief, linear, Chief(steps=120)", jaxff_s=med, jaxff_first_s=first,
+               jaxff_method="linear (chief STM, Chief(steps=120))", linear_adaptive_s=lam,
+               linear_fixed_vs_adaptive_sigma_max_rel=float(np.nanmax(np.abs(np.asarray(sig_lin) - np.asarray(sig_la)) / np.asarray(sig_la))),
+               newton_s=nm, newton_first_s=nf, newton_fast_s=fm,
                newton_fast_vs_newton_sigma_max_rel=float(np.nanmax(np.abs(np.asarray(sig_fast) - np.asarray(sig)) / np.asarray(sig))),
                linear_vs_newton_sigma_max_rel=float(np.nanmax(np.abs(np.asarray(sig_lin) - np.asarray(sig)) / np.asarray(sig))),
                goal="<= 0.25 s warm, >= 2x faster than heyoka", n_samples=n)
@@ -434,7 +450,7 @@ def main(argv=None):
               f"{_fmt(r.get('heyoka_s'))} | {ratio} | {r['goal']} | {'yes' if r.get('met') else 'no'} |")
     for r in rows:
         keys = ("adaptive_s", "fixed_s", "fixed_first_s", "fixed_vs_adaptive_state", "fixed_vs_adaptive_max_km", "fixed_vs_adaptive_z0", "fixed_vs_adaptive_v", "jaxff_iterations", "ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "heyoka_serial_s", "heyoka_batch_s",
-                "heyoka_linear_s", "newton_fast_s", "newton_fast_vs_newton_sigma_max_rel", "heyoka_batch_vs_serial_sigma_max_rel", "heyoka_linear_vs_jaxff_linear_sigma_max_rel", "newton_s", "thesis",
+                "heyoka_linear_s", "linear_adaptive_s", "linear_fixed_vs_adaptive_sigma_max_rel", "newton_fast_s", "newton_fast_vs_newton_sigma_max_rel", "heyoka_batch_vs_serial_sigma_max_rel", "heyoka_linear_vs_jaxff_linear_sigma_max_rel", "newton_s", "thesis",
                 "converged", "peak_rss_gib", "forward_s")
         extra = {k: v for k, v in r.items() if "residual" in k or k in keys}
         if extra:

@@ -155,6 +155,31 @@ def _rk8_fixed(vector_field, y0, t0, h, n, args, save=False):
     return jnp.concatenate([y0[None], ys]) if save else y
 
 
+def _rk8_dense(vector_field, y0, t0, h, n, q, args):
+    """`n` fixed Dopri8 steps of size `h` sampled `q` times per step through the
+    tableau's dense output (Bogacki & Shampine's 8th-order interpolant, diffrax's
+    `Dopri8` one): the states at t0 + (j/q) h, j = 0 … n·q, shape `(n q + 1, d)`.
+    Uniform samples cost one (q × 14) product per step instead of a solver stop each.
+    The 14th stage, f at the step's end, is the next step's first (FSAL)."""
+    tab = diffrax.Dopri8.tableau
+    theta = np.arange(q) / q
+    coeffs = np.stack([np.polyval(c, theta) * theta for c in np.asarray(diffrax.Dopri8.interpolation_cls.eval_coeffs)], axis=1)
+    coeffs = jnp.asarray(coeffs)  # (q, 14): y(t + θh) = y + Σ_s coeffs[θ, s] h k_s
+
+    def step(carry, _):
+        t, y, k0 = carry
+        ks = [k0]
+        for c, a in zip(tab.c, tab.a_lower):
+            ks.append(vector_field(t + float(c) * h, y + h * sum(float(w) * k for w, k in zip(a, ks) if w != 0), args))
+        y1 = y + h * sum(float(b) * k for b, k in zip(tab.b_sol, ks) if b != 0)
+        samples = y[None] + h * jnp.tensordot(coeffs, jnp.stack(ks), axes=1)
+        return (t + h, y1, ks[-1]), samples
+
+    t0 = jnp.asarray(t0, dtype=float)
+    (_, y1, _), ys = jax.lax.scan(step, (t0, y0, vector_field(t0, y0, args)), None, length=n)
+    return jnp.concatenate([ys.reshape((n * q,) + y0.shape), y1[None]])
+
+
 def _check_common(state0, t0, t1, method, dt):
     check_x64()
     check_state(state0, None, "state0")

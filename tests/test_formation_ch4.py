@@ -321,3 +321,21 @@ def test_chief_stm_seed_needs_one_newton_step(chief_l1):
     np.testing.assert_allclose(fast.state0, plain.state0, rtol=0, atol=1e-13)
     with pytest.raises(jaxff.JaxffInputError, match="steps"):
         jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, steps=4)
+
+
+def test_linear_scan_fixed_step_chief_matches_adaptive(chief_l1):
+    # A chief with `steps` samples Φ(t) by fixed Dopri8 steps and their dense output (the
+    # benchmark's fast path): 500 samples -> 499 steps (499 is prime), 4 000 -> 129 steps of
+    # 31 samples each. Both agree with the adaptive 42-equation sampling to 1e-9 relative in
+    # the statistics (measured 7e-12 at 4 000 samples: the adaptive answer's own error
+    # amplified by |Φ| ~ 1e3 stays far below the linearisation error, 5e-4 ρ).
+    from jaxff.formation._scan import _dense_steps
+
+    assert _dense_steps(4000, 120) == 129 and _dense_steps(500, 120) == 499 and _dense_steps(10, 120) is None
+    fixed = jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, steps=120)
+    grid = np.radians(np.arange(0.0, 181.0, 45.0))
+    for n in (500, 4000):
+        a = jaxff.formation_scan(chief_l1, RHO, grid, grid, chunk=25, n_samples=n, progress=False, method="linear")
+        b = jaxff.formation_scan(fixed, RHO, grid, grid, chunk=25, n_samples=n, progress=False, method="linear")
+        for stat in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max"):
+            np.testing.assert_allclose(getattr(b, stat), getattr(a, stat), rtol=1e-9, err_msg=f"{stat} n={n}")

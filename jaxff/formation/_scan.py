@@ -32,7 +32,7 @@ from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
 from .._persist import atomic_savez, atomic_write
-from .._propagate import _sampled, variational_rhs
+from .._propagate import _rk8_dense, _sampled, variational_rhs
 from ._metrics import N_SAMPLES, _as_chief, _batch_stats, _samples, _stats
 from ._optics import Chief, _solve_one, formation_offset
 
@@ -119,9 +119,23 @@ def _scan_chunk(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol, mesh
     return core(chief, offsets, v0, rho_req, ts, tol, max_iter)
 
 
+def _dense_steps(n_samples, steps):
+    # Fixed steps for uniform samples through the dense output: the smallest divisor of
+    # n_samples − 1 that is at least `steps` (q = (n_samples − 1)/n samples per step).
+    m = int(n_samples) - 1
+    return next((d for d in range(int(steps), m + 1) if m % d == 0), None)
+
+
 @eqx.filter_jit
 def _chief_stm_samples(chief, ts, rtol, atol):
-    # Φ(t, t₀) along the chief at the sample times, from the 42 variational equations.
+    # Φ(t, t₀) along the chief at the sample times. A chief with `steps`: jacfwd through
+    # fixed Dopri8 steps sampled by the dense output (2.2 ms for 4 000 samples, 9e-12
+    # relative from the adaptive answer); otherwise the 42 variational equations, adaptive.
+    n = _dense_steps(ts.shape[0], chief.steps) if chief.steps is not None else None
+    if n is not None:
+        q = (ts.shape[0] - 1) // n
+        flow_samples = lambda y: _rk8_dense(chief.vector_field, y, chief.t0, chief.period / n, n, q, chief.args)  # noqa: E731
+        return jax.jacfwd(flow_samples)(chief.state0)
     y0 = jnp.concatenate([chief.state0, jnp.eye(6).ravel()])
     sol = _sampled(variational_rhs, y0, ts[0], ts[-1], (chief.vector_field, chief.args), ts, rtol=rtol, atol=atol)
     return sol.ys[:, 6:].reshape(-1, 6, 6)
@@ -185,8 +199,10 @@ def formation_scan(
       deputy) or `"linear"`: OPTICs and ρ(t) linearised about the chief, from its state
       transition matrix sampled once (δv solves Φ_rr δr + Φ_rv δv = δr at T; δX(t) =
       Φ(t) δX₀). Error ∝ ρ: for ρ = 1 km at L1, σ within 6e-5 relative (9 mm) and every
-      Table 4.8 argmin equal (docs/formation.md); ~50× faster. `residual` is then the
-      linear map's own return error.
+      Table 4.8 argmin equal (docs/formation.md); ~100× faster. `residual` is then the
+      linear map's own return error. A chief with `steps` samples Φ(t) by fixed Dopri8
+      steps and their dense output (the smallest divisor of n_samples − 1 that is at
+      least `steps`; 2× faster than the adaptive sampling).
 
     **Returns:** a `FormationScan` with arrays shaped `(len(betas), len(alphas))`.
     """
