@@ -100,6 +100,11 @@ def formation_offset(rho: ArrayLike, alpha: ArrayLike, beta: ArrayLike) -> Float
     rho, a, b = (jnp.asarray(v, dtype=float) for v in (rho, alpha, beta))
     if is_concrete(rho) and np.any(np.asarray(rho) <= 0):
         raise JaxffInputError(f"rho must be > 0; got {np.asarray(rho)}")
+    return _offset(rho, a, b)
+
+
+@jax.jit
+def _offset(rho, a, b):  # one compiled call (eagerly, the ten operations cost ~1 ms)
     return jnp.stack(jnp.broadcast_arrays(rho * jnp.cos(a) * jnp.cos(b), rho * jnp.cos(a) * jnp.sin(b), rho * jnp.sin(a)), axis=-1)
 
 
