@@ -286,6 +286,8 @@ def test_scan_sharded_over_two_cpu_devices(chief_l1):
         ch = jaxff.Chief(np.array({np.asarray(chief_l1.state0).tolist()}), {float(chief_l1.period)!r}, args={MU!r})
         s = jaxff.formation_scan(ch, {RHO!r}, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False)
         np.save("sigma_req.npy", s.sigma_req)
+        lin = jaxff.formation_scan(ch, {RHO!r}, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False, method="linear")
+        np.save("sigma_req_linear.npy", lin.sigma_req)
         """
     )
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
@@ -294,8 +296,15 @@ def test_scan_sharded_over_two_cpu_devices(chief_l1):
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([sys.executable, "-c", script], check=True, cwd=tmp, env=env, timeout=300)
         sharded = np.load(os.path.join(tmp, "sigma_req.npy"))
+        sharded_linear = np.load(os.path.join(tmp, "sigma_req_linear.npy"))
     single = jaxff.formation_scan(chief_l1, RHO, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False)
     np.testing.assert_allclose(sharded, single.sigma_req, rtol=1e-4)
+    # The linear scan's chunks are split the same way. The sharded program rounds differently
+    # in the last bit, and K = Φ_rv⁻¹(I − Φ_rr) (condition ~2 100) amplifies that: measured
+    # 7e-12 relative, so we allow 1e-10 (the linearisation error itself is 6e-5).
+    lin = jaxff.formation_scan(chief_l1, RHO, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False,
+                               method="linear")
+    np.testing.assert_allclose(sharded_linear, lin.sigma_req, rtol=1e-10)
 
 
 def test_chief_stm_seed_needs_one_newton_step(chief_l1):

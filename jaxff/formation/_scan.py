@@ -160,6 +160,16 @@ def _linear_chunk(phis, chief_state, offsets, rho_req):
     return (states, res) + _stats(jnp.sqrt(sq), rho_req)
 
 
+@eqx.filter_jit
+def _linear_sharded(phis, chief_state, offsets, rho_req, mesh):
+    # The linear chunk with its deputies split over the mesh (Φ(t) replicated).
+    if mesh is None:
+        return _linear_chunk(phis, chief_state, offsets, rho_req)
+    batch, rep = PartitionSpec("devices"), PartitionSpec()
+    core = jax.shard_map(_linear_chunk, mesh=mesh, in_specs=(rep, rep, batch, rep), out_specs=batch, check_vma=False)
+    return core(phis, chief_state, offsets, rho_req)
+
+
 def _mesh(devices):
     devices = jax.local_devices() if devices is None else list(devices)
     return None if len(devices) < 2 else Mesh(np.array(devices), ("devices",))
@@ -244,7 +254,7 @@ def formation_scan(
             if m < chunk:
                 off = np.concatenate([off, np.repeat(off[-1:], chunk - m, axis=0)])
             if phis is not None:
-                res = _linear_chunk(phis, chief.state0, jnp.asarray(off), args[0])
+                res = _linear_sharded(phis, chief.state0, jnp.asarray(off), args[0], mesh)
             else:
                 # As `optics`: the linearised solution seeds Newton when the chief has its STM.
                 v0 = np.broadcast_to(np.asarray(chief.state0[3:]), off.shape) if chief.stm is None else chief.linear_velocity(off)
