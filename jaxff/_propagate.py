@@ -136,19 +136,26 @@ def _sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, dense=False,
     )
 
 
+def _dopri8_step(vector_field, t, y, h, args, k0):
+    """One step of the Dormand–Prince 8(7) tableau with its 8th-order weights, unrolled
+    (compiles to straight-line code): the 14 stages k_0 … k_13 (k_0 = f(t, y) is given;
+    k_13 = f(t + h, y₁) is the FSAL stage, the next step's k_0) and y₁ = y(t + h)."""
+    tab = diffrax.Dopri8.tableau
+    ks = [k0]
+    for c, a in zip(tab.c, tab.a_lower):
+        ks.append(vector_field(t + float(c) * h, y + h * sum(float(w) * k for w, k in zip(a, ks) if w != 0), args))
+    return ks, y + h * sum(float(b) * k for b, k in zip(tab.b_sol, ks) if b != 0)
+
+
 def _rk8_fixed(vector_field, y0, t0, h, n, args, save=False):
     """`n` explicit steps of size `h` of the Dormand–Prince 8(7) tableau (its 8th-order
     weights, no error control) in a `lax.scan`: the fast path for smooth, well-resolved
     problems (differentiable in y0, t0, h and args). Returns the end state, or every
     state `(n + 1, d)` with `save`."""
-    tab = diffrax.Dopri8.tableau
 
     def step(carry, _):
         t, y = carry
-        ks = [vector_field(t, y, args)]
-        for c, a in zip(tab.c, tab.a_lower):
-            ks.append(vector_field(t + float(c) * h, y + h * sum(float(w) * k for w, k in zip(a, ks) if w != 0), args))
-        y = y + h * sum(float(b) * k for b, k in zip(tab.b_sol, ks) if b != 0)
+        _, y = _dopri8_step(vector_field, t, y, h, args, vector_field(t, y, args))
         return (t + h, y), (y if save else None)
 
     (_, y), ys = jax.lax.scan(step, (jnp.asarray(t0, dtype=float), y0), None, length=n)
@@ -161,17 +168,13 @@ def _rk8_dense(vector_field, y0, t0, h, n, q, args):
     `Dopri8` one): the states at t0 + (j/q) h, j = 0 … n·q, shape `(n q + 1, d)`.
     Uniform samples cost one (q × 14) product per step instead of a solver stop each.
     The 14th stage, f at the step's end, is the next step's first (FSAL)."""
-    tab = diffrax.Dopri8.tableau
     theta = np.arange(q) / q
     coeffs = np.stack([np.polyval(c, theta) * theta for c in np.asarray(diffrax.Dopri8.interpolation_cls.eval_coeffs)], axis=1)
     coeffs = jnp.asarray(coeffs)  # (q, 14): y(t + θh) = y + Σ_s coeffs[θ, s] h k_s
 
     def step(carry, _):
         t, y, k0 = carry
-        ks = [k0]
-        for c, a in zip(tab.c, tab.a_lower):
-            ks.append(vector_field(t + float(c) * h, y + h * sum(float(w) * k for w, k in zip(a, ks) if w != 0), args))
-        y1 = y + h * sum(float(b) * k for b, k in zip(tab.b_sol, ks) if b != 0)
+        ks, y1 = _dopri8_step(vector_field, t, y, h, args, k0)
         samples = y[None] + h * jnp.tensordot(coeffs, jnp.stack(ks), axes=1)
         return (t + h, y1, ks[-1]), samples
 
