@@ -340,7 +340,7 @@ def case_scan19(repeats):
         t = time.perf_counter()
         hs = _heyoka_scan(s0, T, offs, n)
         row["heyoka_serial_s"] = time.perf_counter() - t
-        _heyoka_scan_batch(s0, T, offs[:4], n)  # builds nothing new: warms the batch integrators
+        _heyoka_scan_batch(s0, T, offs[:4], n)  # builds the batch integrators (LLVM compile) before timing
         row["heyoka_batch_s"], _, hb = _timeit(lambda: _heyoka_scan_batch(s0, T, offs, n), 1)
         row["heyoka_linear_s"], _, hl = _timeit(lambda: _heyoka_scan_linear(s0, T, offs, n), repeats)
         row["heyoka_vs_jaxff_sigma_max_rel"] = float(np.nanmax(np.abs(hs - sig_n) / sig_n))

@@ -152,10 +152,13 @@ def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4, with_conditio
     u0 = jnp.asarray(u0, dtype=float)
     weight = jnp.ones_like(u0) if weight is None else jnp.asarray(weight, dtype=float)
     with_aux = value_and_jac is not None
-    if not with_aux:
+    if with_aux:
+        f_shape, j_shape, aux_shape = jax.eval_shape(value_and_jac, u0)
+    else:  # shapes from the residual alone: tracing its Jacobian only for shapes costs trace time
         plain = _value_and_jacfwd(residual)
         value_and_jac = lambda u: (*plain(u), None)  # noqa: E731
-    f_shape, j_shape, aux_shape = jax.eval_shape(value_and_jac, u0)
+        f_shape = jax.eval_shape(residual, u0)
+        j_shape, aux_shape = jax.ShapeDtypeStruct(f_shape.shape + u0.shape, f_shape.dtype), None
 
     def norm(f):
         return jnp.where(jnp.all(jnp.isfinite(f)), jnp.max(jnp.abs(f)), jnp.inf)
