@@ -64,7 +64,9 @@ def _cr3bp_np(s):
     r2 = math.sqrt((x - 1 + MU) ** 2 + y * y + z * z)
     a = (1 - MU) / r1**3
     b = MU / r2**3
-    return np.array([vx, vy, vz, 2 * vy + x - a * (x + MU) - b * (x - 1 + MU), -2 * vx + y - a * y - b * y, -a * z - b * z]), (a, b, r1, r2)
+    return np.array(
+        [vx, vy, vz, 2 * vy + x - a * (x + MU) - b * (x - 1 + MU), -2 * vx + y - a * y - b * y, -a * z - b * z]
+    ), (a, b, r1, r2)
 
 
 def _scipy_var_rhs(t, y):
@@ -87,7 +89,9 @@ def _scipy_var_rhs(t, y):
 def _scipy_flow_stm(s0, t1, tol):
     from scipy.integrate import solve_ivp
 
-    sol = solve_ivp(_scipy_var_rhs, (0.0, t1), np.concatenate([s0, np.eye(6).ravel()]), method="DOP853", rtol=tol, atol=tol)
+    sol = solve_ivp(
+        _scipy_var_rhs, (0.0, t1), np.concatenate([s0, np.eye(6).ravel()]), method="DOP853", rtol=tol, atol=tol
+    )
     y = sol.y[:, -1]
     return y[:6], y[6:].reshape(6, 6)
 
@@ -102,10 +106,14 @@ def _heyoka_cr3bp():
     mu = hy.par[0]
     r1 = hy.sqrt((x + mu) ** 2 + y**2 + z**2)
     r2 = hy.sqrt((x - 1 + mu) ** 2 + y**2 + z**2)
-    return [(x, vx), (y, vy), (z, vz),
-            (vx, 2 * vy + x - (1 - mu) * (x + mu) / r1**3 - mu * (x - 1 + mu) / r2**3),
-            (vy, -2 * vx + y - (1 - mu) * y / r1**3 - mu * y / r2**3),
-            (vz, -(1 - mu) * z / r1**3 - mu * z / r2**3)]
+    return [
+        (x, vx),
+        (y, vy),
+        (z, vz),
+        (vx, 2 * vy + x - (1 - mu) * (x + mu) / r1**3 - mu * (x - 1 + mu) / r2**3),
+        (vy, -2 * vx + y - (1 - mu) * y / r1**3 - mu * y / r2**3),
+        (vz, -(1 - mu) * z / r1**3 - mu * z / r2**3),
+    ]
 
 
 def _heyoka_integrator():
@@ -114,7 +122,9 @@ def _heyoka_integrator():
 
         sys_ = _heyoka_cr3bp()
         t = time.perf_counter()
-        _HY["ta"] = hy.taylor_adaptive(hy.var_ode_sys(sys_, hy.var_args.vars, order=1), list(GUESS), pars=[MU], compact_mode=True)
+        _HY["ta"] = hy.taylor_adaptive(
+            hy.var_ode_sys(sys_, hy.var_args.vars, order=1), list(GUESS), pars=[MU], compact_mode=True
+        )
         _HY["build_s"] = time.perf_counter() - t
     return _HY["ta"]
 
@@ -169,9 +179,16 @@ def case_halo(repeats):
     am, _, ao = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
     # The fast path: 40 fixed Dopri8 steps per half period (same orbit as 120 steps to 1e-15).
     med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", steps=40)), repeats)
-    row = dict(case="halo correction, Table 3.3 guess -> residual <= 1e-12 (40 fixed steps)", jaxff_s=med, jaxff_first_s=first,
-               jaxff_residual=float(o.residual), adaptive_s=am, fixed_vs_adaptive_z0=float(abs(o.state0[2] - ao.state0[2])),
-               goal="<= 1.0x heyoka", thesis=THESIS_TIMES["halo"])
+    row = dict(
+        case="halo correction, Table 3.3 guess -> residual <= 1e-12 (40 fixed steps)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        jaxff_residual=float(o.residual),
+        adaptive_s=am,
+        fixed_vs_adaptive_z0=float(abs(o.state0[2] - ao.state0[2])),
+        goal="<= 1.0x heyoka",
+        thesis=THESIS_TIMES["halo"],
+    )
     for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-12)), ("heyoka", _heyoka_flow_stm)):
         try:
             pm, _, (u, k, res) = _timeit(lambda: _newton_halo(fs), max(1, repeats // 3))
@@ -195,9 +212,16 @@ def case_optics(repeats):
     chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120).with_stm()
     off = jaxff.formation_offset(1.0 / KM, math.radians(-30.0), math.radians(90.0))
     med, first, d = _timeit(lambda: jax.block_until_ready(jaxff.optics(chief, off)), repeats)
-    row = dict(case="one deputy OPTICs (Table 4.1, 1 km), STM seed, 120 fixed steps", jaxff_s=med, jaxff_first_s=first,
-               fixed_vs_adaptive_v=float(jnp.max(jnp.abs(d.state0 - plain.state0))),
-               jaxff_residual=float(d.residual), jaxff_iterations=int(d.iterations), goal="<= 5 ms", met=med <= 5e-3)
+    row = dict(
+        case="one deputy OPTICs (Table 4.1, 1 km), STM seed, 120 fixed steps",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        fixed_vs_adaptive_v=float(jnp.max(jnp.abs(d.state0 - plain.state0))),
+        jaxff_residual=float(d.residual),
+        jaxff_iterations=int(d.iterations),
+        goal="<= 5 ms",
+        met=med <= 5e-3,
+    )
     s0, T, o, phi = np.asarray(orbit.state0), float(orbit.period), np.asarray(off), np.asarray(chief.stm)
     for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-13)), ("heyoka", _heyoka_flow_stm)):
         try:
@@ -250,7 +274,9 @@ def _heyoka_batch(var):
         sys_ = _heyoka_cr3bp()
         if var:
             sys_ = hy.var_ode_sys(sys_, hy.var_args.vars, order=1)
-        _HY[key] = hy.taylor_adaptive_batch(sys_, np.zeros((42 if var else 6, bs)), pars=np.full((1, bs), MU), compact_mode=True)
+        _HY[key] = hy.taylor_adaptive_batch(
+            sys_, np.zeros((42 if var else 6, bs)), pars=np.full((1, bs), MU), compact_mode=True
+        )
     return _HY[key]
 
 
@@ -316,22 +342,58 @@ def case_scan19(repeats):
     n = 4000
     # The linear scan with the fixed-step chief: Φ(t) by 129 Dopri8 steps and their dense output.
     fixed_chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120)
-    lin = lambda: jax.block_until_ready(jaxff.formation_scan(fixed_chief, 1.0 / KM, grid, grid, chunk=361, n_samples=n, progress=False, method="linear").sigma)  # noqa: E731
-    lin_adaptive = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=361, n_samples=n, progress=False, method="linear").sigma)  # noqa: E731
-    new = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma)  # noqa: E731
+
+    def lin():
+        return jax.block_until_ready(
+            jaxff.formation_scan(
+                fixed_chief, 1.0 / KM, grid, grid, chunk=361, n_samples=n, progress=False, method="linear"
+            ).sigma
+        )
+
+    def lin_adaptive():
+        return jax.block_until_ready(
+            jaxff.formation_scan(
+                chief, 1.0 / KM, grid, grid, chunk=361, n_samples=n, progress=False, method="linear"
+            ).sigma
+        )
+
+    def new():
+        return jax.block_until_ready(
+            jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma
+        )
+
     med, first, sig_lin = _timeit(lin, repeats)
     lam, _, sig_la = _timeit(lin_adaptive, repeats)
     nm, nf, sig = _timeit(new, 1)
     fast_chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120).with_stm()  # seed + fixed steps
-    fast = lambda: jax.block_until_ready(jaxff.formation_scan(fast_chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma)  # noqa: E731
+
+    def fast():
+        return jax.block_until_ready(
+            jaxff.formation_scan(fast_chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma
+        )
+
     fm, _, sig_fast = _timeit(fast, 1)
-    row = dict(case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief, linear, Chief(steps=120)", jaxff_s=med, jaxff_first_s=first,
-               jaxff_method="linear (chief STM, Chief(steps=120))", linear_adaptive_s=lam,
-               linear_fixed_vs_adaptive_sigma_max_rel=float(np.nanmax(np.abs(np.asarray(sig_lin) - np.asarray(sig_la)) / np.asarray(sig_la))),
-               newton_s=nm, newton_first_s=nf, newton_fast_s=fm,
-               newton_fast_vs_newton_sigma_max_rel=float(np.nanmax(np.abs(np.asarray(sig_fast) - np.asarray(sig)) / np.asarray(sig))),
-               linear_vs_newton_sigma_max_rel=float(np.nanmax(np.abs(np.asarray(sig_lin) - np.asarray(sig)) / np.asarray(sig))),
-               goal="<= 0.25 s warm, >= 2x faster than heyoka", n_samples=n)
+    row = dict(
+        case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief, linear, Chief(steps=120)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        jaxff_method="linear (chief STM, Chief(steps=120))",
+        linear_adaptive_s=lam,
+        linear_fixed_vs_adaptive_sigma_max_rel=float(
+            np.nanmax(np.abs(np.asarray(sig_lin) - np.asarray(sig_la)) / np.asarray(sig_la))
+        ),
+        newton_s=nm,
+        newton_first_s=nf,
+        newton_fast_s=fm,
+        newton_fast_vs_newton_sigma_max_rel=float(
+            np.nanmax(np.abs(np.asarray(sig_fast) - np.asarray(sig)) / np.asarray(sig))
+        ),
+        linear_vs_newton_sigma_max_rel=float(
+            np.nanmax(np.abs(np.asarray(sig_lin) - np.asarray(sig)) / np.asarray(sig))
+        ),
+        goal="<= 0.25 s warm, >= 2x faster than heyoka",
+        n_samples=n,
+    )
     try:
         a, b = np.meshgrid(np.asarray(grid), np.asarray(grid))
         offs = np.asarray(jaxff.formation_offset(1.0 / KM, a.ravel(), b.ravel()))
@@ -360,11 +422,24 @@ def case_scan181(repeats):
 
     chief, _ = _chief()
     grid = jnp.radians(jnp.arange(0.0, 181.0, 1.0))
-    run = lambda: jax.block_until_ready(jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=1024, n_samples=4000, progress=False, method="linear").sigma)  # noqa: E731
+
+    def run():
+        return jax.block_until_ready(
+            jaxff.formation_scan(
+                chief, 1.0 / KM, grid, grid, chunk=1024, n_samples=4000, progress=False, method="linear"
+            ).sigma
+        )
+
     med, first, _ = _timeit(run, max(1, repeats // 5))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # GiB (ru_maxrss is KiB on Linux)
-    return dict(case="181x181 (1 deg) scan, linear, 4000 samples", jaxff_s=med, jaxff_first_s=first, peak_rss_gib=peak,
-                goal="<= 20 s, peak memory <= 4 GiB", met=med <= 20 and peak <= 4)
+    return dict(
+        case="181x181 (1 deg) scan, linear, 4000 samples",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        peak_rss_gib=peak,
+        goal="<= 20 s, peak memory <= 4 GiB",
+        met=med <= 20 and peak <= 4,
+    )
 
 
 def case_family(repeats):
@@ -375,9 +450,18 @@ def case_family(repeats):
     # The same family with 30 fixed Dopri8 steps per half period.
     fixed = lambda: jax.block_until_ready(jaxff.halo_family_richardson(MU, 1, azs, steps=30).state0)  # noqa: E731
     fm, ff, fs = _timeit(fixed, max(1, repeats // 3))
-    return dict(case="L1 halo family, 400 members (Richardson guesses, one vmap)", jaxff_s=med, jaxff_first_s=first,
-                jaxff_residual=float(jnp.max(fam.residual)), converged=int(jnp.sum(fam.converged)), fixed_s=fm, fixed_first_s=ff,
-                fixed_vs_adaptive_state=float(jnp.max(jnp.abs(fs - fam.state0))), goal="<= 2 s", met=med <= 2.0)
+    return dict(
+        case="L1 halo family, 400 members (Richardson guesses, one vmap)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        jaxff_residual=float(jnp.max(fam.residual)),
+        converged=int(jnp.sum(fam.converged)),
+        fixed_s=fm,
+        fixed_first_s=ff,
+        fixed_vs_adaptive_state=float(jnp.max(jnp.abs(fs - fam.state0))),
+        goal="<= 2 s",
+        met=med <= 2.0,
+    )
 
 
 def case_leo(repeats):
@@ -395,9 +479,16 @@ def case_leo(repeats):
 
     am, _, ref = _timeit(adaptive, repeats)
     med, first, fx = _timeit(fixed, repeats)
-    return dict(case="LEO OPTICs + 90-orbit J2 relative propagation (fixed steps, 50/orbit)", jaxff_s=med, jaxff_first_s=first,
-                adaptive_s=am, fixed_vs_adaptive_max_km=float(jnp.max(jnp.abs(fx[:, :3] - ref[::2, :3]))),
-                goal="<= 50 ms", met=med <= 0.05, thesis=THESIS_TIMES["leo"])
+    return dict(
+        case="LEO OPTICs + 90-orbit J2 relative propagation (fixed steps, 50/orbit)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        adaptive_s=am,
+        fixed_vs_adaptive_max_km=float(jnp.max(jnp.abs(fx[:, :3] - ref[::2, :3]))),
+        goal="<= 50 ms",
+        met=med <= 0.05,
+        thesis=THESIS_TIMES["leo"],
+    )
 
 
 def case_gradient(repeats):
@@ -407,12 +498,27 @@ def case_gradient(repeats):
     g = lambda: jax.block_until_ready(jaxff.formation_gradient(chief, 1.0 / KM, a, b))  # noqa: E731
     fm, ff, _ = _timeit(f, repeats)
     gm, gf, _ = _timeit(g, repeats)
-    return dict(case="gradient of sigma_req w.r.t. (alpha, beta) through OPTICs", jaxff_s=gm, jaxff_first_s=gf,
-                forward_s=fm, forward_first_s=ff, ratio_to_forward=gm / fm, goal="<= 3x one forward solve", met=gm / fm <= 3)
+    return dict(
+        case="gradient of sigma_req w.r.t. (alpha, beta) through OPTICs",
+        jaxff_s=gm,
+        jaxff_first_s=gf,
+        forward_s=fm,
+        forward_first_s=ff,
+        ratio_to_forward=gm / fm,
+        goal="<= 3x one forward solve",
+        met=gm / fm <= 3,
+    )
 
 
-CASES = dict(halo=case_halo, optics=case_optics, scan19=case_scan19, scan181=case_scan181, family=case_family, leo=case_leo,
-             gradient=case_gradient)
+CASES = dict(
+    halo=case_halo,
+    optics=case_optics,
+    scan19=case_scan19,
+    scan181=case_scan181,
+    family=case_family,
+    leo=case_leo,
+    gradient=case_gradient,
+)
 
 
 def _fmt(v, unit="s"):
@@ -427,8 +533,14 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=9)
     p.add_argument("--json")
     ns = p.parse_args(argv)
-    machine = dict(python=platform.python_version(), jax=jax.__version__, jaxff=jaxff.__version__, cpu=platform.processor() or platform.machine(),
-                   cores=os.cpu_count(), devices=[str(d) for d in jax.devices()])
+    machine = dict(
+        python=platform.python_version(),
+        jax=jax.__version__,
+        jaxff=jaxff.__version__,
+        cpu=platform.processor() or platform.machine(),
+        cores=os.cpu_count(),
+        devices=[str(d) for d in jax.devices()],
+    )
     try:
         import heyoka
 
@@ -446,12 +558,38 @@ def main(argv=None):
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         ratio = f"{r['jaxff_s'] / r['heyoka_s']:.2f}" if r.get("heyoka_s") else "—"
-        print(f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['jaxff_first_s'])} | {_fmt(r.get('scipy_s'))} | "
-              f"{_fmt(r.get('heyoka_s'))} | {ratio} | {r['goal']} | {'yes' if r.get('met') else 'no'} |")
+        print(
+            f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['jaxff_first_s'])} | {_fmt(r.get('scipy_s'))} | "
+            f"{_fmt(r.get('heyoka_s'))} | {ratio} | {r['goal']} | {'yes' if r.get('met') else 'no'} |"
+        )
     for r in rows:
-        keys = ("adaptive_s", "fixed_s", "fixed_first_s", "fixed_vs_adaptive_state", "fixed_vs_adaptive_max_km", "fixed_vs_adaptive_z0", "fixed_vs_adaptive_v", "jaxff_iterations", "ratio_to_forward", "heyoka_vs_jaxff_sigma_max_rel", "linear_vs_newton_sigma_max_rel", "heyoka_serial_s", "heyoka_batch_s",
-                "heyoka_linear_s", "linear_adaptive_s", "linear_fixed_vs_adaptive_sigma_max_rel", "newton_fast_s", "newton_fast_vs_newton_sigma_max_rel", "heyoka_batch_vs_serial_sigma_max_rel", "heyoka_linear_vs_jaxff_linear_sigma_max_rel", "newton_s", "thesis",
-                "converged", "peak_rss_gib", "forward_s")
+        keys = (
+            "adaptive_s",
+            "fixed_s",
+            "fixed_first_s",
+            "fixed_vs_adaptive_state",
+            "fixed_vs_adaptive_max_km",
+            "fixed_vs_adaptive_z0",
+            "fixed_vs_adaptive_v",
+            "jaxff_iterations",
+            "ratio_to_forward",
+            "heyoka_vs_jaxff_sigma_max_rel",
+            "linear_vs_newton_sigma_max_rel",
+            "heyoka_serial_s",
+            "heyoka_batch_s",
+            "heyoka_linear_s",
+            "linear_adaptive_s",
+            "linear_fixed_vs_adaptive_sigma_max_rel",
+            "newton_fast_s",
+            "newton_fast_vs_newton_sigma_max_rel",
+            "heyoka_batch_vs_serial_sigma_max_rel",
+            "heyoka_linear_vs_jaxff_linear_sigma_max_rel",
+            "newton_s",
+            "thesis",
+            "converged",
+            "peak_rss_gib",
+            "forward_s",
+        )
         extra = {k: v for k, v in r.items() if "residual" in k or k in keys}
         if extra:
             print(f"  {r['name']}: {extra}")

@@ -29,17 +29,49 @@ THESIS_CHIEFS = {
 THESIS_OPTIMUM_DEG = {1: 102.5, 2: 110.5}
 
 DESIGN_DEFAULTS = dict(
-    point="L1", chief=None, amplitude_km=None, epoch="2018-06-01T12:00", model="cr3bp", planets="complete",
-    ephemeris="mean", formation="isf", rho_km=1.0, alpha_deg=None, beta_deg=0.0, samples=2000, out="jaxff-design",
+    point="L1",
+    chief=None,
+    amplitude_km=None,
+    epoch="2018-06-01T12:00",
+    model="cr3bp",
+    planets="complete",
+    ephemeris="mean",
+    formation="isf",
+    rho_km=1.0,
+    alpha_deg=None,
+    beta_deg=0.0,
+    samples=2000,
+    out="jaxff-design",
 )
 SCAN_DEFAULTS = dict(
-    point="L1", chief=None, amplitude_km=None, epoch="2018-06-01T12:00", model="cr3bp", planets="complete",
-    ephemeris="mean", rho_km=1.0, alpha_step_deg=10.0, beta_step_deg=10.0, chunk=64, samples=2000, method="newton",
+    point="L1",
+    chief=None,
+    amplitude_km=None,
+    epoch="2018-06-01T12:00",
+    model="cr3bp",
+    planets="complete",
+    ephemeris="mean",
+    rho_km=1.0,
+    alpha_step_deg=10.0,
+    beta_step_deg=10.0,
+    chunk=64,
+    samples=2000,
+    method="newton",
     out="jaxff-scan",
 )
 LEO_DEFAULTS = dict(
-    a_km=7092.0, e=0.0, i_deg=70.0, raan_deg=45.0, argp_deg=0.0, m_deg=0.0, phase_deg=30.0, rho_km=1.0, orbits=30,
-    j2=True, samples_per_orbit=60, out="jaxff-leo",
+    a_km=7092.0,
+    e=0.0,
+    i_deg=70.0,
+    raan_deg=45.0,
+    argp_deg=0.0,
+    m_deg=0.0,
+    phase_deg=30.0,
+    rho_km=1.0,
+    orbits=30,
+    j2=True,
+    samples_per_orbit=60,
+    out="jaxff-leo",
 )
 
 
@@ -60,10 +92,16 @@ def _parser():
         s.add_argument("--config", help="TOML file; its [design]/[scan] table sets defaults")
         s.add_argument("--point", choices=["L1", "L2"], default=None, help="libration point (default L1)")
         s.add_argument("--chief", default=None, help="chief guess 'x,y,z,vx,vy,vz' (nondimensional, x-z plane)")
-        s.add_argument("--amplitude-km", type=float, default=None, help="Richardson halo of this A_z (km) as the chief guess")
-        s.add_argument("--epoch", default=None, help="epoch of a disturbed model, YYYY-MM-DD[THH:MM] (default 2018-06-01T12:00)")
+        s.add_argument(
+            "--amplitude-km", type=float, default=None, help="Richardson halo of this A_z (km) as the chief guess"
+        )
+        s.add_argument(
+            "--epoch", default=None, help="epoch of a disturbed model, YYYY-MM-DD[THH:MM] (default 2018-06-01T12:00)"
+        )
         s.add_argument("--model", choices=["cr3bp", "disturbed"], default=None, help="dynamics (default cr3bp)")
-        s.add_argument("--planets", choices=["direct", "complete", "none"], default=None, help="planet model (disturbed)")
+        s.add_argument(
+            "--planets", choices=["direct", "complete", "none"], default=None, help="planet model (disturbed)"
+        )
         s.add_argument("--ephemeris", choices=["mean", "de421"], default=None, help="planet ephemeris (disturbed)")
         s.add_argument("--rho-km", type=float, default=None, help="deputy distance ρ (km, default 1)")
         s.add_argument("--samples", type=int, default=None, help="ρ(t) samples per period (default 2000)")
@@ -71,8 +109,12 @@ def _parser():
 
     d = sub.add_parser("design", help="chief halo, deputies by OPTICs, ρ(t) statistics, figures")
     common_halo(d)
-    d.add_argument("--formation", choices=["isf", "sf", "etf", "uaf", "single"], default=None,
-                   help="formation type (default isf: the thesis's optimum inclined square)")
+    d.add_argument(
+        "--formation",
+        choices=["isf", "sf", "etf", "uaf", "single"],
+        default=None,
+        help="formation type (default isf: the thesis's optimum inclined square)",
+    )
     d.add_argument("--alpha-deg", type=float, default=None, help="elevation α (deg); default the thesis's optimum")
     d.add_argument("--beta-deg", type=float, default=None, help="azimuth β (deg, single/uaf)")
 
@@ -81,12 +123,23 @@ def _parser():
     s.add_argument("--alpha-step-deg", type=float, default=None, help="α grid step over [0°, 180°] (default 10)")
     s.add_argument("--beta-step-deg", type=float, default=None, help="β grid step over [0°, 180°] (default 10)")
     s.add_argument("--chunk", type=int, default=None, help="grid points per batch (default 64)")
-    s.add_argument("--method", choices=["newton", "linear"], default=None,
-                   help="newton: OPTICs + nonlinear ρ(t) per deputy (default); linear: about the chief's STM, ~50× faster")
+    s.add_argument(
+        "--method",
+        choices=["newton", "linear"],
+        default=None,
+        help="newton: OPTICs + nonlinear ρ(t) per deputy (default); linear: about the chief's STM, ~50× faster",
+    )
 
     le = sub.add_parser("leo", help="LEO design and comparison: PCO, GROM, OPTICs")
     le.add_argument("--config", help="TOML file; its [leo] table sets defaults")
-    for name, unit in [("a-km", "km"), ("e", "-"), ("i-deg", "deg"), ("raan-deg", "deg"), ("argp-deg", "deg"), ("m-deg", "deg")]:
+    for name, unit in [
+        ("a-km", "km"),
+        ("e", "-"),
+        ("i-deg", "deg"),
+        ("raan-deg", "deg"),
+        ("argp-deg", "deg"),
+        ("m-deg", "deg"),
+    ]:
         le.add_argument(f"--{name}", type=float, default=None, help=f"chief element ({unit}); default Table 8.1")
     le.add_argument("--phase-deg", type=float, default=None, help="PCO phase angle (deg, default 30)")
     le.add_argument("--rho-km", type=float, default=None, help="formation size (km, default 1)")
@@ -112,7 +165,9 @@ def _options(ns, defaults, table):
         section = cfg.get(table, cfg)
         unknown = set(section) - set(defaults)
         if unknown:
-            raise CLIError(f"unknown key(s) in [{table}] of {ns.config}: {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(defaults))}")
+            raise CLIError(
+                f"unknown key(s) in [{table}] of {ns.config}: {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(defaults))}"
+            )
         opts.update(section)
     for k in defaults:
         v = getattr(ns, k, None)
@@ -176,14 +231,22 @@ def _chief(opts, log):
         guess, half, source = jnp.asarray(state), float(period) / 2, f"Richardson A_z = {opts['amplitude_km']} km"
     elif opts["chief"] is not None:
         try:
-            vals = [float(v) for v in str(opts["chief"]).replace(" ", "").split(",")] if isinstance(opts["chief"], str) else [float(v) for v in opts["chief"]]
+            vals = (
+                [float(v) for v in str(opts["chief"]).replace(" ", "").split(",")]
+                if isinstance(opts["chief"], str)
+                else [float(v) for v in opts["chief"]]
+            )
         except ValueError:
             raise CLIError(f"chief must be six numbers 'x,y,z,vx,vy,vz'; got {opts['chief']!r}") from None
         if len(vals) != 6:
             raise CLIError(f"chief must be six numbers 'x,y,z,vx,vy,vz'; got {len(vals)}")
         guess, half, source = jnp.asarray(vals), THESIS_CHIEFS[point][1], "user guess"
     else:
-        guess, half, source = jnp.asarray(THESIS_CHIEFS[point][0]), THESIS_CHIEFS[point][1], f"thesis Table {'4.1' if point == 1 else '4.14'} (same z)"
+        guess, half, source = (
+            jnp.asarray(THESIS_CHIEFS[point][0]),
+            THESIS_CHIEFS[point][1],
+            f"thesis Table {'4.1' if point == 1 else '4.14'} (same z)",
+        )
     model = str(opts["model"])
     meta = dict(point=f"L{point}", mu=sysm.mu, chief_source=source, model=model)
     if model == "cr3bp":
@@ -196,13 +259,21 @@ def _chief(opts, log):
         dm = DisturbedModel(jd, srp=SRP(), planet_form=str(opts["planets"]), ephemeris=eph)
         orbit = jaxff.correct_halo(sysm.mu, guess, half, fix="z", vector_field=disturbed_rhs, args=dm)
         chief = jaxff.Chief(orbit.state0, orbit.period, args=dm, vector_field=disturbed_rhs)
-        meta.update(epoch=str(opts["epoch"]), epoch_jd=jd, planets=str(opts["planets"]), ephemeris=str(opts["ephemeris"]))
+        meta.update(
+            epoch=str(opts["epoch"]), epoch_jd=jd, planets=str(opts["planets"]), ephemeris=str(opts["ephemeris"])
+        )
     else:
         raise CLIError(f"model must be cr3bp or disturbed; got {model!r}")
-    log(f"chief: L{point} halo ({source}), period {float(orbit.period) * sysm.time_s / 86400:.4f} d, "
-        f"{int(orbit.iterations)} Newton iterations, residual {float(orbit.residual):.1e}")
-    meta.update(chief_state0=[float(v) for v in orbit.state0], chief_period=float(orbit.period),
-                chief_period_days=float(orbit.period) * sysm.time_s / 86400, chief_iterations=int(orbit.iterations))
+    log(
+        f"chief: L{point} halo ({source}), period {float(orbit.period) * sysm.time_s / 86400:.4f} d, "
+        f"{int(orbit.iterations)} Newton iterations, residual {float(orbit.residual):.1e}"
+    )
+    meta.update(
+        chief_state0=[float(v) for v in orbit.state0],
+        chief_period=float(orbit.period),
+        chief_period_days=float(orbit.period) * sysm.time_s / 86400,
+        chief_iterations=int(orbit.iterations),
+    )
     return chief, orbit, meta
 
 
@@ -213,7 +284,10 @@ def _write(out, results, arrays, report_lines, figures):
     from ._persist import atomic_savez, atomic_write
 
     os.makedirs(out, exist_ok=True)
-    results = dict(results, jaxff_version=__version__, created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
+    results = dict(
+        results, jaxff_version=__version__, created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    )
+
     def write_json(tmp):
         with open(tmp, "w") as f:
             json.dump(results, f, indent=2)
@@ -275,8 +349,10 @@ def _design(opts, log):
         raise CLIError(f"formation must be one of {', '.join(forms)}; got {kind!r}")
     form = forms[kind]()
     design = jaxff.design_formation(chief, form)
-    log(f"deputies: {len(form)} by OPTICs, iterations {np.asarray(design.iterations).astype(int).tolist()}, "
-        f"worst residual {float(jnp.max(design.residual)) * km * 1e3:.2e} m")
+    log(
+        f"deputies: {len(form)} by OPTICs, iterations {np.asarray(design.iterations).astype(int).tolist()}, "
+        f"worst residual {float(jnp.max(design.residual)) * km * 1e3:.2e} m"
+    )
     rho_req = np.asarray(form.rho)
     m = jaxff.formation_metrics(chief, design.state0, jnp.asarray(rho_req), n_samples=samples)
     rel = np.asarray(m.relative)
@@ -286,8 +362,14 @@ def _design(opts, log):
     plane = jaxff.formation_plane(jnp.asarray(rel)) if len(form) >= 3 else None
 
     figures = {}
-    traj = jaxff.propagate(chief.vector_field, chief.state0, chief.t0, chief.t0 + chief.period, chief.args,
-                           ts=jnp.linspace(chief.t0, chief.t0 + chief.period, 600))
+    traj = jaxff.propagate(
+        chief.vector_field,
+        chief.state0,
+        chief.t0,
+        chief.t0 + chief.period,
+        chief.args,
+        ts=jnp.linspace(chief.t0, chief.t0 + chief.period, 600),
+    )
     ax = plotting.plot_orbit_3d(np.asarray(traj.ys), system=sysm, label="chief", mark_points=(point,))
     ax.set_title(f"Chief halo orbit ({meta['point']}, {meta['model']})")
     figures["chief_orbit.png"] = ax.figure
@@ -304,24 +386,47 @@ def _design(opts, log):
     ax.set_title("ρ(t) over one chief period")
     figures["rho.png"] = fig
     if len(form) >= 2:
-        ax = plotting.plot_pair_distances(np.asarray(m.ts), np.asarray(dist), pairs, scale=km, time_scale=days, time_unit="[d]")
+        ax = plotting.plot_pair_distances(
+            np.asarray(m.ts), np.asarray(dist), pairs, scale=km, time_scale=days, time_unit="[d]"
+        )
         figures["pair_distances.png"] = ax.figure
     if plane is not None:
         ax = plotting.plot_formation_planes(rel, scale=km)
         figures["formation_planes.png"] = ax.figure
 
-    stats = {k: (np.asarray(getattr(m, k)) * km).tolist() for k in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max")}
+    stats = {
+        k: (np.asarray(getattr(m, k)) * km).tolist() for k in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max")
+    }
     results = dict(
-        command="design", options=opts, **meta,
-        formation=dict(kind=form.name, n_deputies=len(form), rho_km=(rho_req * km).tolist(),
-                       alpha_deg=np.degrees(np.asarray(form.alpha)).tolist(), beta_deg=np.degrees(np.asarray(form.beta)).tolist()),
-        deputies=dict(converged=np.asarray(design.converged).tolist(), iterations=np.asarray(design.iterations).astype(int).tolist(),
-                      residual_m=(np.asarray(design.residual) * km * 1e3).tolist()),
-        statistics_km=stats, n_samples=samples, tolerances=dict(optics_tol=1e-13, rtol=1e-12, atol=1e-12),
+        command="design",
+        options=opts,
+        **meta,
+        formation=dict(
+            kind=form.name,
+            n_deputies=len(form),
+            rho_km=(rho_req * km).tolist(),
+            alpha_deg=np.degrees(np.asarray(form.alpha)).tolist(),
+            beta_deg=np.degrees(np.asarray(form.beta)).tolist(),
+        ),
+        deputies=dict(
+            converged=np.asarray(design.converged).tolist(),
+            iterations=np.asarray(design.iterations).astype(int).tolist(),
+            residual_m=(np.asarray(design.residual) * km * 1e3).tolist(),
+        ),
+        statistics_km=stats,
+        n_samples=samples,
+        tolerances=dict(optics_tol=1e-13, rtol=1e-12, atol=1e-12),
         runtime_s=time.perf_counter() - t_start,
     )
-    arrays = dict(chief_state0=np.asarray(chief.state0), deputy_state0=np.asarray(design.state0), ts=np.asarray(m.ts),
-                  relative=rel, rho=np.linalg.norm(rel, axis=-1), pair_distances=np.asarray(dist), pairs=np.asarray(pairs))
+    arrays = dict(
+        chief_state0=np.asarray(chief.state0),
+        deputy_state0=np.asarray(design.state0),
+        ts=np.asarray(m.ts),
+        relative=rel,
+        rho=np.linalg.norm(rel, axis=-1),
+        pair_distances=np.asarray(dist),
+        pairs=np.asarray(pairs),
+    )
     report = [
         f"# jaxff design — {form.name} formation at {meta['point']}",
         "",
@@ -335,11 +440,18 @@ def _design(opts, log):
         "|---|---|---|---|---|---|",
     ]
     for k in range(len(form)):
-        report.append(f"| {k + 1} | {stats['rho_min'][k]:.4f} | {stats['rho_max'][k]:.4f} | {stats['sigma'][k]:.4f} | "
-                      f"{stats['sigma_req'][k]:.4f} | {stats['max_dev'][k]:.4f} |")
-    report += ["", f"Figures: {', '.join(figures)}. Arrays: arrays.npz ({', '.join(arrays)}). Runtime {results['runtime_s']:.1f} s."]
+        report.append(
+            f"| {k + 1} | {stats['rho_min'][k]:.4f} | {stats['rho_max'][k]:.4f} | {stats['sigma'][k]:.4f} | "
+            f"{stats['sigma_req'][k]:.4f} | {stats['max_dev'][k]:.4f} |"
+        )
+    report += [
+        "",
+        f"Figures: {', '.join(figures)}. Arrays: arrays.npz ({', '.join(arrays)}). Runtime {results['runtime_s']:.1f} s.",
+    ]
     _write(opts["out"], results, arrays, report, figures)
-    log(f"wrote {opts['out']}/ (results.json, arrays.npz, report.md, {len(figures)} figures) in {results['runtime_s']:.1f} s")
+    log(
+        f"wrote {opts['out']}/ (results.json, arrays.npz, report.md, {len(figures)} figures) in {results['runtime_s']:.1f} s"
+    )
 
 
 def _scan(opts, log):
@@ -361,22 +473,44 @@ def _scan(opts, log):
     alphas = np.arange(0.0, 180.0 + 1e-9, da)
     betas = np.arange(0.0, 180.0 + 1e-9, db)
     ckpt = os.path.join(opts["out"], "checkpoint")
-    log(f"scan: {len(betas)}×{len(alphas)} = {len(alphas) * len(betas)} deputies, chunks of {chunk}, checkpoint {ckpt}/")
+    log(
+        f"scan: {len(betas)}×{len(alphas)} = {len(alphas) * len(betas)} deputies, chunks of {chunk}, checkpoint {ckpt}/"
+    )
     method = str(opts["method"])
     if method not in ("newton", "linear"):
         raise CLIError(f"method must be newton or linear; got {method!r}")
-    scan = jaxff.formation_scan(chief, rho_km / km, jnp.radians(alphas), jnp.radians(betas), chunk=chunk,
-                                n_samples=samples, checkpoint=ckpt, progress=True, method=method)
+    scan = jaxff.formation_scan(
+        chief,
+        rho_km / km,
+        jnp.radians(alphas),
+        jnp.radians(betas),
+        chunk=chunk,
+        n_samples=samples,
+        checkpoint=ckpt,
+        progress=True,
+        method=method,
+    )
     figures = {}
     for stat in ("sigma", "sigma_req", "max_dev"):
         ax = plotting.plot_scan_heatmap(scan, stat, scale=km)
         figures[f"heatmap_{stat}.png"] = ax.figure
     best = {stat: np.degrees(np.asarray(scan.best_alpha(stat))).tolist() for stat in ("sigma", "sigma_req", "max_dev")}
-    arrays = {k: np.asarray(getattr(scan, k)) for k in ("alphas", "betas", "sigma", "sigma_req", "max_dev", "rho_min", "rho_max")}
+    arrays = {
+        k: np.asarray(getattr(scan, k))
+        for k in ("alphas", "betas", "sigma", "sigma_req", "max_dev", "rho_min", "rho_max")
+    }
     arrays["converged"] = np.asarray(scan.converged)
-    results = dict(command="scan", options=opts, **meta, rho_km=rho_km, n_points=int(arrays["sigma"].size),
-                   n_failed=int(scan.n_failed), best_alpha_deg_per_beta=best, n_samples=int(opts["samples"]),
-                   runtime_s=time.perf_counter() - t_start)
+    results = dict(
+        command="scan",
+        options=opts,
+        **meta,
+        rho_km=rho_km,
+        n_points=int(arrays["sigma"].size),
+        n_failed=int(scan.n_failed),
+        best_alpha_deg_per_beta=best,
+        n_samples=int(opts["samples"]),
+        runtime_s=time.perf_counter() - t_start,
+    )
     i, j = np.unravel_index(np.nanargmin(arrays["sigma_req"]), arrays["sigma_req"].shape)
     report = [
         f"# jaxff scan — one deputy at {meta['point']}, ρ = {rho_km} km",
@@ -386,7 +520,10 @@ def _scan(opts, log):
         "",
         "| β [deg] | best α for σ | best α for σ_req | best α for max dev |",
         "|---|---|---|---|",
-    ] + [f"| {b:.1f} | {s:.1f} | {r:.1f} | {m:.1f} |" for b, s, r, m in zip(betas, best["sigma"], best["sigma_req"], best["max_dev"])]
+    ] + [
+        f"| {b:.1f} | {s:.1f} | {r:.1f} | {m:.1f} |"
+        for b, s, r, m in zip(betas, best["sigma"], best["sigma_req"], best["max_dev"])
+    ]
     report += ["", f"Figures: {', '.join(figures)}. Runtime {results['runtime_s']:.1f} s."]
     _write(opts["out"], results, arrays, report, figures)
     log(f"wrote {opts['out']}/ in {results['runtime_s']:.1f} s")
@@ -401,8 +538,14 @@ def _leo(opts, log):
 
     plt = _plt()
     t_start = time.perf_counter()
-    chief = leo.ChiefOrbit.from_degrees(float(opts["a_km"]), float(opts["e"]), float(opts["i_deg"]), float(opts["raan_deg"]),
-                                        float(opts["argp_deg"]), float(opts["m_deg"]))
+    chief = leo.ChiefOrbit.from_degrees(
+        float(opts["a_km"]),
+        float(opts["e"]),
+        float(opts["i_deg"]),
+        float(opts["raan_deg"]),
+        float(opts["argp_deg"]),
+        float(opts["m_deg"]),
+    )
     rho = _positive(opts, "rho_km")
     orbits = _at_least(opts, "orbits", 1)
     spo = _at_least(opts, "samples_per_orbit", 2)
@@ -419,20 +562,30 @@ def _leo(opts, log):
     designs = {"PCO": pco, "GROM": grom, "OPTICs pure": pure.state0, "OPTICs XZ": xz.state0}
     ts = jnp.linspace(0.0, orbits * T, orbits * spo + 1)
     runs = {k: leo.propagate_relative(chief, s0, orbits, j2=j2, ts=ts) for k, s0 in designs.items()}
-    keep = {k: leo.formation_keeping(chief, designs[k], orbits, j2=j2, samples_per_orbit=spo) for k in ("PCO", "OPTICs XZ")}
+    keep = {
+        k: leo.formation_keeping(chief, designs[k], orbits, j2=j2, samples_per_orbit=spo) for k in ("PCO", "OPTICs XZ")
+    }
     summary = {}
     for k, tr in runs.items():
         r = np.asarray(tr.rho)
-        summary[k] = dict(state0_m=(np.asarray(designs[k]) * 1e3).tolist(), rho_min_km=float(r.min()), rho_max_km=float(r.max()),
-                          drift_km=float(r[-spo - 1:].max() - r[: spo + 1].max()))
+        summary[k] = dict(
+            state0_m=(np.asarray(designs[k]) * 1e3).tolist(),
+            rho_min_km=float(r.min()),
+            rho_max_km=float(r.max()),
+            drift_km=float(r[-spo - 1 :].max() - r[: spo + 1].max()),
+        )
     for k, kr in keep.items():
         summary[k]["keeping_total_dv_m_s"] = float(kr.total_dv) * 1e3
         summary[k]["keeping_max_dv_m_s"] = float(kr.dv_norm.max()) * 1e3
     figures = {}
     fig, ax = plt.subplots(figsize=(9, 4))
-    plotting.plot_leo_rho(list(runs.items()), ax=ax, period=T, rho_req=rho, title=f"ρ(t), phase {opts['phase_deg']}°, J2={j2}")
+    plotting.plot_leo_rho(
+        list(runs.items()), ax=ax, period=T, rho_req=rho, title=f"ρ(t), phase {opts['phase_deg']}°, J2={j2}"
+    )
     figures["rho.png"] = fig
-    figures["projections.png"] = plotting.plot_leo_projections([(k, runs[k]) for k in ("PCO", "OPTICs XZ")], title="LVLH projections")
+    figures["projections.png"] = plotting.plot_leo_projections(
+        [(k, runs[k]) for k in ("PCO", "OPTICs XZ")], title="LVLH projections"
+    )
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for k, kr in keep.items():
         ax.semilogy(np.arange(1, orbits + 1), np.asarray(kr.dv_norm) * 1e3, "o-", ms=3, label=k)
@@ -442,11 +595,28 @@ def _leo(opts, log):
     ax.grid(alpha=0.3)
     ax.set_title("Energy-matching ΔV (App F)")
     figures["dv.png"] = fig
-    results = dict(command="leo", options=opts, chief_elements_deg=dict(a_km=opts["a_km"], e=opts["e"], i=opts["i_deg"], raan=opts["raan_deg"],
-                   argp=opts["argp_deg"], m=opts["m_deg"]), period_s=T, j2=j2, designs=summary,
-                   optics_singular_values_s=np.asarray(xz.singular_values).tolist(), runtime_s=time.perf_counter() - t_start)
-    arrays = dict(ts=np.asarray(ts), **{f"states_{k.replace(' ', '_')}": np.asarray(tr.states) for k, tr in runs.items()},
-                  **{f"dv_{k.replace(' ', '_')}": np.asarray(kr.dv) for k, kr in keep.items()})
+    results = dict(
+        command="leo",
+        options=opts,
+        chief_elements_deg=dict(
+            a_km=opts["a_km"],
+            e=opts["e"],
+            i=opts["i_deg"],
+            raan=opts["raan_deg"],
+            argp=opts["argp_deg"],
+            m=opts["m_deg"],
+        ),
+        period_s=T,
+        j2=j2,
+        designs=summary,
+        optics_singular_values_s=np.asarray(xz.singular_values).tolist(),
+        runtime_s=time.perf_counter() - t_start,
+    )
+    arrays = dict(
+        ts=np.asarray(ts),
+        **{f"states_{k.replace(' ', '_')}": np.asarray(tr.states) for k, tr in runs.items()},
+        **{f"dv_{k.replace(' ', '_')}": np.asarray(kr.dv) for k, kr in keep.items()},
+    )
     report = [
         f"# jaxff leo — phase {opts['phase_deg']}°, ρ = {rho} km, {orbits} orbits, J2 = {j2}",
         "",
@@ -458,10 +628,15 @@ def _leo(opts, log):
     for k, s in summary.items():
         p, v = s["state0_m"][:3], s["state0_m"][3:]
         dv = f"{s['keeping_total_dv_m_s']:.2e}" if "keeping_total_dv_m_s" in s else "—"
-        report.append(f"| {k} | {p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f} | {v[0]:.5f}, {v[1]:.5f}, {v[2]:.5f} | "
-                      f"{s['rho_min_km']:.3f}–{s['rho_max_km']:.3f} | {s['drift_km']:+.3f} | {dv} |")
-    report += ["", "Drift = max ρ in the last orbit − in the first. Dynamics: two-body + J2 in ECI, differenced in the chief's LVLH frame.",
-               f"Figures: {', '.join(figures)}. Runtime {results['runtime_s']:.1f} s."]
+        report.append(
+            f"| {k} | {p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f} | {v[0]:.5f}, {v[1]:.5f}, {v[2]:.5f} | "
+            f"{s['rho_min_km']:.3f}–{s['rho_max_km']:.3f} | {s['drift_km']:+.3f} | {dv} |"
+        )
+    report += [
+        "",
+        "Drift = max ρ in the last orbit − in the first. Dynamics: two-body + J2 in ECI, differenced in the chief's LVLH frame.",
+        f"Figures: {', '.join(figures)}. Runtime {results['runtime_s']:.1f} s.",
+    ]
     _write(opts["out"], results, arrays, report, figures)
     log(f"wrote {opts['out']}/ in {results['runtime_s']:.1f} s")
 
@@ -491,8 +666,10 @@ def main(argv=None) -> int:
         print(f"jaxff: not converged: {str(e).splitlines()[0]}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("jaxff: interrupted; finished chunks are kept in the output's checkpoint/ folder — rerun the same command to resume",
-              file=sys.stderr)
+        print(
+            "jaxff: interrupted; finished chunks are kept in the output's checkpoint/ folder — rerun the same command to resume",
+            file=sys.stderr,
+        )
         return 130
     return 0
 

@@ -184,9 +184,7 @@ def zero_velocity_function(
     return 2.0 * effective_potential(pos, mu)
 
 
-def hill_region(
-    C: ArrayLike, mu: ArrayLike, x: Float[Array, "nx"], y: Float[Array, "ny"]
-) -> Bool[Array, "ny nx"]:
+def hill_region(C: ArrayLike, mu: ArrayLike, x: Float[Array, " nx"], y: Float[Array, " ny"]) -> Bool[Array, "ny nx"]:
     """Hill region of the plane z = 0 for Jacobi constant C (thesis 2.4).
 
     **Arguments:**
@@ -202,9 +200,7 @@ def hill_region(
     return zero_velocity_function(xx, yy, mu) >= C
 
 
-def force_map(
-    mu: ArrayLike, x: Float[Array, "nx"], y: Float[Array, "ny"]
-) -> Float[Array, "ny nx"]:
+def force_map(mu: ArrayLike, x: Float[Array, " nx"], y: Float[Array, " ny"]) -> Float[Array, "ny nx"]:
     """Magnitude of the net force per unit mass on a particle at rest (eq. 2-73, 2-74).
 
     |∇U| in the plane z = 0, nondimensional (multiply by ω²R for m/s² or km/s²).

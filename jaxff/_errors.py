@@ -55,8 +55,7 @@ def check_mu(mu) -> None:
     _reject_low_precision(arr, "mu")
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0) or np.any(arr > 0.5):
         raise JaxffInputError(
-            f"invalid mass ratio mu={mu!r}: mu = m2/(m1+m2) must lie in (0, 0.5] "
-            "(m2 is the smaller primary)."
+            f"invalid mass ratio mu={mu!r}: mu = m2/(m1+m2) must lie in (0, 0.5] (m2 is the smaller primary)."
         )
 
 
@@ -65,13 +64,9 @@ def check_point(point) -> int:
     try:
         p = int(point)
     except (TypeError, ValueError):
-        raise JaxffInputError(
-            f"unknown libration point {point!r}: use an integer 1..5 (L1..L5)."
-        ) from None
+        raise JaxffInputError(f"unknown libration point {point!r}: use an integer 1..5 (L1..L5).") from None
     if p != point or p not in (1, 2, 3, 4, 5):
-        raise JaxffInputError(
-            f"unknown libration point {point!r}: use an integer 1..5 (L1..L5)."
-        )
+        raise JaxffInputError(f"unknown libration point {point!r}: use an integer 1..5 (L1..L5).")
     return p
 
 
@@ -82,10 +77,7 @@ def check_state(state, size: int | None = 6, name: str = "state") -> None:
     arr = np.asarray(state)
     _reject_low_precision(arr, name)
     if size is not None and (arr.ndim == 0 or arr.shape[-1] != size):
-        raise JaxffInputError(
-            f"{name} must have shape (..., {size}) [x, y, z, vx, vy, vz]; "
-            f"got shape {arr.shape}."
-        )
+        raise JaxffInputError(f"{name} must have shape (..., {size}) [x, y, z, vx, vy, vz]; got shape {arr.shape}.")
     if not np.all(np.isfinite(arr)):
         raise JaxffInputError(f"{name} contains non-finite values: {arr!r}.")
 

@@ -133,12 +133,8 @@ def _sort_pairs(eigs: np.ndarray) -> np.ndarray:
     # modulus; each pair as (+, −). Values within 1e-9 relative of the axis snap.
     eigs = np.asarray(eigs, dtype=complex)
     scale = max(np.max(np.abs(eigs)), 1e-300)
-    real = sorted(
-        [e.real for e in eigs if abs(e.imag) <= 1e-9 * scale and e.real > 0], reverse=True
-    )
-    imag = sorted(
-        [e.imag for e in eigs if abs(e.real) <= 1e-9 * scale and e.imag > 0], reverse=True
-    )
+    real = sorted([e.real for e in eigs if abs(e.imag) <= 1e-9 * scale and e.real > 0], reverse=True)
+    imag = sorted([e.imag for e in eigs if abs(e.real) <= 1e-9 * scale and e.imag > 0], reverse=True)
     out = []
     for r in real:
         out += [r + 0j, -r + 0j]

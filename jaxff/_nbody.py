@@ -160,9 +160,7 @@ def equal_masses_case(com_velocity=(0.5, 1.0, 0.0), *, rounded: bool = False) ->
         pos = np.array([[0.0, s, 0.0], [-0.5, -0.5 * s, 0.0], [0.5, -0.5 * s, 0.0]])
         vel = np.cross([0.0, 0.0, omega], pos) + np.asarray(com_velocity, float)
     y0 = np.concatenate([pos, vel], axis=1)
-    return ThreeBodyCase(
-        y0=jnp.asarray(y0), G=1.0, masses=jnp.full(3, 1.0 / 3.0), omega=omega, period=2 * np.pi
-    )
+    return ThreeBodyCase(y0=jnp.asarray(y0), G=1.0, masses=jnp.full(3, 1.0 / 3.0), omega=omega, period=2 * np.pi)
 
 
 def sun_bary_satellite_case() -> ThreeBodyCase:

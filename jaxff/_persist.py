@@ -37,8 +37,17 @@ def _registry():
     from .periodic._correct import PeriodicOrbit
     from .periodic._family import OrbitFamily
 
-    types = (PeriodicOrbit, OrbitFamily, FormationDesign, FormationScan, FormationMetrics, AlphaOptimisation, LEODesign,
-             RelativeTrajectory, LEOKeepingResult)
+    types = (
+        PeriodicOrbit,
+        OrbitFamily,
+        FormationDesign,
+        FormationScan,
+        FormationMetrics,
+        AlphaOptimisation,
+        LEODesign,
+        RelativeTrajectory,
+        LEOKeepingResult,
+    )
     return {f"{t.__module__.split('._')[0]}.{t.__name__}": t for t in types}
 
 
@@ -85,8 +94,16 @@ def save(result, path, **metadata) -> None:
         else:
             arrays[f.name] = np.asarray(v)
     try:
-        meta = json.dumps(dict(format="jaxff", format_version=FORMAT_VERSION, jaxff_version=__version__, type=name,
-                               static=static, metadata=metadata))
+        meta = json.dumps(
+            dict(
+                format="jaxff",
+                format_version=FORMAT_VERSION,
+                jaxff_version=__version__,
+                type=name,
+                static=static,
+                metadata=metadata,
+            )
+        )
     except TypeError as e:
         raise JaxffInputError(f"metadata must be JSON-serialisable (numbers, strings, lists, dicts): {e}") from None
     if "__jaxff__" in arrays:

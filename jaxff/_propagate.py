@@ -46,9 +46,7 @@ class RK4(diffrax.AbstractERK):
         b_error=np.zeros(4),
         a_lower=(np.array([0.5]), np.array([0.0, 0.5]), np.array([0.0, 0.0, 1.0])),
     )
-    interpolation_cls: ClassVar[Callable] = (
-        diffrax.ThirdOrderHermitePolynomialInterpolation.from_k
-    )
+    interpolation_cls: ClassVar[Callable] = diffrax.ThirdOrderHermitePolynomialInterpolation.from_k
 
     def order(self, terms):
         del terms
@@ -130,8 +128,19 @@ def _sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, dense=False,
     the one internal path for batched sampling (families, manifolds, sections, scans).
     `adjoint=diffrax.ForwardMode()` makes it forward-mode differentiable."""
     return _solve(
-        vector_field, state0, t0, t1, args, ts, method="dopri8", rtol=rtol, atol=atol, dt=None,
-        max_steps=max_steps, dense=dense, adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+        vector_field,
+        state0,
+        t0,
+        t1,
+        args,
+        ts,
+        method="dopri8",
+        rtol=rtol,
+        atol=atol,
+        dt=None,
+        max_steps=max_steps,
+        dense=dense,
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         throw=False,
     )
 
@@ -169,7 +178,9 @@ def _rk8_dense(vector_field, y0, t0, h, n, q, args):
     Uniform samples cost one (q × 14) product per step instead of a solver stop each.
     The 14th stage, f at the step's end, is the next step's first (FSAL)."""
     theta = np.arange(q) / q
-    coeffs = np.stack([np.polyval(c, theta) * theta for c in np.asarray(diffrax.Dopri8.interpolation_cls.eval_coeffs)], axis=1)
+    coeffs = np.stack(
+        [np.polyval(c, theta) * theta for c in np.asarray(diffrax.Dopri8.interpolation_cls.eval_coeffs)], axis=1
+    )
     coeffs = jnp.asarray(coeffs)  # (q, 14): y(t + θh) = y + Σ_s coeffs[θ, s] h k_s
 
     def step(carry, _):
@@ -277,8 +288,20 @@ def propagate(
     **Returns:** a `Trajectory`.
     """
     sol = _run(
-        vector_field, state0, t0, t1, args, ts, method=method, rtol=rtol, atol=atol, dt=dt,
-        max_steps=max_steps, dense=dense, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=throw,
+        vector_field,
+        state0,
+        t0,
+        t1,
+        args,
+        ts,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        dt=dt,
+        max_steps=max_steps,
+        dense=dense,
+        adjoint=diffrax.RecursiveCheckpointAdjoint(),
+        throw=throw,
     )
     return Trajectory(
         ts=sol.ts,
@@ -309,8 +332,20 @@ def flow(
     `jax.jacfwd`/`jax.jvp` work through it (in `state0`, `t1` and `args`).
     """
     sol = _run(
-        vector_field, state0, t0, t1, args, None, method=method, rtol=rtol, atol=atol, dt=dt,
-        max_steps=max_steps, dense=False, adjoint=diffrax.ForwardMode(), throw=throw,
+        vector_field,
+        state0,
+        t0,
+        t1,
+        args,
+        None,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        dt=dt,
+        max_steps=max_steps,
+        dense=False,
+        adjoint=diffrax.ForwardMode(),
+        throw=throw,
     )
     return sol.ys[-1]
 

@@ -129,9 +129,17 @@ def first_crossing(
     """
     _check(index, state0, direction)
     return _first_crossing(
-        vector_field, jnp.asarray(state0, dtype=float), _as_arrays(args), jnp.asarray(t0, dtype=float),
-        jnp.asarray(t_max, dtype=float), index=index, value=float(value), direction=direction,
-        n_grid=n_grid, rtol=rtol, atol=atol,
+        vector_field,
+        jnp.asarray(state0, dtype=float),
+        _as_arrays(args),
+        jnp.asarray(t0, dtype=float),
+        jnp.asarray(t_max, dtype=float),
+        index=index,
+        value=float(value),
+        direction=direction,
+        n_grid=n_grid,
+        rtol=rtol,
+        atol=atol,
     )
 
 
@@ -150,9 +158,7 @@ def _first_crossing(vector_field, state0, args, t0, t_max, *, index, value, dire
     fx = vector_field(t_sg, x, args)
     dt = -(x[index] - value) / fx[index]
     nan = jnp.nan
-    return Crossing(
-        t=jnp.where(found, t_sg + dt, nan), state=jnp.where(found, x + fx * dt, nan), found=found
-    )
+    return Crossing(t=jnp.where(found, t_sg + dt, nan), state=jnp.where(found, x + fx * dt, nan), found=found)
 
 
 def section_crossings(
@@ -179,14 +185,25 @@ def section_crossings(
     """
     _check(index, state0, direction)
     return _section_crossings(
-        vector_field, jnp.asarray(state0, dtype=float), _as_arrays(args), jnp.asarray(t0, dtype=float),
-        jnp.asarray(t_max, dtype=float), index=index, value=float(value), direction=direction,
-        max_crossings=max_crossings, n_grid=n_grid, rtol=rtol, atol=atol,
+        vector_field,
+        jnp.asarray(state0, dtype=float),
+        _as_arrays(args),
+        jnp.asarray(t0, dtype=float),
+        jnp.asarray(t_max, dtype=float),
+        index=index,
+        value=float(value),
+        direction=direction,
+        max_crossings=max_crossings,
+        n_grid=n_grid,
+        rtol=rtol,
+        atol=atol,
     )
 
 
 @eqx.filter_jit
-def _section_crossings(vector_field, state0, args, t0, t_max, *, index, value, direction, max_crossings, n_grid, rtol, atol):
+def _section_crossings(
+    vector_field, state0, args, t0, t_max, *, index, value, direction, max_crossings, n_grid, rtol, atol
+):
     ts, sol = _dense(vector_field, state0, t0, t_max, args, n_grid, rtol, atol)
     gs = sol.ys[:, index] - value
     change = _brackets(ts, gs, direction)

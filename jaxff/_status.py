@@ -37,5 +37,7 @@ def solver_status(converged, residual, condition=None):
     code = jnp.where(jnp.isfinite(residual), code, int(Status.NONFINITE))
     if condition is not None:
         condition = jnp.asarray(condition)
-        code = jnp.where(jnp.isfinite(residual) & ~(condition <= ILL_CONDITIONED_ABOVE), int(Status.ILL_CONDITIONED), code)
+        code = jnp.where(
+            jnp.isfinite(residual) & ~(condition <= ILL_CONDITIONED_ABOVE), int(Status.ILL_CONDITIONED), code
+        )
     return code

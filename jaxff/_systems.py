@@ -45,9 +45,7 @@ class CR3BP(eqx.Module):
         check_mu(self.mu)
         for field in ("length_km", "time_s"):
             value = getattr(self, field)
-            if is_concrete(value) and not (
-                math.isfinite(float(value)) and float(value) > 0
-            ):
+            if is_concrete(value) and not (math.isfinite(float(value)) and float(value) > 0):
                 raise JaxffInputError(f"CR3BP.{field} must be > 0; got {value!r}.")
 
     # -- constructors --------------------------------------------------------------
@@ -59,13 +57,9 @@ class CR3BP(eqx.Module):
         law, thesis eq. 2-38).
         """
         if not (gm1_km3s2 > 0 and gm2_km3s2 > 0 and distance_km > 0):
-            raise JaxffInputError(
-                "from_gm needs GM1 > 0, GM2 > 0 [km^3/s^2] and distance > 0 [km]."
-            )
+            raise JaxffInputError("from_gm needs GM1 > 0, GM2 > 0 [km^3/s^2] and distance > 0 [km].")
         if gm2_km3s2 > gm1_km3s2:
-            raise JaxffInputError(
-                "from_gm: the first primary must be the larger one (GM1 >= GM2)."
-            )
+            raise JaxffInputError("from_gm: the first primary must be the larger one (GM1 >= GM2).")
         total = gm1_km3s2 + gm2_km3s2
         return cls(
             mu=gm2_km3s2 / total,
@@ -141,16 +135,12 @@ class CR3BP(eqx.Module):
     def state_to_dimensional(self, state):
         """`(…, 6)` nondimensional state → `[km, km, km, km/s, km/s, km/s]`."""
         state = jnp.asarray(state)
-        return jnp.concatenate(
-            [state[..., :3] * self.length_km, state[..., 3:] * self.velocity_kms], axis=-1
-        )
+        return jnp.concatenate([state[..., :3] * self.length_km, state[..., 3:] * self.velocity_kms], axis=-1)
 
     def state_from_dimensional(self, state):
         """`(…, 6)` state in km, km/s → nondimensional."""
         state = jnp.asarray(state)
-        return jnp.concatenate(
-            [state[..., :3] / self.length_km, state[..., 3:] / self.velocity_kms], axis=-1
-        )
+        return jnp.concatenate([state[..., :3] / self.length_km, state[..., 3:] / self.velocity_kms], axis=-1)
 
 
 # Thesis 2.3.1: m_SUN = 1.9886294261178590e30 kg, m_BARY = 6.045476730900739e24 kg,

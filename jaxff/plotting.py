@@ -103,8 +103,12 @@ def plot_integrals(ts, integrals, *, axes=None, period=2 * np.pi):
     axes = np.asarray(axes).ravel()
     ts = np.asarray(ts) / period
     d = np.asarray(integrals) - np.asarray(integrals)[0]
-    groups = (("c1: CoM velocity", slice(0, 3)), ("c2: CoM position at t=0", slice(3, 6)),
-              ("c3: angular momentum", slice(6, 9)), ("c4: energy", slice(9, 10)))
+    groups = (
+        ("c1: CoM velocity", slice(0, 3)),
+        ("c2: CoM position at t=0", slice(3, 6)),
+        ("c3: angular momentum", slice(6, 9)),
+        ("c4: energy", slice(9, 10)),
+    )
     for ax, (name, sl) in zip(axes, groups):
         for j, comp in enumerate(d[:, sl].T):
             ax.plot(ts, comp, lw=0.8, label="xyz"[j] if sl.stop - sl.start > 1 else None)
@@ -123,7 +127,9 @@ def _mark_bodies(ax, system, mu, mark_points, mark_earth, scale):
         from ._libration import libration_points
 
         L = np.asarray(libration_points(mu))[[p - 1 for p in mark_points]] * scale
-        ax.scatter(L[:, 0], L[:, 1], L[:, 2], c="r", marker="+", s=60, label="L" + ",L".join(str(p) for p in mark_points))
+        ax.scatter(
+            L[:, 0], L[:, 1], L[:, 2], c="r", marker="+", s=60, label="L" + ",L".join(str(p) for p in mark_points)
+        )
     if mark_earth:
         ax.scatter([(1 - mu) * scale], [0.0], [0.0], c="tab:blue", marker="o", s=40, label="Earth")
 
@@ -238,7 +244,9 @@ def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None):
     return ax
 
 
-def plot_relative_components(ts, relative, *, axes=None, scale=1.0, unit="[km]", time_scale=1.0, time_unit="[-]", label=None):
+def plot_relative_components(
+    ts, relative, *, axes=None, scale=1.0, unit="[km]", time_scale=1.0, time_unit="[-]", label=None
+):
     """ρx, ρy, ρz and ρ = |ρ⃗| against time for one deputy `(nt, 3)` (Fig. 4-8, 4-11)."""
     plt = _plt()
     if axes is None:
@@ -275,7 +283,11 @@ def plot_formation_planes(relative, *, ax=None, n_planes=12, scale=1.0, unit="[k
     for k, i in enumerate(idx):
         c = (0.0, 0.6 * (1 - k / max(n_planes - 1, 1)) + 0.2, 0.3 + 0.7 * k / max(n_planes - 1, 1))
         bold = k in (0, n_planes - 1)
-        ax.add_collection3d(Poly3DCollection([rel[:, i, :]], facecolor=c, alpha=0.5 if bold else 0.15, edgecolor=c, linewidths=2.0 if bold else 0.5))
+        ax.add_collection3d(
+            Poly3DCollection(
+                [rel[:, i, :]], facecolor=c, alpha=0.5 if bold else 0.15, edgecolor=c, linewidths=2.0 if bold else 0.5
+            )
+        )
     lim = np.max(np.abs(rel)) * 1.05
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)

@@ -15,11 +15,19 @@ from jaxff._cli import main
 
 def test_design_default_is_the_thesis_optimum_isf(tmp_path, capsys):
     cfg = tmp_path / "design.toml"
-    cfg.write_text('[design]\nsamples = 400\n')
+    cfg.write_text("[design]\nsamples = 400\n")
     out = tmp_path / "design"
     assert main(["design", "--config", str(cfg), "--out", str(out)]) == 0
-    for name in ("results.json", "arrays.npz", "report.md", "chief_orbit.png", "relative_3d.png", "rho.png",
-                 "pair_distances.png", "formation_planes.png"):
+    for name in (
+        "results.json",
+        "arrays.npz",
+        "report.md",
+        "chief_orbit.png",
+        "relative_3d.png",
+        "rho.png",
+        "pair_distances.png",
+        "formation_planes.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     res = json.loads((out / "results.json").read_text())
     arr = np.load(out / "arrays.npz")
@@ -81,8 +89,13 @@ def test_scan_interrupted_with_ctrl_c_resumes_to_the_same_arrays(tmp_path):
     out = tmp_path / "run"
     ckpt = out / "checkpoint"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "jaxff", *args, "--out", str(out)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "jaxff", *args, "--out", str(out)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None:
         if ckpt.is_dir() and len(list(ckpt.glob("chunk_??????.npz"))) >= 3:

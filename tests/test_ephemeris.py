@@ -31,7 +31,10 @@ def test_julian_date_matches_astropy_1900_to_2050():
     days = rng.integers(1, 29, n)
     hours, minutes, seconds = rng.integers(0, 24, n), rng.integers(0, 60, n), rng.uniform(0, 60, n)
     jd = np.asarray(julian_date(years, months, days, hours, minutes, seconds))
-    iso = [f"{y:04d}-{m:02d}-{d:02d}T{h:02d}:{mi:02d}:{s:09.6f}" for y, m, d, h, mi, s in zip(years, months, days, hours, minutes, seconds)]
+    iso = [
+        f"{y:04d}-{m:02d}-{d:02d}T{h:02d}:{mi:02d}:{s:09.6f}"
+        for y, m, d, h, mi, s in zip(years, months, days, hours, minutes, seconds)
+    ]
     ref = Time(iso, format="isot", scale="tdb").jd
     # 1e-8 d = 0.9 ms: the float64 spacing of JD ~2.4e6 is 4.7e-10 d.
     np.testing.assert_allclose(jd, ref, atol=1e-8, rtol=0)

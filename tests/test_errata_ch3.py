@@ -5,11 +5,11 @@ from fractions import Fraction
 import jax
 import jax.numpy as jnp
 import numpy as np
+from conftest import MU
 
 import jaxff
-from conftest import MU
-from jaxff.periodic._correct import _CROSSING_FREE
 from jaxff._sections import first_crossing
+from jaxff.periodic._correct import _CROSSING_FREE
 
 HALO = jnp.array([0.991841763696132, 0.0, -0.001543996135220, 0.0, -0.010527737547337, 0.0])
 

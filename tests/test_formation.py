@@ -5,9 +5,9 @@ disturbed chief of Table 4.1 and the optimisation come next.)"""
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import MU
 
 import jaxff
-from conftest import MU
 
 KM = jaxff.SUN_EARTH_THESIS.length_km
 GUESS_L1 = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
@@ -35,7 +35,9 @@ ALPHAS = np.radians(np.arange(0.0, 181.0, 30.0))  # 7 deputies: one compiled bat
 
 @pytest.fixture(scope="module")
 def scan(chief):
-    return jaxff.formation_scan(chief, 1.0 / KM, ALPHAS, np.radians([0.0, 90.0]), chunk=7, n_samples=500, progress=False)
+    return jaxff.formation_scan(
+        chief, 1.0 / KM, ALPHAS, np.radians([0.0, 90.0]), chunk=7, n_samples=500, progress=False
+    )
 
 
 def test_optics_periodicity_and_batch(chief, scan):
@@ -50,7 +52,12 @@ def test_optics_periodicity_and_batch(chief, scan):
         assert float(jnp.max(jnp.abs(xf[:3] - s[:3]))) * KM * 1e3 < 0.2
     np.testing.assert_allclose(d.state0[:, :3], chief.state0[:3] + offs, atol=0)
     # The deputy's velocity differs from the chief's by mm/s–cm/s for a 1 km offset.
-    dv = np.linalg.norm(np.asarray(d.state0[:, 3:] - chief.state0[3:]), axis=1) * KM / jaxff.SUN_EARTH_THESIS.time_s * 1e3
+    dv = (
+        np.linalg.norm(np.asarray(d.state0[:, 3:] - chief.state0[3:]), axis=1)
+        * KM
+        / jaxff.SUN_EARTH_THESIS.time_s
+        * 1e3
+    )
     assert np.all(dv < 0.1)
     # ρ = 0: OPTICs on the chief itself returns (to tol) the periodic chief's velocity.
     np.testing.assert_allclose(d.state0[3], chief.state0, atol=1e-10)
@@ -98,7 +105,9 @@ def test_relative_eom_in_the_orbital_frame(chief):
     np.testing.assert_allclose(wdot, (om(h) - om(-h)) / (2 * h), rtol=1e-6, atol=1e-9)
     half = float(chief.period) / 2
     ts = jnp.linspace(0.0, half, 6)
-    rel = jaxff.propagate(relative_rhs, jnp.concatenate([xc, rel0]), 0.0, half, (jaxff.cr3bp_rhs, MU), ts=ts, rtol=1e-13, atol=1e-16)
+    rel = jaxff.propagate(
+        relative_rhs, jnp.concatenate([xc, rel0]), 0.0, half, (jaxff.cr3bp_rhs, MU), ts=ts, rtol=1e-13, atol=1e-16
+    )
     yc = jaxff.propagate(jaxff.cr3bp_rhs, xc, 0.0, half, MU, ts=ts, rtol=1e-13, atol=1e-16).ys
     yd = jaxff.propagate(jaxff.cr3bp_rhs, xd, 0.0, half, MU, ts=ts, rtol=1e-13, atol=1e-16).ys
     ref = jnp.stack([to_orbital(a, b, args=MU) for a, b in zip(yc, yd)])

@@ -17,9 +17,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import MU
 
 import jaxff
-from conftest import MU
 
 SYS = jaxff.SUN_EARTH_THESIS
 KM = SYS.length_km
@@ -46,7 +46,10 @@ def chief_l2():
 def test_chiefs_match_the_thesis_geometry(chief_l1, chief_l2):
     # Same z as the thesis's chiefs; x within 3 154 / 4 248 km, periods 177.66 d vs the
     # thesis's 177.5833 d (Table 4.1) and 180.31 d vs 180.5 d (Table 4.14).
-    for ch, ref, t_days, dx_km in [(chief_l1, TABLE_4_1_CHIEF, 177.5833, 3154), (chief_l2, TABLE_4_14_CHIEF, 180.5, 4248)]:
+    for ch, ref, t_days, dx_km in [
+        (chief_l1, TABLE_4_1_CHIEF, 177.5833, 3154),
+        (chief_l2, TABLE_4_14_CHIEF, 180.5, 4248),
+    ]:
         s = np.asarray(ch.state0)
         assert s[2] == ref[2] and abs(abs(s[0] - ref[0]) * KM - dx_km) < 5
         assert abs(float(ch.period) * SYS.time_s / 86400 - t_days) < 0.3
@@ -57,7 +60,10 @@ def test_table_4_1_deputy_velocity(chief_l1):
     # ("after Newton" columns) is (0.1512, −0.0963, −0.1265) mm/s in the thesis. Ours,
     # with a CR3BP chief 3 154 km away and without the disturbances, agrees to 4e-3 mm/s;
     # we allow 0.01 mm/s (7 % of the smallest component).
-    thesis = (np.array([0.000079287255726, 0.009561447356541, -0.000003817998113]) - np.array([0.000079282180680, 0.009561450590853, -0.000003813751236])) * VEL_MM
+    thesis = (
+        np.array([0.000079287255726, 0.009561447356541, -0.000003817998113])
+        - np.array([0.000079282180680, 0.009561450590853, -0.000003813751236])
+    ) * VEL_MM
     d = jaxff.optics(chief_l1, jaxff.formation_offset(RHO, np.radians(-30.0), np.radians(90.0)))
     rel = np.asarray(d.state0[3:] - chief_l1.state0[3:]) * VEL_MM
     np.testing.assert_allclose(rel, thesis, atol=0.01)
@@ -84,12 +90,17 @@ def test_table_4_1_in_the_thesis_model():
     v_guess = keep.states[0][3:] + keep.dv[0]  # our own chief's velocity 43 km away
     start = jnp.concatenate([jnp.array(TABLE_4_1_CHIEF[:3]).at[1].set(0.000000190354307), v_guess])
     guess = jaxff.Chief(start, d.period, t0=float(keep.times[0]), args=m, vector_field=disturbed_rhs)
-    chief = jaxff.Chief(jaxff.optics(guess, jnp.zeros(3)).state0, d.period, t0=guess.t0, args=m, vector_field=disturbed_rhs)
+    chief = jaxff.Chief(
+        jaxff.optics(guess, jnp.zeros(3)).state0, d.period, t0=guess.t0, args=m, vector_field=disturbed_rhs
+    )
     dep = jaxff.optics(chief, jaxff.formation_offset(RHO, np.radians(-30.0), np.radians(90.0)))
     for s in (chief.state0, dep.state0):
         xf = jaxff.flow(disturbed_rhs, s, chief.t0, chief.t0 + chief.period, m, rtol=1e-13, atol=1e-13)
         assert float(jnp.linalg.norm(xf[:3] - s[:3])) * KM * 1e3 < 0.2
-    thesis = (np.array([0.000079287255726, 0.009561447356541, -0.000003817998113]) - np.array([0.000079282180680, 0.009561450590853, -0.000003813751236])) * VEL_MM
+    thesis = (
+        np.array([0.000079287255726, 0.009561447356541, -0.000003817998113])
+        - np.array([0.000079282180680, 0.009561450590853, -0.000003813751236])
+    ) * VEL_MM
     np.testing.assert_allclose(np.asarray(dep.state0[3:] - chief.state0[3:]) * VEL_MM, thesis, atol=0.01)
 
 
@@ -104,9 +115,22 @@ def test_formation_types_and_their_tables(chief_l1):
     # the chief follow from Tables 4.2 / 4.4 / 4.6 (eq. 4-20). Printed to 1e-12 AU
     # (ISF: 12 decimals), 1e-15 (ETF).
     c = np.array([0.988863916985417, 0.000000190354307, 0.002283164826074])  # Table 4.1 chief
-    etf = np.array([[0.988863916985417, 0.000000190354307, 0.002283171510662], [0.988863916985417, 0.000000184565285, 0.002283161483781], [0.988863916985417, 0.000000196143330, 0.002283161483781]])
+    etf = np.array(
+        [
+            [0.988863916985417, 0.000000190354307, 0.002283171510662],
+            [0.988863916985417, 0.000000184565285, 0.002283161483781],
+            [0.988863916985417, 0.000000196143330, 0.002283161483781],
+        ]
+    )
     np.testing.assert_allclose(np.asarray(jaxff.equilateral_triangle(RHO).offsets()), etf - c, atol=2e-15)
-    isf = np.array([[0.988863916985, 0.000000197038, 0.002283164826], [0.988863912983, 0.000000190354, 0.002283170180], [0.988863916985, 0.000000183669, 0.002283164826], [0.988863920987, 0.000000190354, 0.002283159471]])
+    isf = np.array(
+        [
+            [0.988863916985, 0.000000197038, 0.002283164826],
+            [0.988863912983, 0.000000190354, 0.002283170180],
+            [0.988863916985, 0.000000183669, 0.002283164826],
+            [0.988863920987, 0.000000190354, 0.002283159471],
+        ]
+    )
     f = jaxff.inclined_square(RHO, np.radians(126.7775))
     np.testing.assert_allclose(np.asarray(f.offsets()), isf - c, atol=1.5e-12)
     sf = jaxff.square(RHO).offsets()
@@ -125,7 +149,9 @@ def test_formation_types_and_their_tables(chief_l1):
     # Inter-deputy distances start at √2 ρ (neighbours) and 2ρ (opposite), Fig. 4-22.
     dist, pairs = jaxff.pair_distances(m.relative)
     assert pairs[0] == (0, 1) and len(pairs) == 6
-    np.testing.assert_allclose(np.asarray(dist[:, 0]) * KM, [np.sqrt(2), 2, np.sqrt(2), np.sqrt(2), 2, np.sqrt(2)], rtol=1e-6)
+    np.testing.assert_allclose(
+        np.asarray(dist[:, 0]) * KM, [np.sqrt(2), 2, np.sqrt(2), np.sqrt(2), 2, np.sqrt(2)], rtol=1e-6
+    )
     # The plane of the four deputies: starts with the ISF tilt, area 2ρ² of the square.
     plane = jaxff.formation_plane(m.relative)
     np.testing.assert_allclose(float(plane.area[0]), 2 * RHO**2, rtol=1e-6)
@@ -201,7 +227,9 @@ def test_optimise_alpha_matches_the_fine_grid(chief_l1, chief_l2):
     n = 500
     opt = jaxff.optimise_alpha(chief_l1, RHO, np.radians(90.0), 0.0, n_samples=n)
     assert opt.steps <= 10
-    scan = jaxff.formation_scan(chief_l1, RHO, np.radians(np.arange(100.0, 113.0)), np.radians([0.0]), chunk=13, n_samples=n, progress=False)
+    scan = jaxff.formation_scan(
+        chief_l1, RHO, np.radians(np.arange(100.0, 113.0)), np.radians([0.0]), chunk=13, n_samples=n, progress=False
+    )
     grid = np.degrees(scan.refined_alpha("sigma_req"))
     assert abs(np.degrees(opt.alpha) - grid) < 0.5
     assert 102.0 < np.degrees(opt.alpha) < 110.0  # thesis 4.3.2: 102–104° (fine), 100–110° (coarse)
@@ -284,9 +312,10 @@ def test_scan_sharded_over_two_cpu_devices(chief_l1):
         import jaxff
         assert len(jax.devices()) == 2
         ch = jaxff.Chief(np.array({np.asarray(chief_l1.state0).tolist()}), {float(chief_l1.period)!r}, args={MU!r})
-        s = jaxff.formation_scan(ch, {RHO!r}, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False)
+        grid = np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0])
+        s = jaxff.formation_scan(ch, {RHO!r}, *grid, chunk=6, n_samples=200, progress=False)
         np.save("sigma_req.npy", s.sigma_req)
-        lin = jaxff.formation_scan(ch, {RHO!r}, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False, method="linear")
+        lin = jaxff.formation_scan(ch, {RHO!r}, *grid, chunk=6, n_samples=200, progress=False, method="linear")
         np.save("sigma_req_linear.npy", lin.sigma_req)
         """
     )
@@ -297,13 +326,23 @@ def test_scan_sharded_over_two_cpu_devices(chief_l1):
         subprocess.run([sys.executable, "-c", script], check=True, cwd=tmp, env=env, timeout=300)
         sharded = np.load(os.path.join(tmp, "sigma_req.npy"))
         sharded_linear = np.load(os.path.join(tmp, "sigma_req_linear.npy"))
-    single = jaxff.formation_scan(chief_l1, RHO, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False)
+    single = jaxff.formation_scan(
+        chief_l1, RHO, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False
+    )
     np.testing.assert_allclose(sharded, single.sigma_req, rtol=1e-4)
     # The linear scan's chunks are split the same way. The sharded program rounds differently
     # in the last bit, and K = Φ_rv⁻¹(I − Φ_rr) (condition ~2 100) amplifies that: measured
     # 7e-12 relative, so we allow 1e-10 (the linearisation error itself is 6e-5).
-    lin = jaxff.formation_scan(chief_l1, RHO, np.radians([90.0, 100.0, 110.0]), np.radians([0.0, 30.0]), chunk=6, n_samples=200, progress=False,
-                               method="linear")
+    lin = jaxff.formation_scan(
+        chief_l1,
+        RHO,
+        np.radians([90.0, 100.0, 110.0]),
+        np.radians([0.0, 30.0]),
+        chunk=6,
+        n_samples=200,
+        progress=False,
+        method="linear",
+    )
     np.testing.assert_allclose(sharded_linear, lin.sigma_req, rtol=1e-10)
 
 
@@ -320,7 +359,9 @@ def test_chief_stm_seed_needs_one_newton_step(chief_l1):
         chief_l1.linear_velocity(off)
     # The Newton scan takes the same seed from a chief with its STM: the same one-step
     # solution, to the bit in its return residual (5.4e-14; from the chief's velocity 8.9e-15).
-    scan = jaxff.formation_scan(chief_l1.with_stm(), RHO, np.radians([-30.0]), np.radians([90.0]), chunk=1, n_samples=20, progress=False)
+    scan = jaxff.formation_scan(
+        chief_l1.with_stm(), RHO, np.radians([-30.0]), np.radians([90.0]), chunk=1, n_samples=20, progress=False
+    )
     assert float(scan.residual[0, 0]) == float(seeded.residual) != float(plain.residual)
     np.testing.assert_allclose(scan.state0[0, 0], seeded.state0, rtol=0, atol=1e-15)
     # Fixed Dopri8 steps for the return map (Chief.steps, the benchmark's fast path): 120 per

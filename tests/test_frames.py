@@ -2,11 +2,11 @@
 
 import jax.numpy as jnp
 import numpy as np
+from conftest import HALO_L1_TABLE_3_3, HALO_PERIOD_APPROX, MU
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import jaxff
-from conftest import HALO_L1_TABLE_3_3, HALO_PERIOD_APPROX, MU
 
 
 def test_app_j_synodic_vs_inertial_propagation():

@@ -60,8 +60,12 @@ def test_curtis_example_4_3_state_to_elements():
 
 @settings(max_examples=60, deadline=None)
 @given(
-    a=st.floats(6700, 45000), e=st.floats(0.001, 0.9), i=st.floats(0.01, math.pi - 0.01),
-    raan=st.floats(0, 2 * math.pi - 1e-6), w=st.floats(0, 2 * math.pi - 1e-6), m=st.floats(0, 2 * math.pi - 1e-6),
+    a=st.floats(6700, 45000),
+    e=st.floats(0.001, 0.9),
+    i=st.floats(0.01, math.pi - 0.01),
+    raan=st.floats(0, 2 * math.pi - 1e-6),
+    w=st.floats(0, 2 * math.pi - 1e-6),
+    m=st.floats(0, 2 * math.pi - 1e-6),
 )
 def test_elements_state_round_trip(a, e, i, raan, w, m):
     if a * (1 - e) <= leo.R_EARTH:
@@ -137,7 +141,9 @@ def test_mean_element_rates_eq_A55_to_A57():
     n, k = N, float(CHIEF.j2 * (CHIEF.r_earth / CHIEF.a) ** 2)
     rates = leo.mean_element_rates(CHIEF)
     ci = math.cos(math.radians(70))
-    np.testing.assert_allclose(rates, [-1.5 * n * k * ci, 0.75 * n * k * (5 * ci**2 - 1), n * (1 + 0.75 * k * (3 * ci**2 - 1))], rtol=1e-14)
+    np.testing.assert_allclose(
+        rates, [-1.5 * n * k * ci, 0.75 * n * k * (5 * ci**2 - 1), n * (1 + 0.75 * k * (3 * ci**2 - 1))], rtol=1e-14
+    )
     # Wertz & Larson (SMAD 3rd ed., eq. 6-19): Ω̇ = −2.06474e14 a^(−7/2) cos i (1 − e²)^(−2)
     # deg/day (a in km; J2 = 1.08263e-3): −2.350 °/day. Same J2 to 3e-6, so 1e-4 relative.
     smad = -2.06474e14 * 7092.0**-3.5 * ci
@@ -159,7 +165,16 @@ def _scipy_relative(rel0, t1, j2, ts):
         return np.concatenate(out)
 
     c0 = np.asarray(CHIEF.state())
-    d0 = np.asarray(leo.lvlh_to_eci(CHIEF.state(), rel0, None if not j2 else leo.j2_acceleration(CHIEF.state()[:3], CHIEF.mu, CHIEF.r_earth, CHIEF.j2) - CHIEF.mu * CHIEF.state()[:3] / jnp.linalg.norm(CHIEF.state()[:3]) ** 3))
+    d0 = np.asarray(
+        leo.lvlh_to_eci(
+            CHIEF.state(),
+            rel0,
+            None
+            if not j2
+            else leo.j2_acceleration(CHIEF.state()[:3], CHIEF.mu, CHIEF.r_earth, CHIEF.j2)
+            - CHIEF.mu * CHIEF.state()[:3] / jnp.linalg.norm(CHIEF.state()[:3]) ** 3,
+        )
+    )
     sol = solve_ivp(f, (0, t1), np.concatenate([c0, d0]), method="DOP853", rtol=1e-13, atol=1e-10, t_eval=ts)
     return sol.y.T
 
@@ -231,7 +246,12 @@ def test_pco_tables_8_2_to_8_4(phase):
     # With that offset as δa = −(16/3) J2 (R/a) sin 2i ρ cos α (one coefficient fitted to
     # x0 at 60°), all six components of the three tables agree to the 0.1 m and
     # 1e-4 m/s (measured ≤ 0.073 m, ≤ 4.2e-5 m/s): ẏ0 at 60° and 30° is a prediction.
-    da = -(16 / 3) * float(CHIEF.j2 * CHIEF.r_earth / CHIEF.a) * math.sin(2 * float(CHIEF.i)) * math.cos(math.radians(phase))
+    da = (
+        -(16 / 3)
+        * float(CHIEF.j2 * CHIEF.r_earth / CHIEF.a)
+        * math.sin(2 * float(CHIEF.i))
+        * math.cos(math.radians(phase))
+    )
     s_fit = np.asarray(leo.pco_initial_conditions(CHIEF, 1.0, math.radians(phase), delta_a=da)) * 1e3
     np.testing.assert_allclose(s_fit[:3], pos_t, atol=0.1)
     np.testing.assert_allclose(s_fit[3:], vel_t, atol=1e-4)
@@ -309,7 +329,9 @@ def test_optics_table_8_2_and_rank_problem():
     c = ref[-1, :6]
     from jaxff.leo._dynamics import _gravity
 
-    back = leo.eci_to_lvlh(jnp.asarray(c), jnp.asarray(ref[-1, 6:]), _gravity(jnp.asarray(c[:3]), CHIEF.mu, CHIEF.r_earth, CHIEF.j2))
+    back = leo.eci_to_lvlh(
+        jnp.asarray(c), jnp.asarray(ref[-1, 6:]), _gravity(jnp.asarray(c[:3]), CHIEF.mu, CHIEF.r_earth, CHIEF.j2)
+    )
     np.testing.assert_allclose(float(jnp.linalg.norm(back[:3] - pos)), float(d1.residual), atol=1e-6)
 
 

@@ -68,18 +68,14 @@ def test_table_2_3_L1_eigenvalues_erratum():
     eig = np.asarray(jaxff.libration_eigenvalues(MU, 1))
     closed = np.asarray(jaxff.collinear_eigenvalues_closed_form(MU, 1))
     np.testing.assert_allclose(eig, closed, atol=1e-12)
-    np.testing.assert_allclose(
-        eig, [2.5327, -2.5327, 2.0865j, -2.0865j, 2.0152j, -2.0152j], atol=5e-5
-    )
+    np.testing.assert_allclose(eig, [2.5327, -2.5327, 2.0865j, -2.0865j, 2.0152j, -2.0152j], atol=5e-5)
     assert abs(float(jaxff.collinear_gamma(MU, 1)) - 4.0611) < 5e-5
 
 
 def test_table_2_3_L2_eigenvalues_match_thesis():
     eig = np.asarray(jaxff.libration_eigenvalues(MU, 2))
     # Thesis: ±2.4843, ±2.0570i, ±1.9851i; γ = 3.9405. Printed to 4 decimals.
-    np.testing.assert_allclose(
-        eig, [2.4843, -2.4843, 2.0570j, -2.0570j, 1.9851j, -1.9851j], atol=5e-5
-    )
+    np.testing.assert_allclose(eig, [2.4843, -2.4843, 2.0570j, -2.0570j, 1.9851j, -1.9851j], atol=5e-5)
     assert abs(float(jaxff.collinear_gamma(MU, 2)) - 3.9405) < 5e-5
     np.testing.assert_allclose(eig, jaxff.collinear_eigenvalues_closed_form(MU, 2), atol=1e-12)
 
@@ -120,8 +116,12 @@ def test_thesis_jacobian_has_sign_errors():
     x = L1[0]
     a = np.asarray(jaxff.cr3bp_jacobian(np.concatenate([L1, np.zeros(3)]), MU))
     r1, r2 = abs(x + MU), abs(x - 1 + MU)
-    correct = 1 - (1 - MU) / r1**3 + 3 * (1 - MU) * (x + MU) ** 2 / r1**5 - MU / r2**3 + 3 * MU * (x - 1 + MU) ** 2 / r2**5
-    thesis = 1 - (1 - MU) / r1**3 - 3 * (1 - MU) * (x + MU) ** 2 / r1**5 - MU / r2**3 - 3 * MU * (x - 1 + MU) ** 2 / r2**5
+    correct = (
+        1 - (1 - MU) / r1**3 + 3 * (1 - MU) * (x + MU) ** 2 / r1**5 - MU / r2**3 + 3 * MU * (x - 1 + MU) ** 2 / r2**5
+    )
+    thesis = (
+        1 - (1 - MU) / r1**3 - 3 * (1 - MU) * (x + MU) ** 2 / r1**5 - MU / r2**3 - 3 * MU * (x - 1 + MU) ** 2 / r2**5
+    )
     assert abs(a[3, 0] - correct) < 1e-9 * abs(correct)
     assert abs(a[3, 0] - thesis) > 1.0
 

@@ -10,16 +10,14 @@ HOUR = 2 * np.pi / 8766.0  # thesis: dt = 7.1677e-4 revolution-radians = 1 h of 
 
 
 def _integrals(case, ts, ys):
-    return np.asarray(
-        jax.vmap(lambda t, y: jaxff.integrals_of_motion(t, y, case.G, case.masses).as_array())(ts, ys)
-    )
+    return np.asarray(jax.vmap(lambda t, y: jaxff.integrals_of_motion(t, y, case.G, case.masses).as_array())(ts, ys))
 
 
 def test_integrals_conserved_adaptive_equal_masses():
     case = jaxff.equal_masses_case()
     ts = jnp.linspace(0.0, 10 * case.period, 401)
     traj = jaxff.propagate(jaxff.three_body_rhs, case.y0, 0.0, ts[-1], (case.G, case.masses), ts=ts)
-    I = _integrals(case, ts, traj.ys)
+    I = _integrals(case, ts, traj.ys)  # noqa: E741  (the integrals of motion)
     # The ten constants are O(1); Dopri8 at rtol = atol = 1e-12 keeps them to ~1e-10
     # even through the close encounters after the configuration breaks up.
     assert np.max(np.abs(I - I[0])) < 1e-9
@@ -34,7 +32,7 @@ def test_rk4_one_hour_drift_as_thesis_describes():
     drifts = {}
     for name, dt in (("5h", 5 * HOUR), ("1h", HOUR), ("6min", HOUR / 10)):
         traj = jaxff.propagate(jaxff.three_body_rhs, case.y0, 0.0, ts[-1], args, ts=ts, method="rk4", dt=dt)
-        I = _integrals(case, ts, traj.ys)
+        I = _integrals(case, ts, traj.ys)  # noqa: E741  (the integrals of motion)
         drifts[name] = np.max(np.abs(I - I[0]), axis=1)
     first_three = ts <= 3 * case.period
     # Before the break-up the integrals hold to ~1e-13 at dt = 1 h ...
@@ -73,7 +71,7 @@ def test_sun_bary_satellite_case():
     case = jaxff.sun_bary_satellite_case()
     ts = jnp.linspace(0.0, case.period, 101)
     traj = jaxff.propagate(jaxff.three_body_rhs, case.y0, 0.0, case.period, (case.G, case.masses), ts=ts)
-    I = _integrals(case, ts, traj.ys)
+    I = _integrals(case, ts, traj.ys)  # noqa: E741  (the integrals of motion)
     assert np.max(np.abs(I - I[0])) < 1e-11
     # The Bary returns to its start after one revolution (two-body circular motion).
     np.testing.assert_allclose(traj.ys[-1][1, :3], case.y0[1, :3], atol=1e-9)

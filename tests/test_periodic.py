@@ -4,9 +4,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import MU
 
 import jaxff
-from conftest import MU
 
 GUESS_L1 = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
 GUESS_L2 = jnp.array([1.00842815565444, 0.0, 0.002, 0.0, 0.009810393065200, 0.0])

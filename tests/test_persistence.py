@@ -26,9 +26,13 @@ SAMPLES = {
     "PeriodicOrbit": lambda: PeriodicOrbit(_r(6), _r(), _r(), jnp.asarray(True), jnp.asarray(7), _r(), "label", _r()),
     "OrbitFamily": lambda: OrbitFamily(_r(5, 6), _r(5), _r(), jnp.ones(5, bool), jnp.arange(5), _r(5), "natural"),
     "FormationDesign": lambda: FormationDesign(_r(4, 6), _r(4, 3), jnp.ones(4, bool), jnp.arange(4.0), _r(4)),
-    "FormationScan": lambda: FormationScan(*(_r(3) if k < 2 else _r(2, 3) if k != 2 else _r() for k in range(10)), _r(2, 3, 6)),
+    "FormationScan": lambda: FormationScan(
+        *(_r(3) if k < 2 else _r(2, 3) if k != 2 else _r() for k in range(10)), _r(2, 3, 6)
+    ),
     "FormationMetrics": lambda: FormationMetrics(_r(5), _r(2, 5, 3), _r(2, 5), _r(2), _r(2), _r(2), _r(2), _r(2)),
-    "AlphaOptimisation": lambda: AlphaOptimisation(1.8534, 0.0, 0.051, -1e-9, np.asarray(RNG.standard_normal((6, 3))), 6, True),
+    "AlphaOptimisation": lambda: AlphaOptimisation(
+        1.8534, 0.0, 0.051, -1e-9, np.asarray(RNG.standard_normal((6, 3))), 6, True
+    ),
     "LEODesign": lambda: leo.LEODesign(_r(6), jnp.asarray(True), jnp.asarray(2), _r(), _r(), _r(3), jnp.asarray(1)),
     "RelativeTrajectory": lambda: leo.RelativeTrajectory(_r(9), _r(9, 6), _r(9, 6), "thesis"),
     "KeepingResult": lambda: leo.KeepingResult(_r(12), _r(12, 6), _r(3, 3), _r(3), _r()),
@@ -128,7 +132,9 @@ def test_scan_killed_with_sigkill_loses_no_finished_chunk(tmp_path):
     import time
 
     ckpt, out_a = tmp_path / "ckpt", tmp_path / "a.npz"
-    proc = subprocess.Popen([sys.executable, "-c", _SCAN, str(ckpt), str(out_a)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _SCAN, str(ckpt), str(out_a)], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None:
         if ckpt.is_dir() and len(list(ckpt.glob("chunk_??????.npz"))) >= 4:
@@ -142,12 +148,26 @@ def test_scan_killed_with_sigkill_loses_no_finished_chunk(tmp_path):
     for p in done:  # every chunk on disk is complete and readable
         with np.load(p) as d:
             assert d["sigma"].shape == (1,)
-    r = subprocess.run([sys.executable, "-c", _SCAN, str(ckpt), str(out_a)], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-c", _SCAN, str(ckpt), str(out_a)], capture_output=True, text=True, timeout=300
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     # The uninterrupted reference, computed in this process by the same code.
-    o = jaxff.correct_halo(jaxff.SUN_EARTH_THESIS.mu, jnp.array([0.991841763696132, 0, -0.001871684394736, 0, -0.011750780966904, 0]), 1.53, fix="x")
-    b = jaxff.formation_scan(jaxff.Chief.from_orbit(o), 1.0 / 1.496e8, jnp.radians(jnp.arange(0.0, 181.0, 20.0)),
-                             jnp.radians(jnp.arange(0.0, 181.0, 45.0)), chunk=1, n_samples=200, progress=False)
+    o = jaxff.correct_halo(
+        jaxff.SUN_EARTH_THESIS.mu,
+        jnp.array([0.991841763696132, 0, -0.001871684394736, 0, -0.011750780966904, 0]),
+        1.53,
+        fix="x",
+    )
+    b = jaxff.formation_scan(
+        jaxff.Chief.from_orbit(o),
+        1.0 / 1.496e8,
+        jnp.radians(jnp.arange(0.0, 181.0, 20.0)),
+        jnp.radians(jnp.arange(0.0, 181.0, 45.0)),
+        chunk=1,
+        n_samples=200,
+        progress=False,
+    )
     a = jaxff.load(out_a)
     for k in ("sigma", "sigma_req", "max_dev", "state0"):
         assert np.asarray(getattr(a, k)).tobytes() == np.asarray(getattr(b, k)).tobytes(), k

@@ -4,9 +4,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import MU
 
 import jaxff
-from conftest import MU
 from jaxff.ephemeris import DE421, julian_date
 from jaxff.perturbations import (
     SRP,
@@ -54,7 +54,15 @@ def test_planet_acceleration_orders_at_l1():
     # thesis reads them off plots along a halo, we sample L1 itself.
     l1 = jnp.concatenate([jaxff.libration_points(MU)[0], jnp.zeros(3)])
     ts = jnp.linspace(0.0, 12 * 2 * np.pi, 600)
-    thesis = {"mercury": 3.5e-9, "venus": 2e-7, "mars": 1e-8, "jupiter": 3e-7, "saturn": 2e-8, "uranus": 3e-10, "neptune": 3e-10}
+    thesis = {
+        "mercury": 3.5e-9,
+        "venus": 2e-7,
+        "mars": 1e-8,
+        "jupiter": 3e-7,
+        "saturn": 2e-8,
+        "uranus": 3e-10,
+        "neptune": 3e-10,
+    }
     m = DisturbedModel(julian_date(2012, 6, 1), srp=None, planets=tuple(thesis))
     a = jax.vmap(lambda t: planet_accelerations(t, l1, m))(ts)  # (time, planet, 3)
     peaks = np.asarray(jnp.max(jnp.linalg.norm(a, axis=2), axis=0)) * ACC
@@ -140,7 +148,16 @@ def test_keep_halo_thesis_scheme_returns_after_one_period(l1_state):
     assert float(jnp.max(jnp.abs(xf[:3] - s[:3]))) * SYS.length_km < 1e-3  # km
     assert 1.0 < float(r.dv_ms[0]) < 30.0
     # The manoeuvre state is the thesis's chief "before" column to ~40 km, 5 mm/s.
-    before = np.array([0.988863916985417, 0.000000190354307, 0.002283164826074, 0.000000173093585, 0.009797574474637, -0.000000137742170])
+    before = np.array(
+        [
+            0.988863916985417,
+            0.000000190354307,
+            0.002283164826074,
+            0.000000173093585,
+            0.009797574474637,
+            -0.000000137742170,
+        ]
+    )
     assert np.max(np.abs(r.states[0][:3] - before[:3])) * SYS.length_km < 60
     assert np.max(np.abs(r.states[0][3:] - before[3:])) * VEL < 0.02
 

@@ -3,8 +3,8 @@
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
+import matplotlib.pyplot  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxff  # noqa: E402
@@ -15,7 +15,12 @@ SYS = jaxff.SUN_EARTH_THESIS
 
 def test_family_and_orbit_mark_the_libration_point_and_earth():
     L1 = np.asarray(jaxff.libration_points(SYS.mu))[0]
-    ring = np.stack([np.c_[L1[0] + 1e-3 * np.cos(t), 1e-3 * np.sin(t), 0 * t, 0 * t, 0 * t, 0 * t] for t in [np.linspace(0, 6.3, 50)] * 3])
+    ring = np.stack(
+        [
+            np.c_[L1[0] + 1e-3 * np.cos(t), 1e-3 * np.sin(t), 0 * t, 0 * t, 0 * t, 0 * t]
+            for t in [np.linspace(0, 6.3, 50)] * 3
+        ]
+    )
     ring[1, :, 2] += 1e-4
     ax = plotting.plot_family_3d(ring, system=SYS, mark_points=(1,), mark_earth=True)
     assert ax.get_xlabel() == "x [km]" and ax.get_zlabel() == "z [km]"

@@ -6,10 +6,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import HALO_L1_TABLE_3_3, HALO_PERIOD_APPROX, MU
 from scipy.integrate import solve_ivp
 
 import jaxff
-from conftest import HALO_L1_TABLE_3_3, HALO_PERIOD_APPROX, MU
 
 X0 = jnp.array(HALO_L1_TABLE_3_3)
 
@@ -28,8 +28,14 @@ def test_matches_scipy_dop853():
     # The halo's unstable mode amplifies errors by ~1.6e3 per period, so agreement to
     # 1e-9 means both solutions are accurate to about 1e-12 per unit time.
     T = HALO_PERIOD_APPROX
-    ref = solve_ivp(lambda t, y: np.asarray(jaxff.cr3bp_rhs(t, y, MU)), (0, T), np.asarray(X0),
-                    method="DOP853", rtol=1e-13, atol=1e-13)
+    ref = solve_ivp(
+        lambda t, y: np.asarray(jaxff.cr3bp_rhs(t, y, MU)),
+        (0, T),
+        np.asarray(X0),
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-13,
+    )
     y1 = jaxff.propagate(jaxff.cr3bp_rhs, X0, 0.0, T, MU).ys[-1]
     np.testing.assert_allclose(y1, ref.y[:, -1], atol=1e-9)
 

@@ -14,13 +14,19 @@ import jaxff
 
 MU = jaxff.SUN_EARTH_THESIS.mu
 L1 = float(np.asarray(jaxff.libration_points(MU))[0, 0])
-HALO = jaxff.correct_halo(MU, jnp.array([0.991841763696132, 0, -0.001871684394736, 0, -0.011750780966904, 0]), 1.53, fix="x")
+HALO = jaxff.correct_halo(
+    MU, jnp.array([0.991841763696132, 0, -0.001871684394736, 0, -0.011750780966904, 0]), 1.53, fix="x"
+)
 
 # Bounded states near L1 (±7.5e5 km, ±1.5 km/s in the thesis's units ×30): no primary is
 # approached within a short flight, so every example is a valid test of the integrator.
 near_l1 = st.tuples(
-    st.floats(L1 - 0.005, L1 + 0.005), st.floats(-0.005, 0.005), st.floats(-0.005, 0.005),
-    st.floats(-0.01, 0.01), st.floats(-0.01, 0.01), st.floats(-0.01, 0.01),
+    st.floats(L1 - 0.005, L1 + 0.005),
+    st.floats(-0.005, 0.005),
+    st.floats(-0.005, 0.005),
+    st.floats(-0.01, 0.01),
+    st.floats(-0.01, 0.01),
+    st.floats(-0.01, 0.01),
 ).map(lambda s: jnp.asarray(s))
 durations = st.floats(0.1, 1.5)
 
@@ -75,7 +81,9 @@ def test_optics_on_the_chief_returns_the_chief_velocity(dv):
 
 def test_vmap_of_optics_equals_a_loop():
     chief = jaxff.Chief.from_orbit(HALO)
-    offs = jaxff.formation_offset(1.0 / 1.496e8, jnp.radians(jnp.array([-30.0, 45.0, 100.0])), jnp.radians(jnp.array([90.0, 0.0, 20.0])))
+    offs = jaxff.formation_offset(
+        1.0 / 1.496e8, jnp.radians(jnp.array([-30.0, 45.0, 100.0])), jnp.radians(jnp.array([90.0, 0.0, 20.0]))
+    )
     batch = jaxff.optics(chief, offs)
     for k in range(3):
         one = jaxff.optics(chief, offs[k])

@@ -5,9 +5,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import MU
 
 import jaxff
-from conftest import MU
 from jaxff._cr3bp import _grad_u
 from jaxff.periodic._richardson import _coefficients
 

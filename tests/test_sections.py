@@ -4,9 +4,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import MU
 
 import jaxff
-from conftest import MU
 
 HALO = jnp.array([0.991841763696132, 0.0, -0.001543996135220, 0.0, -0.010527737547337, 0.0])
 HALF_PERIOD = 3.0572831330230423 / 2  # Table 3.3 orbit, from correct_halo

@@ -23,8 +23,11 @@ def test_status_codes_of_a_halo_correction():
 
 
 def test_solver_status_rules_and_vmap():
-    codes = jax.vmap(solver_status)(jnp.array([True, False, False, True]), jnp.array([1e-14, 1e-3, jnp.nan, 1e-14]),
-                                    jnp.array([10.0, 10.0, 10.0, 1e13]))
+    codes = jax.vmap(solver_status)(
+        jnp.array([True, False, False, True]),
+        jnp.array([1e-14, 1e-3, jnp.nan, 1e-14]),
+        jnp.array([10.0, 10.0, 10.0, 1e13]),
+    )
     assert codes.tolist() == [Status.CONVERGED, Status.MAX_ITERATIONS, Status.NONFINITE, Status.ILL_CONDITIONED]
 
 

@@ -3,9 +3,9 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import HALO_L1_TABLE_3_3, HALO_PERIOD_APPROX, MU
 
 import jaxff
-from conftest import HALO_L1_TABLE_3_3, HALO_PERIOD_APPROX, MU
 
 X0 = jnp.array(HALO_L1_TABLE_3_3)
 

@@ -29,8 +29,7 @@ CHIEF = leo.ChiefOrbit.from_degrees(7092, 0, 70, 45, 0, 0)
 
 
 def _x64_disabled():
-    code = ("import jaxff, jax.numpy as jnp\n"
-            "jaxff.propagate(jaxff.cr3bp_rhs, jnp.ones(6), 0.0, 1.0, 0.01)\n")
+    code = "import jaxff, jax.numpy as jnp\njaxff.propagate(jaxff.cr3bp_rhs, jnp.ones(6), 0.0, 1.0, 0.01)\n"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     line = next(ln for ln in r.stderr.splitlines() if ln.startswith("RuntimeError:"))
     raise RuntimeError(line.removeprefix("RuntimeError: "))
@@ -40,7 +39,9 @@ def _scan_stub():
     from jaxff.formation import FormationScan
 
     z = jnp.zeros((1, 1))
-    return FormationScan(jnp.zeros(1), jnp.zeros(1), jnp.asarray(1.0), z, z, z, z, z, jnp.ones((1, 1), bool), z, jnp.zeros((1, 1, 6)))
+    return FormationScan(
+        jnp.zeros(1), jnp.zeros(1), jnp.asarray(1.0), z, z, z, z, z, jnp.ones((1, 1), bool), z, jnp.zeros((1, 1, 6))
+    )
 
 
 def _foreign_file():
@@ -55,21 +56,41 @@ CASES = [
     ("CR3BP", "μ = 0.7 (> 0.5)", lambda: jaxff.libration_points(0.7)),
     ("CR3BP", "libration point 6", lambda: jaxff.libration_eigenvalues(MU, 6)),
     ("CR3BP", "libration point 1.5", lambda: jaxff.libration_eigenvalues(MU, 1.5)),
-    ("propagation", "state with a NaN", lambda: jaxff.propagate(jaxff.cr3bp_rhs, jnp.array([np.nan, 0, 0, 0, 0, 0.0]), 0.0, 1.0, MU)),
+    (
+        "propagation",
+        "state with a NaN",
+        lambda: jaxff.propagate(jaxff.cr3bp_rhs, jnp.array([np.nan, 0, 0, 0, 0, 0.0]), 0.0, 1.0, MU),
+    ),
     ("propagation", "state of shape (5,)", lambda: jaxff.correct_halo(MU, jnp.ones(5), 1.53)),
     ("propagation", "float32 state", lambda: jaxff.propagate(jaxff.cr3bp_rhs, np.ones(6, np.float32), 0.0, 1.0, MU)),
     ("propagation", "x64 disabled", _x64_disabled),
     ("propagation", "method 'rk45'", lambda: jaxff.propagate(jaxff.cr3bp_rhs, HALO_GUESS, 0.0, 1.0, MU, method="rk45")),
-    ("propagation", "method 'rk4' without dt", lambda: jaxff.propagate(jaxff.cr3bp_rhs, HALO_GUESS, 0.0, 1.0, MU, method="rk4")),
+    (
+        "propagation",
+        "method 'rk4' without dt",
+        lambda: jaxff.propagate(jaxff.cr3bp_rhs, HALO_GUESS, 0.0, 1.0, MU, method="rk4"),
+    ),
     ("propagation", "t1 = inf", lambda: jaxff.propagate(jaxff.cr3bp_rhs, HALO_GUESS, 0.0, np.inf, MU)),
     ("periodic orbits", "tol = 0", lambda: jaxff.correct_halo(MU, HALO_GUESS, 1.53, tol=0.0)),
-    ("periodic orbits", "Newton not converging (max_iter = 1)", lambda: jaxff.correct_halo(MU, HALO_GUESS, 1.53, max_iter=1)),
+    (
+        "periodic orbits",
+        "Newton not converging (max_iter = 1)",
+        lambda: jaxff.correct_halo(MU, HALO_GUESS, 1.53, max_iter=1),
+    ),
     ("formation", "ρ = 0 in formation_offset", lambda: jaxff.formation_offset(0.0, 0.1, 0.2)),
     ("formation", "ρ < 0 in a Formation", lambda: jaxff.Formation([-1.0], [0.0], [0.0])),
     ("formation", "scan statistic 'mean'", lambda: _scan_stub().best_alpha("mean")),
-    ("ephemeris", "epoch JD 2 600 000 (year 2406) with DE421", lambda: jaxff.perturbations.DisturbedModel(2.6e6, ephemeris=jaxff.ephemeris.DE421())),
+    (
+        "ephemeris",
+        "epoch JD 2 600 000 (year 2406) with DE421",
+        lambda: jaxff.perturbations.DisturbedModel(2.6e6, ephemeris=jaxff.ephemeris.DE421()),
+    ),
     ("ephemeris", "epoch JD 2 000 000 with the mean elements", lambda: jaxff.perturbations.DisturbedModel(2.0e6)),
-    ("ephemeris", "planet_form 'indirect'", lambda: jaxff.perturbations.DisturbedModel(2458271.0, planet_form="indirect")),
+    (
+        "ephemeris",
+        "planet_form 'indirect'",
+        lambda: jaxff.perturbations.DisturbedModel(2458271.0, planet_form="indirect"),
+    ),
     ("LEO", "inclination 70 (degrees given as radians)", lambda: leo.ChiefOrbit(7092, 0, 70, 0.7, 0, 0)),
     ("LEO", "eccentricity 1", lambda: leo.ChiefOrbit(7092, 1.0, 1.2, 0, 0, 0)),
     ("LEO", "a = 6000 km (below the surface)", lambda: leo.ChiefOrbit(6000, 0, 1.2, 0, 0, 0)),

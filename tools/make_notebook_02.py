@@ -143,5 +143,7 @@ for ax, (name, ic) in zip(axes, ics.items()):
     print(name, " C =", float(jaxff.jacobi_constant(ic, mu)))
 plt.tight_layout()""")
 
-nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
+nb = nbf.v4.new_notebook(
+    cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}}
+)
 nbf.write(nb, "notebooks/02_three_body.ipynb")

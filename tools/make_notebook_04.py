@@ -6,22 +6,40 @@ import nbformat as nbf
 
 POINTS = {
     "L1": dict(
-        file="notebooks/04_formation_L1.ipynb", sec="4.3", chief="[0.988863916985417, 0.0, 0.002283164826074, 0.0, 0.009797574474637, 0.0]",
-        table_chief="4.1", t_chief="177.5833", opt="102.5", fine="np.arange(100.0, 111.0)", stat="sigma_req", table="4.8", fine_table="4.9",
+        file="notebooks/04_formation_L1.ipynb",
+        sec="4.3",
+        chief="[0.988863916985417, 0.0, 0.002283164826074, 0.0, 0.009797574474637, 0.0]",
+        table_chief="4.1",
+        t_chief="177.5833",
+        opt="102.5",
+        fine="np.arange(100.0, 111.0)",
+        stat="sigma_req",
+        table="4.8",
+        fine_table="4.9",
         printed="""dict(
     sigma=[100, 100, 100, 100, 110, 110, 110, 110, 110, 90, 70, 70, 70, 70, 70, 80, 80, 80, 80],
     sigma_req=[110, 110, 110, 110, 110, 110, 120, 120, 130, 50, 50, 60, 60, 70, 70, 70, 70, 70, 70],
     max_dev=[110, 110, 110, 110, 110, 110, 120, 120, 120, 90, 60, 60, 60, 70, 70, 70, 70, 70, 70])""",
-        figs="Fig. 4-4 to 4-56", tables="Tables 4.1 to 4.10",
+        figs="Fig. 4-4 to 4-56",
+        tables="Tables 4.1 to 4.10",
     ),
     "L2": dict(
-        file="notebooks/04b_formation_L2.ipynb", sec="4.4", chief="[1.011239967214, 0.0, -0.000850376654, 0.0, -0.009166722628, 0.0]",
-        table_chief="4.14", t_chief="180.5", opt="110.5", fine="np.arange(105.0, 121.0)", stat="sigma", table="4.15", fine_table="4.16",
+        file="notebooks/04b_formation_L2.ipynb",
+        sec="4.4",
+        chief="[1.011239967214, 0.0, -0.000850376654, 0.0, -0.009166722628, 0.0]",
+        table_chief="4.14",
+        t_chief="180.5",
+        opt="110.5",
+        fine="np.arange(105.0, 121.0)",
+        stat="sigma",
+        table="4.15",
+        fine_table="4.16",
         printed="""dict(
     sigma=[110, 110, 110, 110, 110, 120, 120, 120, 130, 140, 50, 60, 60, 60, 70, 70, 70, 70, 70],
     sigma_req=[50, 50, 120, 120, 120, 130, 130, 140, 150, 180, 30, 40, 50, 50, 60, 60, 60, 130, 130],
     max_dev=[120, 120, 120, 120, 130, 130, 130, 140, 150, 0, 30, 40, 50, 50, 50, 60, 60, 60, 60])""",
-        figs="Fig. 4-57 to 4-98", tables="Tables 4.11 to 4.17",
+        figs="Fig. 4-57 to 4-98",
+        tables="Tables 4.11 to 4.17",
     ),
 }
 
@@ -30,15 +48,15 @@ def build(point, p):
     cells = []
     md = lambda s: cells.append(nbf.v4.new_markdown_cell(s))  # noqa: E731
     code = lambda s: cells.append(nbf.v4.new_code_cell(s))  # noqa: E731
-    md(f"""# Chapter {p['sec']} — formation flight near {point}
+    md(f"""# Chapter {p["sec"]} — formation flight near {point}
 
-Reproduces thesis {p['sec']} ({p['figs']}, {p['tables']}) with jaxff, and goes beyond it with gradients:
+Reproduces thesis {p["sec"]} ({p["figs"]}, {p["tables"]}) with jaxff, and goes beyond it with gradients:
 
-1. the chief: the CR3BP halo through the thesis's chief (Table {p['table_chief']}: same z, x and ẏ corrected);
+1. the chief: the CR3BP halo through the thesis's chief (Table {p["table_chief"]}: same z, x and ẏ corrected);
 2. one deputy by OPTICs (eq. 4-18 to 4-23) and its relative motion;
 3. the thesis's formations — ETF, SF, ISF, optimum ISF, UAF, successive pairs — designed as **one** `vmap` batch,
    with ρ(t), inter-deputy distances and the formation plane;
-4. the 10° α×β scan and Table {p['table']}, the 1° scan of Table {p['fine_table']};
+4. the 10° α×β scan and Table {p["table"]}, the 1° scan of Table {p["fine_table"]};
 5. the β = 0 optimum by gradient descent (optax L-BFGS through OPTICs by implicit differentiation);
 6. the multi-period drift: why the formation holds for one period only.
 
@@ -60,10 +78,10 @@ VEL_MM = KM / sys.time_s * 1e6           # mm/s per nondimensional velocity
 RHO = 1.0 / KM                           # ρ = 1 km, nondimensional
 N = 400 if FAST else 4000                # ρ(t) samples per period (4 000 ≈ hourly)
 CHUNK = 64 if FAST else 361              # scan batch (one compilation for every scan below)
-THESIS_CHIEF = jnp.array({p['chief']})""")
+THESIS_CHIEF = jnp.array({p["chief"]})""")
     md(f"""## 1. The chief
 
-The thesis's chief (Table {p['table_chief']}) is the half-period point of its disturbed halo. jaxff's chief is the CR3BP halo
+The thesis's chief (Table {p["table_chief"]}) is the half-period point of its disturbed halo. jaxff's chief is the CR3BP halo
 whose x–z-plane crossing has the same z, found by `correct_halo(fix="z")`; x and ẏ move by a few thousand km and m/s
 (the disturbances). Its monodromy's largest eigenvalue λ₁ is what ends every formation after about one period (section 6).""")
     code(f"""orbit = jaxff.correct_halo(mu, THESIS_CHIEF, 1.53, fix="z")
@@ -71,7 +89,7 @@ chief = jaxff.Chief.from_orbit(orbit)
 lam = np.abs(np.asarray(jaxff.monodromy_eigenvalues(orbit)))
 print(f"chief state0 = {{np.asarray(orbit.state0)}}")
 print(f"Δx from the thesis's chief = {{float(orbit.state0[0] - THESIS_CHIEF[0]) * KM:+.0f}} km, Δẏ = {{float(orbit.state0[4] - THESIS_CHIEF[4]) * KM / sys.time_s * 1e3:+.2f}} m/s")
-print(f"period = {{float(orbit.period) * DAY:.4f}} d (thesis {p['t_chief']} d);  |λ|max = {{lam.max():.1f}}")
+print(f"period = {{float(orbit.period) * DAY:.4f}} d (thesis {p["t_chief"]} d);  |λ|max = {{lam.max():.1f}}")
 ts = jnp.linspace(0.0, orbit.period, 600)
 ys = jaxff.propagate(jaxff.cr3bp_rhs, orbit.state0, 0.0, orbit.period, mu, ts=ts).ys
 ax = plotting.plot_orbit_3d(ys, system=sys, label="chief")
@@ -105,7 +123,7 @@ inclination, 126.7775° in the thesis), the optimum ISF (tilted to the scan's be
 optimum line) and successive pairs (three each side): 25 deputies, one `optics` call, one `formation_metrics` call.""")
     code(f"""incl = jaxff.quasi_plane_inclination(chief)
 print(f"quasi-plane inclination: {{np.degrees(float(incl)):.4f}} deg" + (" (thesis: 126.7775 deg)" if THESIS_CHIEF[0] < 1 else " (the thesis builds no ISF at L2)"))
-A_OPT = np.radians({p['opt']})                       # the thesis's chosen optimum elevation
+A_OPT = np.radians({p["opt"]})                       # the thesis's chosen optimum elevation
 forms = [jaxff.equilateral_triangle(RHO), jaxff.square(RHO), jaxff.inclined_square(RHO, incl),
          jaxff.inclined_square(RHO, A_OPT), jaxff.uniform_aligned(np.arange(1, 5) * RHO, A_OPT),
          jaxff.successive_pairs(np.arange(1, 4) * RHO, A_OPT)]
@@ -139,13 +157,13 @@ show("UAF", pairs=[(0, 1), (1, 2), (2, 3)], plane=False)
 show("successive pairs", pairs=[(0, 1), (1, 2), (3, 4), (4, 5), (0, 3)], plane=False)
 pl = jaxff.formation_plane(metrics.relative[parts["SF"]])
 print("SF plane inclination to x-y [deg] at 0, T/4, T/2, 3T/4:", np.round(np.degrees(np.asarray(pl.inclination[np.linspace(0, N - 1, 5).astype(int)[:-1]])), 1))""")
-    md(f"""## 4. The α×β scans and Table {p['table']}
+    md(f"""## 4. The α×β scans and Table {p["table"]}
 
 A deputy at every (α, β) of the 10° grid (19 × 19 = 361 OPTICs solves and sampled propagations, chunked and
 sharded over every local device), then σ, σ_req and max|ρ − ρ_req| over one period. The printed table is the thesis's;
 at β = 90° the deputies at α and 180° − α are mirror images under the CR3BP symmetry about the chief's x–z-plane start,
 so their statistics tie exactly and either choice is right.""")
-    code(f"""PRINTED = {p['printed']}
+    code(f"""PRINTED = {p["printed"]}
 grid = np.radians(np.arange(0.0, 181.0, 10.0))
 t = time.perf_counter()
 scan = jaxff.formation_scan(chief, RHO, grid, grid, chunk=CHUNK, n_samples=N, progress=False)
@@ -168,10 +186,10 @@ row = jaxff.optics(chief, jaxff.formation_offset(RHO, grid, 0.0))
 mrow = jaxff.formation_metrics(chief, row.state0, RHO, n_samples=N)
 fig, ax = plt.subplots(figsize=(8, 4.5))
 for k, a in enumerate(np.degrees(grid)):
-    ax.plot(np.asarray(mrow.ts) * DAY, np.asarray(mrow.rho[k]) * KM, lw=2.5 if abs(a - round({p['opt']}, -1)) < 1 else 0.7, label=f"{{a:.0f}}°" if k % 3 == 0 else None)
+    ax.plot(np.asarray(mrow.ts) * DAY, np.asarray(mrow.rho[k]) * KM, lw=2.5 if abs(a - round({p["opt"]}, -1)) < 1 else 0.7, label=f"{{a:.0f}}°" if k % 3 == 0 else None)
 ax.set_xlabel("t [d]"); ax.set_ylabel("ρ [km]"); ax.legend(fontsize=7, ncol=4); ax.set_title("ρ(t) for α = 0…180°, β = 0");""")
-    md(f"""### The 1° scan (Table {p['fine_table']}, case 1)""")
-    code(f"""fine_a = np.radians({p['fine']})
+    md(f"""### The 1° scan (Table {p["fine_table"]}, case 1)""")
+    code(f"""fine_a = np.radians({p["fine"]})
 fine_b = np.radians(np.arange(0.0, 11.0, 5.0 if FAST else 1.0))
 fine = jaxff.formation_scan(chief, RHO, fine_a, fine_b, chunk=CHUNK, n_samples=N, progress=False)
 for stat in ["sigma", "sigma_req", "max_dev"]:
@@ -181,10 +199,10 @@ print(f"at the β = 0 σ_req optimum ρ stays within {{fine.rho_min[0, i] * KM:.
 plotting.plot_scan_heatmap(fine, "sigma_req", scale=KM).set_title("σ_req, 1° grid");""")
     md(f"""## 5. The optimum by gradient descent
 
-J(α) = {p['stat']}/ρ_req at β = 0, differentiated through OPTICs by the implicit function theorem (one 3×3 solve with Φ_rv
+J(α) = {p["stat"]}/ρ_req at β = 0, differentiated through OPTICs by the implicit function theorem (one 3×3 solve with Φ_rv
 at the converged deputy, not a derivative of the Newton iterations) and through the sampled propagation in forward mode.
-optax's L-BFGS from α = 90°, compared with the 1° grid (thesis: {'α = 102–104°, 102.5° chosen' if point == 'L1' else 'α = 110–112°, 110.5° chosen'}).""")
-    code(f"""STAT = "{p['stat']}"
+optax's L-BFGS from α = 90°, compared with the 1° grid (thesis: {"α = 102–104°, 102.5° chosen" if point == "L1" else "α = 110–112°, 110.5° chosen"}).""")
+    code(f"""STAT = "{p["stat"]}"
 t = time.perf_counter()
 opt = jaxff.optimise_alpha(chief, RHO, np.radians(90.0), 0.0, statistic=STAT, n_samples=N)
 print(f"{{opt.steps}} steps, {{time.perf_counter() - t:.1f}} s incl. compilation: α* = {{np.degrees(opt.alpha):.3f}} deg, {{STAT}} = {{opt.value * 1e3:.2f}} m per km")

@@ -44,7 +44,15 @@ def rows():
     add("Table 2.2", "L1 x", 0.98998643221187, L[0, 0], ".14f", "-")
     add("Table 2.2", "L2 x", 1.01007474491390, L[1, 0], ".14f", "-")
     eig = np.asarray(jaxff.libration_eigenvalues(mu, 1))
-    add("Table 2.3", "L1 real eigenvalue", 1.4141, float(np.max(eig.real)), ".4f", "-", "E1: thesis wrong (signed cubes)")
+    add(
+        "Table 2.3",
+        "L1 real eigenvalue",
+        1.4141,
+        float(np.max(eig.real)),
+        ".4f",
+        "-",
+        "E1: thesis wrong (signed cubes)",
+    )
     # Chapter 3
     guess = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
     o = jaxff.correct_halo(mu, guess, 1.53, fix="x")
@@ -56,14 +64,39 @@ def rows():
     chief_guess = jnp.array([0.988863916985417, 0.0, 0.002283164826074, 0.0, 0.009797574474637, 0.0])
     orbit = jaxff.correct_halo(mu, chief_guess, 1.53, fix="z")
     chief = jaxff.Chief.from_orbit(orbit)
-    add("Table 4.1", "chief period", 177.5833, float(orbit.period) * day, ".4f", "d", "CR3BP chief through the thesis's z")
+    add(
+        "Table 4.1",
+        "chief period",
+        177.5833,
+        float(orbit.period) * day,
+        ".4f",
+        "d",
+        "CR3BP chief through the thesis's z",
+    )
     dep = jaxff.optics(chief, jaxff.formation_offset(1.0 / km, math.radians(-30.0), math.radians(90.0)))
     dv = np.asarray(dep.state0[3:] - chief.state0[3:]) * vel_mm
-    thesis_dv = (np.array([0.000079287255726, 0.009561447356541, -0.000003817998113])
-                 - np.array([0.000079282180680, 0.009561450590853, -0.000003813751236])) * vel_mm
+    thesis_dv = (
+        np.array([0.000079287255726, 0.009561447356541, -0.000003817998113])
+        - np.array([0.000079282180680, 0.009561450590853, -0.000003813751236])
+    ) * vel_mm
     for k, c in enumerate("xyz"):
-        add("Table 4.1", f"deputy − chief v{c} (ρ 1 km, α −30°, β 90°)", round(float(thesis_dv[k]), 4), dv[k], ".4f", "mm/s", "CR3BP")
-    add("4.3.3", "quasi-plane inclination", 126.7775, float(np.degrees(jaxff.quasi_plane_inclination(chief))), ".4f", "deg")
+        add(
+            "Table 4.1",
+            f"deputy − chief v{c} (ρ 1 km, α −30°, β 90°)",
+            round(float(thesis_dv[k]), 4),
+            dv[k],
+            ".4f",
+            "mm/s",
+            "CR3BP",
+        )
+    add(
+        "4.3.3",
+        "quasi-plane inclination",
+        126.7775,
+        float(np.degrees(jaxff.quasi_plane_inclination(chief))),
+        ".4f",
+        "deg",
+    )
     # Chapter 8
     c = leo.ChiefOrbit.from_degrees(7092.0, 0.0, 70.0, 45.0, 0.0, 0.0)
     p90 = np.asarray(leo.pco_initial_conditions(c, 1.0, math.radians(90.0))) * 1e3
@@ -84,7 +117,10 @@ def rows():
     pco = leo.pco_initial_conditions(c, 1.0, math.radians(30.0))
     pos = jnp.array([0.0, 0.8660254, 0.4330127])
     xz = leo.optics(c, pos, velocity_guess=leo.cw_velocity_guess(c, pos, "xz"))
-    kp, kx = leo.formation_keeping(c, pco, 30, samples_per_orbit=20), leo.formation_keeping(c, xz.state0, 30, samples_per_orbit=20)
+    kp, kx = (
+        leo.formation_keeping(c, pco, 30, samples_per_orbit=20),
+        leo.formation_keeping(c, xz.state0, 30, samples_per_orbit=20),
+    )
     add("8.6", "30-orbit ΔV, PCO", 0.0402, float(kp.total_dv) * 1e3, ".4f", "m/s", "different ΔV model, docs/leo.md")
     add("8.6", "30-orbit ΔV, OPTICs XZ", 0.02465, float(kx.total_dv) * 1e3, ".5f", "m/s")
     add("8.6", "ΔV ratio OPTICs XZ / PCO", 0.613, float(kx.total_dv / kp.total_dv), ".3f", "-")
@@ -107,7 +143,11 @@ def render(table):
 
 
 def _cells(text):
-    return [[c.strip() for c in line.strip("|").split("|")] for line in text.splitlines() if line.startswith("| ") and "---" not in line]
+    return [
+        [c.strip() for c in line.strip("|").split("|")]
+        for line in text.splitlines()
+        if line.startswith("| ") and "---" not in line
+    ]
 
 
 def _same(old, new):

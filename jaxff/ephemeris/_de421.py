@@ -22,7 +22,19 @@ from .._errors import JaxffInputError, is_concrete
 
 __all__ = ["DE421", "DE421_BODIES"]
 
-DE421_BODIES = ("sun", "mercury", "venus", "earthmoon", "mars", "jupiter", "saturn", "uranus", "neptune", "pluto", "moon")
+DE421_BODIES = (
+    "sun",
+    "mercury",
+    "venus",
+    "earthmoon",
+    "mars",
+    "jupiter",
+    "saturn",
+    "uranus",
+    "neptune",
+    "pluto",
+    "moon",
+)
 
 #: The epoch range jaxff accepts (inside the file's span, with margin): 1900-01-01 to 2050-12-31.
 JD_MIN, JD_MAX = 2415020.5, 2470172.5

@@ -48,8 +48,14 @@ def julian_date(
     # Julian calendar before 1582-10-15 (thesis: bias = 0 there).
     ymd = jnp.asarray(year, dtype=float) * 10000 + jnp.asarray(month, dtype=float) * 100 + jnp.asarray(day, dtype=float)
     bias = jnp.where(ymd < 15821015.0, 0.0, bias)
-    frac = (jnp.asarray(hour, dtype=float) + jnp.asarray(minute, dtype=float) / 60.0 + jnp.asarray(second, dtype=float) / 3600.0) / 24.0
-    return bias + 1720994.5 + jnp.asarray(day, dtype=float) + jnp.floor(30.6001 * (m + 1.0)) + jnp.floor(365.25 * y) + frac
+    frac = (
+        jnp.asarray(hour, dtype=float)
+        + jnp.asarray(minute, dtype=float) / 60.0
+        + jnp.asarray(second, dtype=float) / 3600.0
+    ) / 24.0
+    return (
+        bias + 1720994.5 + jnp.asarray(day, dtype=float) + jnp.floor(30.6001 * (m + 1.0)) + jnp.floor(365.25 * y) + frac
+    )
 
 
 def julian_centuries_1900(jd: ArrayLike) -> Array:

@@ -117,7 +117,9 @@ def quasi_plane_inclination(chief: Chief, *, rtol: float = 1e-12, atol: float = 
     """
     chief = chief if isinstance(chief, Chief) else Chief.from_orbit(chief)
     r1 = chief.state0[:3]
-    r2 = flow(chief.vector_field, chief.state0, chief.t0, chief.t0 + 0.5 * chief.period, chief.args, rtol=rtol, atol=atol)[:3]
+    r2 = flow(
+        chief.vector_field, chief.state0, chief.t0, chief.t0 + 0.5 * chief.period, chief.args, rtol=rtol, atol=atol
+    )[:3]
     i = jnp.arctan2(r1[2] - r2[2], r1[0] - r2[0])
     return jnp.where(i < 0, i + jnp.pi, i)
 

@@ -244,9 +244,17 @@ def formation_drift(
     exit_time = np.where(out.any(axis=1), t[np.argmax(out, axis=1)], np.inf)
     idx = [k * int(samples_per_period) for k in range(1, n_periods + 1)]
     err = np.linalg.norm(rel[:, idx, :] - rel[:, :1, :], axis=-1)
-    _, stm = flow_stm(chief.vector_field, chief.state0, chief.t0, chief.t0 + chief.period, chief.args, rtol=rtol, atol=atol)
+    _, stm = flow_stm(
+        chief.vector_field, chief.state0, chief.t0, chief.t0 + chief.period, chief.args, rtol=rtol, atol=atol
+    )
     lam = float(np.max(np.abs(np.linalg.eigvals(np.asarray(stm)))))
     return FormationDrift(
-        ts=ts, rho=rho, exit_time=exit_time, exit_period=exit_time / float(chief.period), return_error=err,
-        growth=err[:, -1] / err[:, -2], lambda_max=lam, band=float(band),
+        ts=ts,
+        rho=rho,
+        exit_time=exit_time,
+        exit_period=exit_time / float(chief.period),
+        return_error=err,
+        growth=err[:, -1] / err[:, -2],
+        lambda_max=lam,
+        band=float(band),
     )

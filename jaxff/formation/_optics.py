@@ -74,9 +74,18 @@ class Chief(eqx.Module):
 
     def with_stm(self, *, rtol: float = 1e-13, atol: float = 1e-13) -> "Chief":
         """This chief with its one-period state transition matrix (`flow_stm`) attached."""
-        _, phi = flow_stm(self.vector_field, self.state0, self.t0, self.t0 + self.period, self.args, rtol=rtol, atol=atol)
-        return Chief(self.state0, self.period, t0=self.t0, args=self.args, vector_field=self.vector_field, stm=phi,
-                     steps=self.steps)
+        _, phi = flow_stm(
+            self.vector_field, self.state0, self.t0, self.t0 + self.period, self.args, rtol=rtol, atol=atol
+        )
+        return Chief(
+            self.state0,
+            self.period,
+            t0=self.t0,
+            args=self.args,
+            vector_field=self.vector_field,
+            stm=phi,
+            steps=self.steps,
+        )
 
     def linear_velocity(self, offset: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
         """Deputy velocities of the OPTICs problem linearised about the chief (needs `stm`):
@@ -105,7 +114,9 @@ def formation_offset(rho: ArrayLike, alpha: ArrayLike, beta: ArrayLike) -> Float
 
 @jax.jit
 def _offset(rho, a, b):  # one compiled call (eagerly, the ten operations cost ~1 ms)
-    return jnp.stack(jnp.broadcast_arrays(rho * jnp.cos(a) * jnp.cos(b), rho * jnp.cos(a) * jnp.sin(b), rho * jnp.sin(a)), axis=-1)
+    return jnp.stack(
+        jnp.broadcast_arrays(rho * jnp.cos(a) * jnp.cos(b), rho * jnp.cos(a) * jnp.sin(b), rho * jnp.sin(a)), axis=-1
+    )
 
 
 class FormationDesign(eqx.Module):
@@ -169,7 +180,9 @@ def _implicit_velocity_jvp(rtol, atol, primals, tangents):
         v, k, res, jac = _newton(None, v0, tol, max_iter, value_and_jac=value_and_jac)
         dv = jnp.zeros_like(v) if is_zero(d_offset) else -jnp.linalg.solve(jac[:, 3:], jac[:, :3] @ d_offset)
         return (v, k.astype(float), res), (dv, jnp.zeros_like(res), jnp.zeros_like(res))
-    d_chief = jax.tree_util.tree_map(lambda t: jnp.zeros(t.shape, t.dtype) if is_zero(t) else t, d_chief, is_leaf=is_zero)
+    d_chief = jax.tree_util.tree_map(
+        lambda t: jnp.zeros(t.shape, t.dtype) if is_zero(t) else t, d_chief, is_leaf=is_zero
+    )
     d_offset = jnp.zeros_like(offset) if is_zero(d_offset) else d_offset
     v, k, res = _implicit_velocity(chief, offset, v0, tol, max_iter, rtol, atol)
 
@@ -230,13 +243,18 @@ def optics(
     flat = offset.reshape(-1, 3)
     if velocity_guess is None and chief.stm is not None:
         velocity_guess = chief.linear_velocity(flat).reshape(batch + (3,))
-    v0 = jnp.broadcast_to(chief.state0[3:], flat.shape) if velocity_guess is None else jnp.broadcast_to(
-        jnp.asarray(velocity_guess, dtype=float), batch + (3,)
-    ).reshape(-1, 3)
+    v0 = (
+        jnp.broadcast_to(chief.state0[3:], flat.shape)
+        if velocity_guess is None
+        else jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
+    )
     states, k, res = _optics_batch(chief, flat, v0, jnp.asarray(tol), jnp.asarray(max_iter), rtol, atol)
     design = FormationDesign(
-        state0=states.reshape(batch + (6,)), offset=offset, converged=(res <= tol).reshape(batch),
-        iterations=k.reshape(batch), residual=res.reshape(batch),
+        state0=states.reshape(batch + (6,)),
+        offset=offset,
+        converged=(res <= tol).reshape(batch),
+        iterations=k.reshape(batch),
+        residual=res.reshape(batch),
     )
     if throw and is_concrete(design.converged) and not bool(jnp.all(design.converged)):
         bad = int(jnp.sum(~design.converged))

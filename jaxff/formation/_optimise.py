@@ -84,6 +84,7 @@ def _objective(chief, rho, alpha, beta, tol, max_iter, statistic, n_samples, rto
 @eqx.filter_jit
 def _value_and_grad(chief, rho, angles, tol, max_iter, statistic, n_samples, rtol, atol):
     f = lambda ab: _objective(chief, rho, ab[0], ab[1], tol, max_iter, statistic, n_samples, rtol, atol)  # noqa: E731
+
     def value_twice(ab):
         y = f(ab)  # one traced solve: the primal is also the aux output
         return y, y
@@ -187,7 +188,15 @@ def optimise_alpha(
             break
         params = params + step
     a, v, g = history[-1]
-    result = AlphaOptimisation(alpha=a, beta=float(beta), value=v, gradient=g, history=np.array(history), steps=len(history), converged=converged)
+    result = AlphaOptimisation(
+        alpha=a,
+        beta=float(beta),
+        value=v,
+        gradient=g,
+        history=np.array(history),
+        steps=len(history),
+        converged=converged,
+    )
     if throw and not converged:
         raise ConvergenceError(
             f"optimise_alpha did not converge in {len(history)} steps: last α = {np.degrees(a):.4f}°, "

@@ -114,7 +114,10 @@ def _scan_chunk(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol, mesh
     batch, rep = PartitionSpec("devices"), PartitionSpec()
     core = jax.shard_map(
         lambda c, o, v, r, t, tl, mi: _chunk_core(c, o, v, r, t, tl, mi, rtol, atol),
-        mesh=mesh, in_specs=(rep, batch, batch, rep, rep, rep, rep), out_specs=batch, check_vma=False,
+        mesh=mesh,
+        in_specs=(rep, batch, batch, rep, rep, rep, rep),
+        out_specs=batch,
+        check_vma=False,
     )
     return core(chief, offsets, v0, rho_req, ts, tol, max_iter)
 
@@ -154,8 +157,10 @@ def _linear_chunk(phis, chief_state, offsets, rho_req):
     res = jnp.max(jnp.abs(dx @ phi_t[:3].T - offsets), axis=-1)  # the linear map's own return error
     a = phis[:, :3, :3] + phis[:, :3, 3:] @ k
     h = jnp.einsum("tki,tkj->tij", a, a)
-    sq = sum((1.0 if i == j else 2.0) * offsets[:, i, None] * offsets[:, j, None] * h[None, :, i, j]
-             for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))
+    sq = sum(
+        (1.0 if i == j else 2.0) * offsets[:, i, None] * offsets[:, j, None] * h[None, :, i, j]
+        for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+    )
     states = chief_state[None] + dx
     return (states, res) + _stats(jnp.sqrt(sq), rho_req)
 
@@ -234,7 +239,13 @@ def formation_scan(
     ts = _samples(chief, int(n_samples))
     if checkpoint is not None:
         os.makedirs(checkpoint, exist_ok=True)
-        key = np.concatenate([offsets.ravel(), np.asarray(chief.state0), [float(chief.period), float(n_samples), chunk, float(method == "linear")]])
+        key = np.concatenate(
+            [
+                offsets.ravel(),
+                np.asarray(chief.state0),
+                [float(chief.period), float(n_samples), chunk, float(method == "linear")],
+            ]
+        )
         key_path = os.path.join(checkpoint, "grid.npy")
         if os.path.exists(key_path) and not np.array_equal(np.load(key_path), key):
             raise JaxffInputError(f"checkpoint folder {checkpoint} holds a different scan; use an empty folder")
@@ -257,7 +268,11 @@ def formation_scan(
                 res = _linear_sharded(phis, chief.state0, jnp.asarray(off), args[0], mesh)
             else:
                 # As `optics`: the linearised solution seeds Newton when the chief has its STM.
-                v0 = np.broadcast_to(np.asarray(chief.state0[3:]), off.shape) if chief.stm is None else chief.linear_velocity(off)
+                v0 = (
+                    np.broadcast_to(np.asarray(chief.state0[3:]), off.shape)
+                    if chief.stm is None
+                    else chief.linear_velocity(off)
+                )
                 res = _scan_chunk(chief, jnp.asarray(off), jnp.asarray(v0), *args, rtol, atol, mesh)
             res = [np.asarray(a)[:m] for a in res]
             outs.append(res)
@@ -266,7 +281,11 @@ def formation_scan(
         if progress:
             done = min(i + chunk, n)
             el = time.time() - t_start
-            print(f"\rformation_scan: {done}/{n} deputies, {el:.1f} s elapsed, ~{el / done * (n - done):.0f} s left", end="", file=_sys.stderr)
+            print(
+                f"\rformation_scan: {done}/{n} deputies, {el:.1f} s elapsed, ~{el / done * (n - done):.0f} s left",
+                end="",
+                file=_sys.stderr,
+            )
     if progress:
         print(file=_sys.stderr)
     states, res, *stats = (np.concatenate(c) for c in zip(*outs))
@@ -274,6 +293,11 @@ def formation_scan(
     converged = res <= tol
     stats = [np.where(converged, s, np.nan).reshape(shape) for s in stats]
     return FormationScan(
-        alphas=alphas, betas=betas, rho=np.asarray(float(rho)), **dict(zip(_STATS, stats)),
-        converged=converged.reshape(shape), residual=res.reshape(shape), state0=states.reshape(shape + (6,)),
+        alphas=alphas,
+        betas=betas,
+        rho=np.asarray(float(rho)),
+        **dict(zip(_STATS, stats)),
+        converged=converged.reshape(shape),
+        residual=res.reshape(shape),
+        state0=states.reshape(shape + (6,)),
     )

@@ -179,7 +179,9 @@ def pco_initial_conditions(
     return relative_state_from_elements(chief, pco_elements(chief, rho, phase, delta_a=delta_a), 0.0, j2=j2)
 
 
-def grom_elements(chief: ChiefOrbit, along_track: ArrayLike, cross_track: ArrayLike, psi: ArrayLike) -> Float[Array, "6"]:
+def grom_elements(
+    chief: ChiefOrbit, along_track: ArrayLike, cross_track: ArrayLike, psi: ArrayLike
+) -> Float[Array, "6"]:
     """Deputy mean elements of GROM (S. S. Lee 2010; thesis eq. 7-28 to 7-30):
 
         δi = A_z cos(ω+ψ)/a,  δΩ = A_z sin(ω+ψ)/(a sin i),
@@ -369,8 +371,10 @@ def _return_map(chief, position, model, j2, rtol, atol, steps=None):
         return _rk8_fixed(field, y0, 0.0, t1 / steps, steps, args)
 
     if model == "thesis":
+
         def f(v):
             return solve(thesis_relative_rhs, jnp.concatenate([position, v]), (chief, j2))[:3] - position
+
         return f
     args = _earth_args(chief, j2)
     if steps is not None:
@@ -421,7 +425,18 @@ def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol,
         vn = v + dv
         fn, jn = value_and_jac(vn)
         step_n, ctrl, s, rank = step(fn, jn)
-        return vn, fn, jn, step_n, jnp.where(first, k, k + 1), ctrl, jnp.where(first, jnp.inf, jnp.linalg.norm(dv)), s, rank, jnp.asarray(False)
+        return (
+            vn,
+            fn,
+            jn,
+            step_n,
+            jnp.where(first, k, k + 1),
+            ctrl,
+            jnp.where(first, jnp.inf, jnp.linalg.norm(dv)),
+            s,
+            rank,
+            jnp.asarray(False),
+        )
 
     z3, inf = jnp.zeros_like(position), jnp.asarray(jnp.inf)
     init = (v0, z3, jnp.zeros((3, 3)), z3, jnp.asarray(0), inf, inf, z3, jnp.asarray(0), jnp.asarray(True))
@@ -433,7 +448,9 @@ def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol,
 @eqx.filter_jit
 def _optics_batch(chief, positions, v0s, tol, max_iter, rcond, *, model, j2, rtol, atol, steps):
     return jax.vmap(
-        lambda p, v: _optics_solve(chief, p, v, tol, max_iter, rcond, model=model, j2=j2, rtol=rtol, atol=atol, steps=steps)
+        lambda p, v: _optics_solve(
+            chief, p, v, tol, max_iter, rcond, model=model, j2=j2, rtol=rtol, atol=atol, steps=steps
+        )
     )(positions, v0s)
 
 
@@ -495,13 +512,27 @@ def optics(
         check_state(velocity_guess, 3, "velocity_guess")
         v0 = jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
     v, k, res, ctrl, s, rank, conv = _optics_batch(
-        chief, flat, v0, jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(rcond),
-        model=model, j2=bool(j2), rtol=rtol, atol=atol, steps=None if steps is None else int(steps),
+        chief,
+        flat,
+        v0,
+        jnp.asarray(tol),
+        jnp.asarray(max_iter),
+        jnp.asarray(rcond),
+        model=model,
+        j2=bool(j2),
+        rtol=rtol,
+        atol=atol,
+        steps=None if steps is None else int(steps),
     )
     shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
     design = LEODesign(
-        state0=shape(jnp.concatenate([flat, v], axis=-1)), converged=shape(conv), iterations=shape(k),
-        residual=shape(res), controllable_residual=shape(ctrl), singular_values=shape(s), rank=shape(rank),
+        state0=shape(jnp.concatenate([flat, v], axis=-1)),
+        converged=shape(conv),
+        iterations=shape(k),
+        residual=shape(res),
+        controllable_residual=shape(ctrl),
+        singular_values=shape(s),
+        rank=shape(rank),
     )
     conv, ctrl, k, res, s = jnp.all(conv), jnp.max(ctrl), jnp.max(k), jnp.max(res), jnp.max(s)  # worst deputy
     if throw and is_concrete(conv) and not bool(conv):

@@ -48,7 +48,7 @@ __all__ = [
 def j2_acceleration(r: Float[Array, "3"], mu, r_earth, j2) -> Float[Array, "3"]:
     """J2 part of the Earth's gravity in ECI (km/s²), thesis eq. A-68 (Vallado eq. 8-30):
 
-        a = −(3/2) J2 μ R²/r⁵ · (x(1 − 5z²/r²), y(1 − 5z²/r²), z(3 − 5z²/r²)).
+    a = −(3/2) J2 μ R²/r⁵ · (x(1 − 5z²/r²), y(1 − 5z²/r²), z(3 − 5z²/r²)).
     """
     r2 = jnp.dot(r, r)
     k = -1.5 * j2 * mu * r_earth**2 / r2**2.5
@@ -112,7 +112,9 @@ def _rates(a, e, i, earth, j2, third_body):
     return jnp.stack([raan_dot, argp_dot, m_dot])
 
 
-def mean_elements(chief: ChiefOrbit, t, *, j2: bool = True, third_body: bool = False, elements=None) -> Float[Array, "6"]:
+def mean_elements(
+    chief: ChiefOrbit, t, *, j2: bool = True, third_body: bool = False, elements=None
+) -> Float[Array, "6"]:
     """Mean elements at time t (s): Ω, ω, M advance at `mean_element_rates`; a, e, i fixed.
 
     `elements` (a, e, i, Ω, ω, M) overrides the chief's own (e.g. a deputy's mean
@@ -255,7 +257,9 @@ def _times(chief, n_orbits, ts, per_orbit=100):
     return jnp.asarray(ts, dtype=float)
 
 
-def propagate_chief(chief: ChiefOrbit, ts, *, j2: bool = True, numerical: bool = True, rtol=1e-12, atol=1e-12) -> Float[Array, "n 6"]:
+def propagate_chief(
+    chief: ChiefOrbit, ts, *, j2: bool = True, numerical: bool = True, rtol=1e-12, atol=1e-12
+) -> Float[Array, "n 6"]:
     """The chief's ECI states at times `ts` (s): numerical two-body + J2 (`eci_rhs`,
     osculating elements at t = 0) or, with `numerical=False`, the analytic mean-element
     propagator (`mean_state`)."""
@@ -318,23 +322,36 @@ def propagate_relative(
         spo = int(steps_per_orbit)
         n_steps = int(round(float(n_orbits) * spo))
         if spo < 8 or n_steps < 1:
-            raise JaxffInputError(f"steps_per_orbit must be >= 8 (and n_orbits * steps_per_orbit >= 1); got {steps_per_orbit!r}")
+            raise JaxffInputError(
+                f"steps_per_orbit must be >= 8 (and n_orbits * steps_per_orbit >= 1); got {steps_per_orbit!r}"
+            )
         h = chief.period / spo
         states, chief_states = _reference_fixed(chief, rel_state0, h, n_steps, bool(j2))
         return RelativeTrajectory(ts=jnp.arange(n_steps + 1) * h, states=states, chief=chief_states, model=model)
     ts = _times(chief, n_orbits, ts)
     if model in ("thesis", "linear_j2"):
         traj = propagate(
-            thesis_relative_rhs, rel_state0, ts[0], ts[-1], (chief, bool(j2), model == "thesis"), ts=ts, rtol=rtol, atol=atol,
+            thesis_relative_rhs,
+            rel_state0,
+            ts[0],
+            ts[-1],
+            (chief, bool(j2), model == "thesis"),
+            ts=ts,
+            rtol=rtol,
+            atol=atol,
             max_steps=max_steps,
         )
         chief_states = jax.vmap(lambda t: mean_state(chief, t, j2=j2))(ts)
         return RelativeTrajectory(ts=ts, states=traj.ys, chief=chief_states, model=model)
     check_state(ts, None, "ts")
-    states, chief_states, ok = _reference(chief, rel_state0, ts, bool(j2), rtol, atol, 200_000 if max_steps is None else int(max_steps))
+    states, chief_states, ok = _reference(
+        chief, rel_state0, ts, bool(j2), rtol, atol, 200_000 if max_steps is None else int(max_steps)
+    )
     if is_concrete(ok) and not bool(ok):
-        raise JaxffInputError("propagate_relative: the integration stopped early (max_steps reached or step collapse); "
-                              "raise max_steps or check the initial state")
+        raise JaxffInputError(
+            "propagate_relative: the integration stopped early (max_steps reached or step collapse); "
+            "raise max_steps or check the initial state"
+        )
     return RelativeTrajectory(ts=ts, states=states, chief=chief_states, model=model)
 
 
@@ -358,8 +375,21 @@ def _reference(chief, rel_state0, ts, j2, rtol, atol, max_steps):
     from .._propagate import _solve
 
     y0, args = initial_joint_state(chief, rel_state0, j2)
-    sol = _solve(relative_eci_rhs, y0, ts[0], ts[-1], args, ts, method="dopri8", rtol=rtol, atol=atol, dt=None,
-                 max_steps=max_steps, dense=False, adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False)
+    sol = _solve(
+        relative_eci_rhs,
+        y0,
+        ts[0],
+        ts[-1],
+        args,
+        ts,
+        method="dopri8",
+        rtol=rtol,
+        atol=atol,
+        dt=None,
+        max_steps=max_steps,
+        dense=False,
+        adjoint=diffrax.RecursiveCheckpointAdjoint(),
+        throw=False,
+    )
     ys = sol.ys
     return _to_lvlh_many(ys[:, :6], ys[:, 6:], args), ys[:, :6], sol.result == diffrax.RESULTS.successful
-

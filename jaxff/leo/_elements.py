@@ -294,7 +294,9 @@ def eci_to_lvlh(chief_state: Float[Array, "6"], deputy_state: Float[Array, "6"],
     return jnp.concatenate([rho, c.T @ (deputy_state[3:] - vc) - jnp.cross(w, rho)])
 
 
-def lvlh_to_eci(chief_state: Float[Array, "6"], relative_state: Float[Array, "6"], chief_accel=None) -> Float[Array, "6"]:
+def lvlh_to_eci(
+    chief_state: Float[Array, "6"], relative_state: Float[Array, "6"], chief_accel=None
+) -> Float[Array, "6"]:
     """Deputy ECI state from its LVLH relative state (inverse of `eci_to_lvlh`; App B eq. A-1, A-2)."""
     rc, vc = chief_state[:3], chief_state[3:]
     c = lvlh_frame(rc, vc)
@@ -309,4 +311,3 @@ def deputy_elements(chief: ChiefOrbit, relative_state: Float[Array, "6"]) -> Flo
     check_x64()
     check_state(relative_state, 6, "relative_state")
     return state_to_elements(lvlh_to_eci(chief.state(), jnp.asarray(relative_state, dtype=float)), chief.mu)
-

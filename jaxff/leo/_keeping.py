@@ -25,7 +25,9 @@ from ._elements import ChiefOrbit, lvlh_frame
 __all__ = ["energy_matching_dv", "KeepingResult", "formation_keeping"]
 
 
-def energy_matching_dv(r_deputy: Float[Array, "3"], v_deputy: Float[Array, "3"], a_chief, mu, *, root: int = 1) -> Float[Array, "3"]:
+def energy_matching_dv(
+    r_deputy: Float[Array, "3"], v_deputy: Float[Array, "3"], a_chief, mu, *, root: int = 1
+) -> Float[Array, "3"]:
     """App F's impulse Δv = Γ v (eq. A-69 to A-71) that gives the deputy at r with
     inertial velocity v (ECI, km, km/s) the Keplerian energy of semi-major axis `a_chief`.
     `root=+1` (default, physical) or −1 (the reversing root)."""

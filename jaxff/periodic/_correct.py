@@ -101,7 +101,9 @@ def _symmetric_residual(field, base, kind, rtol, atol, steps=None):
 def _correct(field, base, tau, *, kind, tol, max_iter, rtol, atol, steps=None):
     free = jnp.array(_KINDS[kind][0])
     u0 = jnp.concatenate([base[free], tau[None]])
-    u, k, res, cnd = _newton(_symmetric_residual(field, base, kind, rtol, atol, steps), u0, tol, max_iter, with_condition=True)
+    u, k, res, cnd = _newton(
+        _symmetric_residual(field, base, kind, rtol, atol, steps), u0, tol, max_iter, with_condition=True
+    )
     return base.at[free].set(u[:-1]), u[-1], k, res, cnd
 
 
@@ -181,8 +183,19 @@ def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4, with_conditio
         return u, f, jac, aux, du, u + h * du, h, n_bt, k, jnp.asarray(False), pending
 
     zeros = lambda sd: jnp.zeros(sd.shape, sd.dtype)  # noqa: E731
-    init = (u0, zeros(f_shape), zeros(j_shape), jax.tree_util.tree_map(zeros, aux_shape), jnp.zeros_like(u0), u0,
-            jnp.asarray(1.0), jnp.asarray(0), jnp.asarray(0), jnp.asarray(True), jnp.asarray(True))
+    init = (
+        u0,
+        zeros(f_shape),
+        zeros(j_shape),
+        jax.tree_util.tree_map(zeros, aux_shape),
+        jnp.zeros_like(u0),
+        u0,
+        jnp.asarray(1.0),
+        jnp.asarray(0),
+        jnp.asarray(0),
+        jnp.asarray(True),
+        jnp.asarray(True),
+    )
     u, f, jac, aux, *_, k, _, _ = jax.lax.while_loop(cond, body, init)
     out = (u, k, norm(f))
     if with_condition:  # 2-norm condition number of the last Jacobian (ill-conditioning report)
@@ -273,7 +286,14 @@ def correct_halo(
     if steps is not None and int(steps) < 8:
         raise JaxffInputError(f"steps must be an integer >= 8; got {steps!r}")
     state0, tau, k, res, cnd = _correct(
-        field, base, tau0, kind=f"halo-{fix}", tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol,
+        field,
+        base,
+        tau0,
+        kind=f"halo-{fix}",
+        tol=_dyn(tol),
+        max_iter=_dyn(max_iter, int),
+        rtol=rtol,
+        atol=atol,
         steps=None if steps is None else int(steps),
     )
     orbit = PeriodicOrbit(
@@ -316,12 +336,24 @@ def correct_lyapunov(
     base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 2, 3, 5])].set(0.0)
     mu_arr = jnp.asarray(mu, dtype=float)
     state0, tau, k, res, cnd = _correct(
-        (cr3bp_rhs, mu_arr), base, jnp.asarray(half_period_guess, dtype=float), kind="lyapunov-x", tol=_dyn(tol),
-        max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol,
+        (cr3bp_rhs, mu_arr),
+        base,
+        jnp.asarray(half_period_guess, dtype=float),
+        kind="lyapunov-x",
+        tol=_dyn(tol),
+        max_iter=_dyn(max_iter, int),
+        rtol=rtol,
+        atol=atol,
     )
     orbit = PeriodicOrbit(
-        state0=state0, period=2.0 * tau, mu=mu_arr, converged=res <= tol, iterations=k, residual=res,
-        method="planar Lyapunov half-period correction, x fixed", condition=cnd,
+        state0=state0,
+        period=2.0 * tau,
+        mu=mu_arr,
+        converged=res <= tol,
+        iterations=k,
+        residual=res,
+        method="planar Lyapunov half-period correction, x fixed",
+        condition=cnd,
     )
     _raise_if_failed(orbit, throw, tol, max_iter, "correct_lyapunov", "max|(xdot, y)(T/2)|")
     return orbit
@@ -366,9 +398,16 @@ def correct_halo_crossing(
         raise JaxffInputError(f"weights must be >= 0 and not all 0; got {np.asarray(w)}")
     base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
     mu_arr = jnp.asarray(mu, dtype=float)
-    state0, tau, k, res = _correct_crossing(mu_arr, base, w, jnp.asarray(t_max), tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol)
+    state0, tau, k, res = _correct_crossing(
+        mu_arr, base, w, jnp.asarray(t_max), tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
+    )
     orbit = PeriodicOrbit(
-        state0=state0, period=2.0 * tau, mu=mu_arr, converged=res <= tol, iterations=k, residual=res,
+        state0=state0,
+        period=2.0 * tau,
+        mu=mu_arr,
+        converged=res <= tol,
+        iterations=k,
+        residual=res,
         method="first y=0 crossing, minimum-norm update (thesis 3.2.2 method 2, eq. 3-24)",
     )
     _raise_if_failed(orbit, throw, tol, max_iter, "correct_halo_crossing", "max|(xdot, zdot)| at the y=0 crossing")
@@ -383,8 +422,17 @@ def _correct_crossing(mu, base, weights, t_max, *, tol, max_iter, rtol, atol):
     def crossing(u):
         x0 = base.at[_CROSSING_FREE].set(u)
         return _first_crossing(
-            cr3bp_rhs, x0, mu, jnp.asarray(0.0), t_max, index=1, value=0.0, direction=0,
-            n_grid=256, rtol=rtol, atol=atol,
+            cr3bp_rhs,
+            x0,
+            mu,
+            jnp.asarray(0.0),
+            t_max,
+            index=1,
+            value=0.0,
+            direction=0,
+            n_grid=256,
+            rtol=rtol,
+            atol=atol,
         )
 
     def residual(u):
@@ -441,12 +489,24 @@ def correct_periodic(
     mu_arr = jnp.asarray(mu, dtype=float)
     guess = jnp.asarray(state0_guess, dtype=float)
     state0, period, k, res = _correct_full(
-        mu_arr, guess, jnp.asarray(period_guess, dtype=float), fix=fix, tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
+        mu_arr,
+        guess,
+        jnp.asarray(period_guess, dtype=float),
+        fix=fix,
+        tol=_dyn(tol),
+        max_iter=_dyn(max_iter, int),
+        rtol=rtol,
+        atol=atol,
     )
     # X(T) = X₀ also holds trivially at T = 0; a collapse towards it is a failure.
     orbit = PeriodicOrbit(
-        state0=state0, period=period, mu=mu_arr, converged=(res <= tol) & (period > 0.5 * period_guess),
-        iterations=k, residual=res, method=f"full-period correction with phase condition, {fix} fixed",
+        state0=state0,
+        period=period,
+        mu=mu_arr,
+        converged=(res <= tol) & (period > 0.5 * period_guess),
+        iterations=k,
+        residual=res,
+        method=f"full-period correction with phase condition, {fix} fixed",
     )
     _raise_if_failed(orbit, throw, tol, max_iter, "correct_periodic", "max|X(T) - X0| (and constraints)")
     return orbit

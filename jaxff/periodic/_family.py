@@ -67,8 +67,13 @@ class OrbitFamily(eqx.Module):
 
     def __getitem__(self, i) -> PeriodicOrbit:
         return PeriodicOrbit(
-            state0=self.state0[i], period=self.period[i], mu=self.mu, converged=self.converged[i],
-            iterations=self.iterations[i], residual=self.residual[i], method=self.method,
+            state0=self.state0[i],
+            period=self.period[i],
+            mu=self.mu,
+            converged=self.converged[i],
+            iterations=self.iterations[i],
+            residual=self.residual[i],
+            method=self.method,
         )
 
 
@@ -129,11 +134,25 @@ def continue_natural(
         raise JaxffInputError("planar (Lyapunov) families are continued in x")
     kind = "lyapunov-x" if planar else f"halo-{parameter}"
     states, taus, conv, iters, res = _natural(
-        orbit.mu, orbit.state0, 0.5 * orbit.period, kind=kind, step=_dyn(step), n=int(n_members),
-        secant=predictor == "secant", tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol,
+        orbit.mu,
+        orbit.state0,
+        0.5 * orbit.period,
+        kind=kind,
+        step=_dyn(step),
+        n=int(n_members),
+        secant=predictor == "secant",
+        tol=_dyn(tol),
+        max_iter=_dyn(max_iter, int),
+        rtol=rtol,
+        atol=atol,
     )
     return OrbitFamily(
-        state0=states, period=2.0 * taus, mu=orbit.mu, converged=conv, iterations=iters, residual=res,
+        state0=states,
+        period=2.0 * taus,
+        mu=orbit.mu,
+        converged=conv,
+        iterations=iters,
+        residual=res,
         method=f"natural-parameter continuation in {parameter}, step {step:g} ({kind})",
     )
 
@@ -212,11 +231,25 @@ def continue_arclength(
     axis = 0 if direction[1] == "x" else 1
     sign = 1.0 if direction[0] == "+" else -1.0
     states, taus, conv, iters, res = _arclength(
-        orbit.mu, orbit.state0, 0.5 * orbit.period, step=_dyn(step), n=int(n_members), axis=axis,
-        sign=sign, tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol,
+        orbit.mu,
+        orbit.state0,
+        0.5 * orbit.period,
+        step=_dyn(step),
+        n=int(n_members),
+        axis=axis,
+        sign=sign,
+        tol=_dyn(tol),
+        max_iter=_dyn(max_iter, int),
+        rtol=rtol,
+        atol=atol,
     )
     return OrbitFamily(
-        state0=states, period=2.0 * taus, mu=orbit.mu, converged=conv, iterations=iters, residual=res,
+        state0=states,
+        period=2.0 * taus,
+        mu=orbit.mu,
+        converged=conv,
+        iterations=iters,
+        residual=res,
         method=f"pseudo-arclength continuation, step {step:g}",
     )
 
@@ -260,8 +293,9 @@ def _richardson_batch(mu, point_index, azs, *, northern, fix, tol, max_iter, rto
 
     def one(az):
         s0, period = _state_and_period(co, az, None, northern)
-        o = correct_halo(mu, s0, 0.5 * period, fix=fix, tol=tol, max_iter=max_iter, rtol=rtol, atol=atol, throw=False,
-                         steps=steps)
+        o = correct_halo(
+            mu, s0, 0.5 * period, fix=fix, tol=tol, max_iter=max_iter, rtol=rtol, atol=atol, throw=False, steps=steps
+        )
         return o.state0, o.period, o.converged, o.iterations, o.residual
 
     return jax.vmap(one)(azs)
@@ -300,11 +334,24 @@ def halo_family_richardson(
     if is_concrete(azs) and (not np.all(np.isfinite(azs)) or np.any(np.asarray(azs) < 0)):
         raise JaxffInputError(f"azs must be finite and >= 0; got {np.asarray(azs)}")
     state0, period, conv, iters, res = _richardson_batch(
-        jnp.asarray(mu, dtype=float), _point_index(point), azs, northern=northern, fix=fix, tol=tol, max_iter=max_iter,
-        rtol=rtol, atol=atol, steps=None if steps is None else int(steps),
+        jnp.asarray(mu, dtype=float),
+        _point_index(point),
+        azs,
+        northern=northern,
+        fix=fix,
+        tol=tol,
+        max_iter=max_iter,
+        rtol=rtol,
+        atol=atol,
+        steps=None if steps is None else int(steps),
     )
     return OrbitFamily(
-        state0=state0, period=period, mu=jnp.asarray(mu, dtype=float), converged=conv, iterations=iters, residual=res,
+        state0=state0,
+        period=period,
+        mu=jnp.asarray(mu, dtype=float),
+        converged=conv,
+        iterations=iters,
+        residual=res,
         method=f"Richardson guesses corrected under vmap, {fix} fixed",
     )
 
@@ -410,7 +457,15 @@ def family_properties(
     det_err = np.abs(np.linalg.det(stm) - 1.0)
     nanif = lambda a: np.where(conv, np.asarray(a), np.nan)  # noqa: E731
     return FamilyProperties(
-        period=nanif(family.period), ax=nanif(ax), ay=nanif(ay), az=nanif(az), jacobi=nanif(jac),
-        eigenvalues=eig, moduli=np.abs(eig), stability_indices=nu, stable=stable,
-        det_error=nanif(det_err), bifurcations=np.array(flags, dtype=int).reshape(-1, 2),
+        period=nanif(family.period),
+        ax=nanif(ax),
+        ay=nanif(ay),
+        az=nanif(az),
+        jacobi=nanif(jac),
+        eigenvalues=eig,
+        moduli=np.abs(eig),
+        stability_indices=nu,
+        stable=stable,
+        det_error=nanif(det_err),
+        bifurcations=np.array(flags, dtype=int).reshape(-1, 2),
     )

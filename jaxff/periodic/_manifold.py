@@ -98,13 +98,19 @@ def manifold(
     phases = jnp.linspace(0.0, orbit.period, n_points, endpoint=False)
     b = jnp.asarray(branches, dtype=float)
     seeds, ts, ys = _tube(
-        orbit.mu, orbit.state0, v0, phases, b, eps=float(eps),
-        t_final=float(t_final) if kind == "unstable" else -float(t_final), n_samples=int(n_samples), rtol=rtol, atol=atol,
+        orbit.mu,
+        orbit.state0,
+        v0,
+        phases,
+        b,
+        eps=float(eps),
+        t_final=float(t_final) if kind == "unstable" else -float(t_final),
+        n_samples=int(n_samples),
+        rtol=rtol,
+        atol=atol,
     )
     nb = len(branches)
-    return Manifold(
-        seeds=seeds, phases=jnp.repeat(phases, nb), branch=jnp.tile(b, n_points), ts=ts, ys=ys, kind=kind
-    )
+    return Manifold(seeds=seeds, phases=jnp.repeat(phases, nb), branch=jnp.tile(b, n_points), ts=ts, ys=ys, kind=kind)
 
 
 @eqx.filter_jit

@@ -73,9 +73,7 @@ class RichardsonCoefficients(eqx.Module):
 
 def _point_index(point) -> int:
     if point not in (1, 2):
-        raise JaxffInputError(
-            f"Richardson's expansion is implemented for L1 and L2 (point=1 or 2); got {point!r}"
-        )
+        raise JaxffInputError(f"Richardson's expansion is implemented for L1 and L2 (point=1 or 2); got {point!r}")
     return int(point)
 
 
@@ -100,34 +98,74 @@ def _coefficients(mu, point: int, a31_c3_factor: float = 3.0) -> RichardsonCoeff
     b21 = -3.0 * c3 * lam / (2.0 * d1) * (3.0 * k * lam - 4.0)
     b22 = 3.0 * c3 * lam / d1
     d21 = -c3 / (2.0 * lam**2)
-    a31 = -9.0 * lam / (4.0 * d2) * (4.0 * c3 * (k * a23 - b21) + k * c4 * (4.0 + k**2)) + (
-        9.0 * lam**2 + 1.0 - c2
-    ) / (2.0 * d2) * (a31_c3_factor * c3 * (2.0 * a23 - k * b21) + c4 * (2.0 + 3.0 * k**2))
-    a32 = -1.0 / d2 * (
-        9.0 * lam / 4.0 * (4.0 * c3 * (k * a24 - b22) + k * c4)
-        + 1.5 * (9.0 * lam**2 + 1.0 - c2) * (c3 * (k * b22 + d21 - 2.0 * a24) - c4)
+    a31 = -9.0 * lam / (4.0 * d2) * (4.0 * c3 * (k * a23 - b21) + k * c4 * (4.0 + k**2)) + (9.0 * lam**2 + 1.0 - c2) / (
+        2.0 * d2
+    ) * (a31_c3_factor * c3 * (2.0 * a23 - k * b21) + c4 * (2.0 + 3.0 * k**2))
+    a32 = (
+        -1.0
+        / d2
+        * (
+            9.0 * lam / 4.0 * (4.0 * c3 * (k * a24 - b22) + k * c4)
+            + 1.5 * (9.0 * lam**2 + 1.0 - c2) * (c3 * (k * b22 + d21 - 2.0 * a24) - c4)
+        )
     )
-    b31 = 3.0 / (8.0 * d2) * (
-        8.0 * lam * (3.0 * c3 * (k * b21 - 2.0 * a23) - c4 * (2.0 + 3.0 * k**2))
-        + (9.0 * lam**2 + 1.0 + 2.0 * c2) * (4.0 * c3 * (k * a23 - b21) + k * c4 * (4.0 + k**2))
+    b31 = (
+        3.0
+        / (8.0 * d2)
+        * (
+            8.0 * lam * (3.0 * c3 * (k * b21 - 2.0 * a23) - c4 * (2.0 + 3.0 * k**2))
+            + (9.0 * lam**2 + 1.0 + 2.0 * c2) * (4.0 * c3 * (k * a23 - b21) + k * c4 * (4.0 + k**2))
+        )
     )
-    b32 = 1.0 / d2 * (
-        9.0 * lam * (c3 * (k * b22 + d21 - 2.0 * a24) - c4)
-        + 3.0 / 8.0 * (9.0 * lam**2 + 1.0 + 2.0 * c2) * (4.0 * c3 * (k * a24 - b22) + k * c4)
+    b32 = (
+        1.0
+        / d2
+        * (
+            9.0 * lam * (c3 * (k * b22 + d21 - 2.0 * a24) - c4)
+            + 3.0 / 8.0 * (9.0 * lam**2 + 1.0 + 2.0 * c2) * (4.0 * c3 * (k * a24 - b22) + k * c4)
+        )
     )
     d31 = 3.0 / (64.0 * lam**2) * (4.0 * c3 * a24 + c4)
     d32 = 3.0 / (64.0 * lam**2) * (4.0 * c3 * (a23 - d21) + c4 * (4.0 + k**2))
     den = 2.0 * lam * (lam * (1.0 + k**2) - 2.0 * k)
-    s1 = (1.5 * c3 * (2.0 * a21 * (k**2 - 2.0) - a23 * (k**2 + 2.0) - 2.0 * k * b21) - 3.0 / 8.0 * c4 * (3.0 * k**4 - 8.0 * k**2 + 8.0)) / den
-    s2 = (1.5 * c3 * (2.0 * a22 * (k**2 - 2.0) + a24 * (k**2 + 2.0) + 2.0 * k * b22 + 5.0 * d21) + 3.0 / 8.0 * c4 * (12.0 - k**2)) / den
+    s1 = (
+        1.5 * c3 * (2.0 * a21 * (k**2 - 2.0) - a23 * (k**2 + 2.0) - 2.0 * k * b21)
+        - 3.0 / 8.0 * c4 * (3.0 * k**4 - 8.0 * k**2 + 8.0)
+    ) / den
+    s2 = (
+        1.5 * c3 * (2.0 * a22 * (k**2 - 2.0) + a24 * (k**2 + 2.0) + 2.0 * k * b22 + 5.0 * d21)
+        + 3.0 / 8.0 * c4 * (12.0 - k**2)
+    ) / den
     a1 = -1.5 * c3 * (2.0 * a21 + a23 + 5.0 * d21) - 3.0 / 8.0 * c4 * (12.0 - k**2)
     a2 = 1.5 * c3 * (a24 - 2.0 * a22) + 9.0 / 8.0 * c4
     l1 = a1 + 2.0 * lam**2 * s1
     l2 = a2 + 2.0 * lam**2 * s2
     return RichardsonCoefficients(
-        gamma=gamma, x_point=xl, c2=c2, c3=c3, c4=c4, lam=lam, k=k,
-        delta=lam**2 - c2, a21=a21, a22=a22, a23=a23, a24=a24, b21=b21, b22=b22, d21=d21,
-        a31=a31, a32=a32, b31=b31, b32=b32, d31=d31, d32=d32, s1=s1, s2=s2, l1=l1, l2=l2,
+        gamma=gamma,
+        x_point=xl,
+        c2=c2,
+        c3=c3,
+        c4=c4,
+        lam=lam,
+        k=k,
+        delta=lam**2 - c2,
+        a21=a21,
+        a22=a22,
+        a23=a23,
+        a24=a24,
+        b21=b21,
+        b22=b22,
+        d21=d21,
+        a31=a31,
+        a32=a32,
+        b31=b31,
+        b32=b32,
+        d31=d31,
+        d32=d32,
+        s1=s1,
+        s2=s2,
+        l1=l1,
+        l2=l2,
     )
 
 
@@ -159,13 +197,21 @@ def _series(co: RichardsonCoefficients, ax, az, dn, tau1):
     c1, s1_ = jnp.cos(tau1), jnp.sin(tau1)
     c2_, s2_ = jnp.cos(2 * tau1), jnp.sin(2 * tau1)
     c3_, s3_ = jnp.cos(3 * tau1), jnp.sin(3 * tau1)
-    x = co.a21 * ax**2 + co.a22 * az**2 - ax * c1 + (co.a23 * ax**2 - co.a24 * az**2) * c2_ + (
-        co.a31 * ax**3 - co.a32 * ax * az**2
-    ) * c3_
+    x = (
+        co.a21 * ax**2
+        + co.a22 * az**2
+        - ax * c1
+        + (co.a23 * ax**2 - co.a24 * az**2) * c2_
+        + (co.a31 * ax**3 - co.a32 * ax * az**2) * c3_
+    )
     y = co.k * ax * s1_ + (co.b21 * ax**2 - co.b22 * az**2) * s2_ + (co.b31 * ax**3 - co.b32 * ax * az**2) * s3_
     z = dn * az * c1 + dn * co.d21 * ax * az * (c2_ - 3.0) + dn * (co.d32 * az * ax**2 - co.d31 * az**3) * c3_
     dx = ax * s1_ - 2.0 * (co.a23 * ax**2 - co.a24 * az**2) * s2_ - 3.0 * (co.a31 * ax**3 - co.a32 * ax * az**2) * s3_
-    dy = co.k * ax * c1 + 2.0 * (co.b21 * ax**2 - co.b22 * az**2) * c2_ + 3.0 * (co.b31 * ax**3 - co.b32 * ax * az**2) * c3_
+    dy = (
+        co.k * ax * c1
+        + 2.0 * (co.b21 * ax**2 - co.b22 * az**2) * c2_
+        + 3.0 * (co.b31 * ax**3 - co.b32 * ax * az**2) * c3_
+    )
     dz = -dn * az * s1_ - 2.0 * dn * co.d21 * ax * az * s2_ - 3.0 * dn * (co.d32 * az * ax**2 - co.d31 * az**3) * s3_
     return jnp.stack([x, y, z]), jnp.stack([dx, dy, dz])
 

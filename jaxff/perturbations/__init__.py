@@ -6,13 +6,13 @@ from ._disturbed import DisturbedModel as DisturbedModel
 from ._disturbed import disturbance_accelerations as disturbance_accelerations
 from ._disturbed import disturbed_rhs as disturbed_rhs
 from ._disturbed import planet_accelerations as planet_accelerations
+from ._keeping import KeepingResult as KeepingResult
+from ._keeping import jacobi_band_exit as jacobi_band_exit
+from ._keeping import jacobi_history as jacobi_history
+from ._keeping import keep_halo as keep_halo
 from ._srp import SRP as SRP
 from ._srp import THESIS_P_L1 as THESIS_P_L1
 from ._srp import THESIS_P_L2 as THESIS_P_L2
 from ._srp import srp_acceleration as srp_acceleration
 from ._srp import srp_pressure as srp_pressure
 from ._srp import thesis_cr as thesis_cr
-from ._keeping import KeepingResult as KeepingResult
-from ._keeping import jacobi_band_exit as jacobi_band_exit
-from ._keeping import jacobi_history as jacobi_history
-from ._keeping import keep_halo as keep_halo

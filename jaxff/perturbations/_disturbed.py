@@ -116,8 +116,11 @@ def _check_epoch(epoch_jd, ephemeris):
     from ..ephemeris._de421 import DE421, JD_MAX, JD_MIN
 
     jd = np.asarray(epoch_jd, dtype=float)
-    lo, hi, what = (JD_MIN, JD_MAX, "DE421 (1900-01-01 to 2050-12-31)") if isinstance(ephemeris, DE421) else (
-        *MEAN_ELEMENTS_JD_SPAN, "the thesis's mean elements (Table A.1, fitted 1950-2050; accepted 1900-2100)")
+    lo, hi, what = (
+        (JD_MIN, JD_MAX, "DE421 (1900-01-01 to 2050-12-31)")
+        if isinstance(ephemeris, DE421)
+        else (*MEAN_ELEMENTS_JD_SPAN, "the thesis's mean elements (Table A.1, fitted 1950-2050; accepted 1900-2100)")
+    )
     if not np.all(np.isfinite(jd)) or np.any(jd < lo) or np.any(jd > hi):
         raise JaxffInputError(f"epoch JD {jd.tolist()!r} is outside the span of {what}: JD {lo} to {hi}")
 

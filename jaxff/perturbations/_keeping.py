@@ -137,13 +137,17 @@ def keep_halo(
             break
         before.append(np.asarray(state))
         if scheme == "velocity":
-            v_new, tau_k, res = _retarget_velocity(model, state, jnp.asarray(tk), jnp.asarray(0.5 * period), jnp.asarray(tol), jnp.asarray(max_iter))
+            v_new, tau_k, res = _retarget_velocity(
+                model, state, jnp.asarray(tk), jnp.asarray(0.5 * period), jnp.asarray(tol), jnp.asarray(max_iter)
+            )
             if not float(res) <= tol:
                 raise JaxffInputError(f"manoeuvre at t = {tk:.4f} did not converge (residual {float(res):.2e})")
             new = state.at[3:].set(v_new)
             crossings.append(tk + float(tau_k))
         else:
-            v_new, res = _return_velocity(model, state, jnp.asarray(tk), jnp.asarray(period), jnp.asarray(tol), jnp.asarray(max_iter))
+            v_new, res = _return_velocity(
+                model, state, jnp.asarray(tk), jnp.asarray(period), jnp.asarray(tol), jnp.asarray(max_iter)
+            )
             if not float(res) <= tol:
                 raise JaxffInputError(f"manoeuvre at t = {tk:.4f} did not converge (residual {float(res):.2e})")
             new = state.at[3:].set(v_new)
@@ -153,8 +157,14 @@ def keep_halo(
         t_prev = tk
     dv = np.array(dvs)
     return KeepingResult(
-        times=np.array(times), dv=dv, dv_ms=np.linalg.norm(dv, axis=1) * vunit, states=np.array(before),
-        crossing_times=np.array(crossings), ts=np.concatenate(ts_all), ys=np.concatenate(ys_all), scheme=scheme,
+        times=np.array(times),
+        dv=dv,
+        dv_ms=np.linalg.norm(dv, axis=1) * vunit,
+        states=np.array(before),
+        crossing_times=np.array(crossings),
+        ts=np.concatenate(ts_all),
+        ys=np.concatenate(ys_all),
+        scheme=scheme,
     )
 
 

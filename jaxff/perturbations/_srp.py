@@ -18,7 +18,16 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import JaxffInputError, is_concrete
 
-__all__ = ["SRP", "SOLAR_LUMINOSITY_W", "SPEED_OF_LIGHT_M_S", "THESIS_P_L1", "THESIS_P_L2", "srp_pressure", "srp_acceleration", "thesis_cr"]
+__all__ = [
+    "SRP",
+    "SOLAR_LUMINOSITY_W",
+    "SPEED_OF_LIGHT_M_S",
+    "THESIS_P_L1",
+    "THESIS_P_L2",
+    "srp_pressure",
+    "srp_acceleration",
+    "thesis_cr",
+]
 
 SOLAR_LUMINOSITY_W = 3.828e26  # IAU 2015 nominal solar luminosity (thesis 3.3.1.1)
 SPEED_OF_LIGHT_M_S = 299_792_458.0
@@ -70,6 +79,8 @@ def srp_acceleration(r_sun_sc_m: Float[Array, "... 3"], srp: SRP = SRP()) -> Flo
     return srp_pressure(r, srp) * srp.cr * srp.area_m2 / srp.mass_kg * r_vec / r
 
 
-def thesis_cr(a_x: float = 7.5996e-8, pressure: float = THESIS_P_L1, area_m2: float = 30.0, mass_kg: float = 1800.0) -> float:
+def thesis_cr(
+    a_x: float = 7.5996e-8, pressure: float = THESIS_P_L1, area_m2: float = 30.0, mass_kg: float = 1800.0
+) -> float:
     """The C_R implied by the thesis's quoted mean SRP acceleration: a/(P S/m)."""
     return a_x / (pressure * area_m2 / mass_kg)
