@@ -10,7 +10,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 
-__all__ = ["ConvergenceError", "JaxffInputError"]
+__all__ = ["ConvergenceError", "JaxffInputError", "JaxffWarning"]
 
 _X64_HINT = (
     "jaxff needs 64-bit floats (orbits near L1/L2 lose all accuracy in float32). "
@@ -21,6 +21,11 @@ _X64_HINT = (
 
 class JaxffInputError(ValueError):
     """Raised for invalid input (bad μ, unknown libration point, non-finite state...)."""
+
+
+class JaxffWarning(UserWarning):
+    """Warned for input that is legal but almost surely a mistake (a length in km where
+    the unit is nondimensional, angles in degrees, a full period where half is expected)."""
 
 
 class ConvergenceError(RuntimeError):

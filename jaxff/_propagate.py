@@ -23,6 +23,7 @@ from jaxtyping import Array, ArrayLike, Float
 from ._errors import JaxffInputError, check_finite_scalar, check_state, check_x64
 
 __all__ = [
+    "Integrator",
     "RK4",
     "Trajectory",
     "propagate",
@@ -192,6 +193,72 @@ def _rk8_dense(vector_field, y0, t0, h, n, q, args):
     t0 = jnp.asarray(t0, dtype=float)
     (_, y1, _), ys = jax.lax.scan(step, (t0, y0, vector_field(t0, y0, args)), None, length=n)
     return jnp.concatenate([ys.reshape((n * q,) + y0.shape), y1[None]])
+
+
+class Integrator(eqx.Module):
+    """How a solver integrates its trajectories: one settings object instead of
+    `rtol`/`atol`/`steps` arguments threaded through every signature (as diffrax's
+    `PIDController`).
+
+    **Fields:**
+
+    - `method`: `"dopri8"` (Dormand–Prince 8(7), default), `"tsit5"` or `"dopri5"`.
+    - `rtol`, `atol`: tolerances of the adaptive PID step-size controller. The
+      correctors' default 1e-13 keeps the integration error below their residual
+      tolerances (1e-12 and tighter).
+    - `steps`: `None` (adaptive) or a number of fixed Dopri8 steps over the whole
+      interval (`lax.scan`, no error control; ~3× faster for smooth, well-resolved
+      problems such as one period of a Sun–Earth halo).
+    - `max_steps`: the adaptive solver's step limit; reaching it is a failure.
+
+    Settings are static (changing them recompiles); the state and times are not.
+    """
+
+    method: str = eqx.field(static=True, default="dopri8")
+    rtol: float = eqx.field(static=True, default=1e-13)
+    atol: float = eqx.field(static=True, default=1e-13)
+    steps: int | None = eqx.field(static=True, default=None)
+    max_steps: int = eqx.field(static=True, default=200_000)
+
+    def __check_init__(self):
+        if self.method not in ("dopri8", "tsit5", "dopri5"):
+            raise JaxffInputError(f"Integrator method must be 'dopri8', 'tsit5' or 'dopri5'; got {self.method!r}")
+        for name in ("rtol", "atol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise JaxffInputError(f"Integrator {name} must be a finite float > 0; got {v!r}")
+        if self.steps is not None and (isinstance(self.steps, bool) or int(self.steps) != self.steps or self.steps < 1):
+            raise JaxffInputError(f"Integrator steps must be None or an integer >= 1; got {self.steps!r}")
+        if self.steps is not None and self.method != "dopri8":
+            raise JaxffInputError("fixed steps use the Dopri8 tableau; leave method='dopri8' with steps")
+        if isinstance(self.max_steps, bool) or int(self.max_steps) != self.max_steps or self.max_steps < 1:
+            raise JaxffInputError(f"Integrator max_steps must be an integer >= 1; got {self.max_steps!r}")
+
+    def flow(self, vector_field: Callable, state0: Array, t0: ArrayLike, t1: ArrayLike, args=None) -> Array:
+        """φ(t₁; t₀, X₀), forward-mode differentiable, never raising: a failed adaptive
+        solve (max steps, step-size collapse) returns non-finite values, which solvers
+        report as `Status.NONFINITE`."""
+        if self.steps is None:
+            sol = _solve(
+                vector_field,
+                state0,
+                jnp.asarray(t0, dtype=float),
+                jnp.asarray(t1, dtype=float),
+                args,
+                None,
+                method=self.method,
+                rtol=self.rtol,
+                atol=self.atol,
+                dt=None,
+                max_steps=self.max_steps,
+                dense=False,
+                adjoint=diffrax.ForwardMode(),
+                throw=False,
+            )
+            y1 = sol.ys[-1]
+            return jnp.where(sol.result == diffrax.RESULTS.successful, y1, jnp.inf)
+        t0 = jnp.asarray(t0, dtype=float)
+        return _rk8_fixed(vector_field, state0, t0, (jnp.asarray(t1, dtype=float) - t0) / self.steps, self.steps, args)
 
 
 def _check_common(state0, t0, t1, method, dt):

@@ -10,6 +10,10 @@ through the diffrax solve (it equals the thesis's [Φ₄₃ Φ₄₅ f₄; Φ₆
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Callable
+from typing import Any
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -18,19 +22,23 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import (
-    ConvergenceError,
     JaxffInputError,
+    JaxffWarning,
     check_finite_scalar,
     check_mu,
     check_state,
     check_x64,
     is_concrete,
 )
-from .._propagate import _rk8_fixed, flow
+from .._propagate import Integrator
+from .._root import Newton, newton_solve
 from .._sections import _first_crossing
-from .._status import Status, solver_status
+from .._solution import SolverResult
+from .._status import Status, combine_status, raise_if_failed
 
 __all__ = [
+    "CLOSURE_TOL",
+    "DEGENERATE_FRACTION",
     "PeriodicOrbit",
     "correct_halo",
     "correct_halo_crossing",
@@ -48,23 +56,40 @@ _KINDS = {
 }
 
 
-class PeriodicOrbit(eqx.Module):
-    """A corrected periodic orbit of the CR3BP.
+#: A corrected period below this fraction of the guess's is DEGENERATE: the symmetric
+#: residual (and X(T) − X₀) also vanishes as τ → 0, a root Newton must not return.
+DEGENERATE_FRACTION = 0.5
+
+#: Default closure tolerance: max|X(T) − X₀| of an independent adaptive full-period
+#: propagation (nondimensional). It bounds the residual's growth along one period
+#: (the unstable multiplier, up to ~1e4 for the orbits of the tests, times tol) with a
+#: margin, and is ~1e4 below the misses of orbits that are not periodic at all (a
+#: symmetric correction in a non-autonomous model misses by ~1e-5).
+CLOSURE_TOL = 1e-7
+
+# The closure check's own integrator: adaptive whatever the correction used.
+_CLOSURE_INTEGRATOR = Integrator(rtol=1e-13, atol=1e-13)
+
+
+class PeriodicOrbit(SolverResult):
+    """A corrected periodic orbit of the CR3BP (or of another autonomous field).
 
     **Fields:**
 
-    - `state0`: initial state `(6,)` on the x–z plane, nondimensional.
-    - `period`: full period T = 2τ, nondimensional time.
+    - `state0`: initial state `(6,)`, nondimensional (on the x–z plane for the
+      symmetric corrections).
+    - `period`: full period T, nondimensional time.
     - `mu`: mass ratio.
-    - `converged`: whether the residual reached `tol`.
+    - `converged`: `status == Status.CONVERGED`: residual ≤ tol, period above
+      `DEGENERATE_FRACTION` of the guess's and not an equilibrium, and `closure` ≤ the
+      closure tolerance.
     - `iterations`: Newton iterations taken.
-    - `residual`: max-norm of (ẋ, ż, y) at τ, nondimensional.
-    - `method`: a label of the correction used (static).
-    - `condition`: 2-norm condition number of the last Newton Jacobian (None where the
-      solver does not report it).
-
-    `status` gives the `jaxff.Status` code (as data): converged, max iterations,
-    non-finite, or ill-conditioned (condition > 1e12).
+    - `residual`: max-norm of the correction's residual at the answer (for the
+      symmetric corrections (ẋ, ż, y) at τ = T/2), nondimensional.
+    - `status`: the `jaxff.Status` code set by the solver.
+    - `condition`: 2-norm condition number of the Newton Jacobian at the answer.
+    - `closure`: max|X(T) − X₀| of an independent adaptive propagation over one full
+      period from `state0` (NaN where not checked).
     """
 
     state0: Float[Array, "6"]
@@ -73,49 +98,87 @@ class PeriodicOrbit(eqx.Module):
     converged: Array
     iterations: Array
     residual: Array
-    method: str = eqx.field(static=True, default="")
-    condition: Array = None
-
-    @property
-    def status(self) -> Array:
-        return solver_status(self.converged, self.residual, self.condition)
+    status: Array
+    condition: Array = eqx.field(default_factory=lambda: jnp.asarray(jnp.nan))
+    closure: Array = eqx.field(default_factory=lambda: jnp.asarray(jnp.nan))
 
 
-def _symmetric_residual(field, base, kind, rtol, atol, steps=None):
-    """u = (unknown coordinates, τ) ↦ the components of X(τ) that must vanish."""
+def _symmetric_residual(field, base, kind, integrator, tau_min):
+    """u = (unknown coordinates, τ) ↦ the components of X(τ) that must vanish; +inf
+    outside the physical region (τ ≤ tau_min, a start inside a primary), so Newton
+    halves any step that leaves it."""
     free, comps = (jnp.array(c) for c in _KINDS[kind])
-    vf, args = field
+    vf, args, mu = field
 
-    def residual(u):
+    def residual(u, _=None):
         x0 = base.at[free].set(u[:-1])
-        if steps is None:
-            xf = flow(vf, x0, 0.0, u[-1], args, rtol=rtol, atol=atol)
-        else:
-            xf = _rk8_fixed(vf, x0, 0.0, u[-1] / steps, steps, args)
-        return xf[comps]
+        xf = integrator.flow(vf, x0, 0.0, u[-1], args)
+        ok = (u[-1] > tau_min) & _clear_of_primaries(x0, mu)
+        return jnp.where(ok, xf[comps], jnp.inf)
 
     return residual
 
 
+def _clear_of_primaries(x0, mu, r_min=1e-9):
+    r1 = jnp.linalg.norm(x0[:3] - jnp.stack([-mu, 0.0, 0.0]))
+    r2 = jnp.linalg.norm(x0[:3] - jnp.stack([1.0 - mu, 0.0, 0.0]))
+    return (r1 > r_min) & (r2 > r_min)
+
+
+def _orbit_checks(field, state0, period, period_guess, closure_tol, closure_check):
+    """Status refinements every periodic-orbit solver applies: DEGENERATE (collapsed
+    period, an equilibrium) and NOT_CLOSED (independent full-period propagation)."""
+    vf, args, _ = field
+    speed = jnp.max(jnp.abs(vf(0.0, state0, args)))
+    degenerate = ~(period > DEGENERATE_FRACTION * period_guess) | ~(speed > 1e-10)
+    if not closure_check:
+        return degenerate, jnp.asarray(jnp.nan), jnp.asarray(False)
+    xf = _CLOSURE_INTEGRATOR.flow(vf, state0, 0.0, jnp.where(degenerate, 0.0, period), args)
+    closure = jnp.max(jnp.abs(xf - state0))
+    return degenerate, closure, ~(closure <= closure_tol)
+
+
+def _orbit_status(sol, degenerate, not_closed):
+    # A collapsed period is the diagnosis even when the solve also stalled or failed
+    # (iterates pinned at the τ bound end with a non-finite trial).
+    status = jnp.where(degenerate, int(Status.DEGENERATE), sol.status).astype(jnp.int32)
+    return combine_status(status, not_closed, Status.NOT_CLOSED)
+
+
 @eqx.filter_jit
-def _correct(field, base, tau, *, kind, tol, max_iter, rtol, atol, steps=None):
+def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, closure_check):
     free = jnp.array(_KINDS[kind][0])
     u0 = jnp.concatenate([base[free], tau[None]])
-    u, k, res, cnd = _newton(
-        _symmetric_residual(field, base, kind, rtol, atol, steps), u0, tol, max_iter, with_condition=True
+    residual = _symmetric_residual(field, base, kind, integrator, DEGENERATE_FRACTION * tau)
+    sol = newton_solve(residual, u0, solver=Newton(tol=tol, max_iter=max_iter))
+    state0, period = base.at[free].set(sol.value[:-1]), 2.0 * sol.value[-1]
+    degenerate, closure, not_closed = _orbit_checks(field, state0, period, 2.0 * tau, closure_tol, closure_check)
+    return state0, period, sol, _orbit_status(sol, degenerate, not_closed), closure
+
+
+def _make_orbit(mu, state0, period, sol, status, closure):
+    return PeriodicOrbit(
+        state0=state0,
+        period=period,
+        mu=mu,
+        converged=status == int(Status.CONVERGED),
+        iterations=sol.iterations,
+        residual=sol.residual,
+        status=status,
+        condition=sol.condition,
+        closure=closure,
     )
-    return base.at[free].set(u[:-1]), u[-1], k, res, cnd
 
 
 def _step(jac, f, weight):
+    # TRANSITION: used only by the old `_newton` below, removed once every caller uses `_root.newton_solve`.
     m, n = jac.shape
     if m == n:
-        return -jnp.linalg.solve(jac, f)  # eq. 3-16
+        return -jnp.linalg.solve(jac, f)
     if m < n:
-        # Minimum-norm update of eq. 3-24: min ΔuᵀQΔu subject to D_f Δu = −f.
-        wjt = weight[:, None] * jac.T  # Q⁻¹ D_fᵀ with Q diagonal
+        wjt = weight[:, None] * jac.T
         return -wjt @ jnp.linalg.solve(jac @ wjt, f)
-    return -jnp.linalg.lstsq(jac, f)[0]  # over-determined: Gauss–Newton
+    return -jnp.linalg.lstsq(jac, f)[0]
 
 
 def _value_and_jacfwd(residual):
@@ -210,115 +273,146 @@ def _dyn(value, dtype=float):
     return jnp.asarray(value, dtype=dtype)
 
 
-def _raise_if_failed(orbit, throw, tol, max_iter, name, what):
-    if throw and is_concrete(orbit.converged) and not bool(orbit.converged):
-        raise ConvergenceError(
-            f"{name} did not converge ({Status(int(orbit.status)).name}): residual {what} = {float(orbit.residual):.3e} > tol = "
-            f"{tol:.1e} after {int(orbit.iterations)} of {max_iter} iterations "
-            f"(state0 = {np.asarray(orbit.state0)}, T = {float(orbit.period):.6f})."
-        )
-
-
-def _check_common(mu, state0_guess, tol, max_iter):
+def _check_common(mu, state0_guess, tol, max_iter, closure_tol=CLOSURE_TOL):
     check_x64()
     check_mu(mu)
     check_state(state0_guess, 6, "state0_guess")
     if not (tol > 0):
         raise JaxffInputError(f"tol must be > 0; got {tol!r}")
-    if int(max_iter) < 0:  # 0 evaluates the guess's residual without a step
-        raise JaxffInputError(f"max_iter must be >= 0; got {max_iter!r}")
+    if isinstance(max_iter, bool) or int(max_iter) != max_iter or int(max_iter) < 0:
+        raise JaxffInputError(f"max_iter must be an integer >= 0 (0 evaluates the guess); got {max_iter!r}")
+    if not (closure_tol > 0):
+        raise JaxffInputError(f"closure_tol must be > 0; got {closure_tol!r}")
+
+
+def _check_half_period(half_period_guess):
+    check_finite_scalar(half_period_guess, "half_period_guess")
+    if is_concrete(half_period_guess) and not np.all(np.asarray(half_period_guess) > 0):
+        raise JaxffInputError(
+            f"half_period_guess must be > 0 (it is T/2, half the orbit's period); got {half_period_guess!r}"
+        )
+
+
+def _warn_if_period_implausible(orbit, half_period_guess, name):
+    """A converged period far from twice the time argument usually means the full period
+    was passed where the half period is expected (the orbit found is then another one)."""
+    if not (is_concrete(orbit.period) and is_concrete(half_period_guess)):
+        return
+    ok = np.asarray(orbit.converged)
+    ratio = np.asarray(orbit.period) / (2.0 * np.asarray(half_period_guess))
+    if np.any(ok & ((ratio > 1.25) | (ratio < 0.8))):
+        warnings.warn(
+            f"{name}: the corrected period T = {float(np.max(np.asarray(orbit.period))):.6g} is far from twice the "
+            f"half_period_guess ({float(np.max(2.0 * np.asarray(half_period_guess))):.6g}). The time argument is "
+            "T/2, half the period: if you passed the full period, this is probably a different orbit.",
+            JaxffWarning,
+            stacklevel=3,
+        )
+
+
+def _symmetric_base(state0_guess, zero):
+    if is_concrete(state0_guess):  # NumPy here: an eager JAX scatter costs ~1 ms per call
+        base = np.array(state0_guess, dtype=float)
+        base[list(zero)] = 0.0
+        return jnp.asarray(base)
+    return jnp.asarray(state0_guess, dtype=float).at[jnp.array(zero)].set(0.0)
 
 
 def correct_halo(
     mu: ArrayLike,
-    state0_guess: Float[Array, "6"],
+    state0_guess: Float[ArrayLike, "6"],
     half_period_guess: ArrayLike,
     *,
     fix: str = "x",
     tol: float = 1e-12,
     max_iter: int = 50,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
+    closure_tol: float = CLOSURE_TOL,
     throw: bool = True,
-    vector_field=None,
-    args=None,
-    steps: int | None = None,
+    vector_field: Callable | None = None,
+    args: Any = None,
 ) -> PeriodicOrbit:
     """Correct a symmetric halo (or planar Lyapunov) orbit by Newton's method.
 
     Thesis 3.2.2, method 1: unknowns (z, ẏ, τ) with x fixed (`fix="x"`, eq. 3-16) or
-    (x, ẏ, τ) with z fixed (`fix="z"`, eq. 3-27); residual (ẋ, ż, y) at t = τ.
+    (x, ẏ, τ) with z fixed (`fix="z"`, eq. 3-27); residual (ẋ, ż, y) at t = τ = T/2.
+
+    The time argument is **half** the period: the orbit leaves the x–z plane
+    perpendicularly and crosses it perpendicularly again at τ = T/2. A returned period
+    far from `2 * half_period_guess` warns (`JaxffWarning`): the full period was
+    probably passed.
+
+    The residual also vanishes as τ → 0 (the start is already on the plane), so the
+    Newton iterates are kept at τ > `DEGENERATE_FRACTION` × the guess, and an answer is
+    `converged` only when, besides residual ≤ `tol`, its period is not degenerate and an
+    independent adaptive propagation over the full period closes:
+    max|X(T) − X₀| ≤ `closure_tol` (reported as `closure`).
 
     **Arguments:**
 
     - `mu`: mass ratio.
     - `state0_guess`: `(6,)` guess; y, ẋ, ż are set to 0.
-    - `half_period_guess`: guess of τ = T/2, nondimensional.
+    - `half_period_guess`: guess of τ = T/2 (> 0), nondimensional.
     - `fix`: `"x"` or `"z"`, the coordinate held fixed.
     - `tol`: convergence threshold on max|(ẋ, ż, y)(τ)|.
     - `max_iter`: Newton iteration limit.
-    - `rtol`, `atol`: integrator tolerances (tighter than `tol` so the residual is
-      not integrator noise).
-    - `throw`: raise `ConvergenceError` when not converged (only outside `jit`;
-      inside, read `converged`).
-    - `vector_field`, `args`: another field f(t, y, args) to correct in, e.g.
-      `perturbations.disturbed_rhs` with a `DisturbedModel` (thesis 3.3.3.1: the same
-      symmetric conditions imposed in the disturbed dynamics). Default `cr3bp_rhs`, μ.
-    - `steps`: instead of the adaptive solve, this many fixed Dopri8 steps over [0, τ]
-      (`lax.scan`; ~3× faster). For Sun–Earth halos 40–120 steps give the same orbit to
-      1e-15 in z₀ and within 5e-14 of the adaptive one (tests/test_periodic.py).
+    - `integrator`: the `Integrator` of the correction (default adaptive Dopri8 at
+      rtol = atol = 1e-13, below `tol` so the residual is not integrator noise);
+      `Integrator(steps=40)` takes fixed Dopri8 steps over [0, τ] (~3× faster, within
+      5e-14 of the adaptive answer for Sun–Earth halos; the closure check stays adaptive).
+    - `closure_tol`: the full-period closure tolerance (nondimensional).
+    - `throw`: raise `ConvergenceError` when not converged (inside `jit`, an
+      `EquinoxRuntimeError` through `eqx.error_if`); `throw=False` never raises for a
+      numerical failure and reports it in `status`.
+    - `vector_field`, `args`: another *autonomous* field f(t, y, args) to correct in.
+      Default `cr3bp_rhs`, μ. (The symmetric conditions do not make an orbit periodic
+      in a time-dependent field: there the closure check reports NOT_CLOSED; correct a
+      disturbed chief with `optics(chief, zeros(3))` instead, thesis Table 4.1.)
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
-    _check_common(mu, state0_guess, tol, max_iter)
-    check_finite_scalar(half_period_guess, "half_period_guess")
+    _check_common(mu, state0_guess, tol, max_iter, closure_tol)
+    _check_half_period(half_period_guess)
     if fix not in ("x", "z"):
         raise JaxffInputError(f"fix must be 'x' or 'z'; got {fix!r}")
-    if is_concrete(state0_guess):  # NumPy here: an eager JAX scatter costs ~1 ms per call
-        base = np.array(state0_guess, dtype=float)
-        base[[1, 3, 5]] = 0.0
-        base = jnp.asarray(base)
-    else:
-        base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
+    base = _symmetric_base(state0_guess, (1, 3, 5))
     mu_arr = jnp.asarray(mu, dtype=float)
     tau0 = jnp.asarray(half_period_guess, dtype=float)
-    field = (cr3bp_rhs, mu_arr) if vector_field is None else (vector_field, args)
-    if steps is not None and int(steps) < 8:
-        raise JaxffInputError(f"steps must be an integer >= 8; got {steps!r}")
-    state0, tau, k, res, cnd = _correct(
+    field = (cr3bp_rhs, mu_arr, mu_arr) if vector_field is None else (vector_field, args, mu_arr)
+    state0, period, sol, status, closure = _correct(
         field,
         base,
         tau0,
+        _dyn(tol),
+        _dyn(max_iter, int),
+        _dyn(closure_tol),
         kind=f"halo-{fix}",
-        tol=_dyn(tol),
-        max_iter=_dyn(max_iter, int),
-        rtol=rtol,
-        atol=atol,
-        steps=None if steps is None else int(steps),
+        integrator=integrator,
+        closure_check=True,
     )
-    orbit = PeriodicOrbit(
-        state0=state0,
-        period=2.0 * tau,
-        mu=mu_arr,
-        converged=res <= tol,
-        iterations=k,
-        residual=res,
-        method=f"half-period symmetric correction, {fix} fixed (thesis 3.2.2 method 1)",
-        condition=cnd,
+    orbit = _make_orbit(mu_arr, state0, period, sol, status, closure)
+    _warn_if_period_implausible(orbit, half_period_guess, "correct_halo")
+    return raise_if_failed(orbit, throw, "correct_halo", _detail(orbit, "max|(xdot, zdot, y)(T/2)|", tol), max_iter)
+
+
+def _detail(orbit, what, tol):
+    if not is_concrete(orbit.state0) or np.ndim(orbit.state0) != 1:
+        return f"residual is {what}, tol = {tol:.1e}"
+    return (
+        f"residual is {what}, tol = {tol:.1e}; period = {float(orbit.period):.6f}, closure = "
+        f"{float(orbit.closure):.2e}, state0 = {np.asarray(orbit.state0)}"
     )
-    _raise_if_failed(orbit, throw, tol, max_iter, "correct_halo", "max|(xdot, zdot, y)(T/2)|")
-    return orbit
 
 
 def correct_lyapunov(
     mu: ArrayLike,
-    state0_guess: Float[Array, "6"],
+    state0_guess: Float[ArrayLike, "6"],
     half_period_guess: ArrayLike,
     *,
     tol: float = 1e-12,
     max_iter: int = 50,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
+    closure_tol: float = CLOSURE_TOL,
     throw: bool = True,
 ) -> PeriodicOrbit:
     """Correct a planar Lyapunov orbit: x fixed, unknowns (ẏ, τ), residual (ẋ, y) at τ.
@@ -329,46 +423,38 @@ def correct_lyapunov(
 
     **Arguments:** as `correct_halo` (z and ż of the guess are set to 0).
 
-    **Returns:** a `PeriodicOrbit`.
+    **Returns:** a `PeriodicOrbit` (checked for degeneracy and closure as `correct_halo`).
     """
-    _check_common(mu, state0_guess, tol, max_iter)
-    check_finite_scalar(half_period_guess, "half_period_guess")
-    base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 2, 3, 5])].set(0.0)
+    _check_common(mu, state0_guess, tol, max_iter, closure_tol)
+    _check_half_period(half_period_guess)
+    base = _symmetric_base(state0_guess, (1, 2, 3, 5))
     mu_arr = jnp.asarray(mu, dtype=float)
-    state0, tau, k, res, cnd = _correct(
-        (cr3bp_rhs, mu_arr),
+    state0, period, sol, status, closure = _correct(
+        (cr3bp_rhs, mu_arr, mu_arr),
         base,
         jnp.asarray(half_period_guess, dtype=float),
+        _dyn(tol),
+        _dyn(max_iter, int),
+        _dyn(closure_tol),
         kind="lyapunov-x",
-        tol=_dyn(tol),
-        max_iter=_dyn(max_iter, int),
-        rtol=rtol,
-        atol=atol,
+        integrator=integrator,
+        closure_check=True,
     )
-    orbit = PeriodicOrbit(
-        state0=state0,
-        period=2.0 * tau,
-        mu=mu_arr,
-        converged=res <= tol,
-        iterations=k,
-        residual=res,
-        method="planar Lyapunov half-period correction, x fixed",
-        condition=cnd,
-    )
-    _raise_if_failed(orbit, throw, tol, max_iter, "correct_lyapunov", "max|(xdot, y)(T/2)|")
-    return orbit
+    orbit = _make_orbit(mu_arr, state0, period, sol, status, closure)
+    _warn_if_period_implausible(orbit, half_period_guess, "correct_lyapunov")
+    return raise_if_failed(orbit, throw, "correct_lyapunov", _detail(orbit, "max|(xdot, y)(T/2)|", tol), max_iter)
 
 
 def correct_halo_crossing(
     mu: ArrayLike,
-    state0_guess: Float[Array, "6"],
+    state0_guess: Float[ArrayLike, "6"],
     *,
-    weights: Float[Array, "3"] | None = None,
+    weights: Float[ArrayLike, "3"] | None = None,
     t_max: float = 2.0 * np.pi,
     tol: float = 1e-12,
     max_iter: int = 50,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
+    closure_tol: float = CLOSURE_TOL,
     throw: bool = True,
 ) -> PeriodicOrbit:
     """Thesis 3.2.2 method 2: correct (x, z, ẏ) so that the orbit crosses y = 0
@@ -387,38 +473,40 @@ def correct_halo_crossing(
     - `weights`: `(3,)` how freely x, z, ẏ may move (Q⁻¹ diagonal; default ones).
       A weight of 0 freezes a coordinate.
     - `t_max`: search window for the crossing, nondimensional time.
-    - other arguments as `correct_halo`.
+    - `integrator`: its `rtol`, `atol` set the crossing search's adaptive solve.
+    - other arguments as `correct_halo` (the degeneracy test needs a period guess:
+      here a crossing time below 1e-3 is degenerate).
 
     **Returns:** a `PeriodicOrbit` (period = twice the crossing time).
     """
-    _check_common(mu, state0_guess, tol, max_iter)
+    _check_common(mu, state0_guess, tol, max_iter, closure_tol)
     w = jnp.ones(3) if weights is None else jnp.asarray(weights, dtype=float)
     check_state(w, 3, "weights")
     if is_concrete(w) and (np.any(np.asarray(w) < 0) or not np.any(np.asarray(w) > 0)):
         raise JaxffInputError(f"weights must be >= 0 and not all 0; got {np.asarray(w)}")
     base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
     mu_arr = jnp.asarray(mu, dtype=float)
-    state0, tau, k, res = _correct_crossing(
-        mu_arr, base, w, jnp.asarray(t_max), tol=_dyn(tol), max_iter=_dyn(max_iter, int), rtol=rtol, atol=atol
+    state0, period, sol, status, closure = _correct_crossing(
+        mu_arr,
+        base,
+        w,
+        jnp.asarray(t_max, dtype=float),
+        _dyn(tol),
+        _dyn(max_iter, int),
+        _dyn(closure_tol),
+        integrator=integrator,
     )
-    orbit = PeriodicOrbit(
-        state0=state0,
-        period=2.0 * tau,
-        mu=mu_arr,
-        converged=res <= tol,
-        iterations=k,
-        residual=res,
-        method="first y=0 crossing, minimum-norm update (thesis 3.2.2 method 2, eq. 3-24)",
+    orbit = _make_orbit(mu_arr, state0, period, sol, status, closure)
+    return raise_if_failed(
+        orbit, throw, "correct_halo_crossing", _detail(orbit, "max|(xdot, zdot)| at the y=0 crossing", tol), max_iter
     )
-    _raise_if_failed(orbit, throw, tol, max_iter, "correct_halo_crossing", "max|(xdot, zdot)| at the y=0 crossing")
-    return orbit
 
 
 _CROSSING_FREE = jnp.array(_KINDS["halo-free"][0])  # x, z, ẏ
 
 
 @eqx.filter_jit
-def _correct_crossing(mu, base, weights, t_max, *, tol, max_iter, rtol, atol):
+def _correct_crossing(mu, base, weights, t_max, tol, max_iter, closure_tol, *, integrator):
     def crossing(u):
         x0 = base.at[_CROSSING_FREE].set(u)
         return _first_crossing(
@@ -431,16 +519,23 @@ def _correct_crossing(mu, base, weights, t_max, *, tol, max_iter, rtol, atol):
             value=0.0,
             direction=0,
             n_grid=256,
-            rtol=rtol,
-            atol=atol,
+            rtol=integrator.rtol,
+            atol=integrator.atol,
         )
 
-    def residual(u):
+    def residual(u, _=None):
         c = crossing(u)
-        return jnp.stack([c.state[3], c.state[5]])
+        ok = _clear_of_primaries(base.at[_CROSSING_FREE].set(u), mu)
+        return jnp.where(ok, jnp.stack([c.state[3], c.state[5]]), jnp.inf)
 
-    u, k, res = _newton(residual, base[_CROSSING_FREE], tol, max_iter, weight=weights)
-    return base.at[_CROSSING_FREE].set(u), crossing(u).t, k, res
+    sol = newton_solve(residual, base[_CROSSING_FREE], solver=Newton(tol=tol, max_iter=max_iter, weight=weights))
+    state0 = base.at[_CROSSING_FREE].set(sol.value)
+    period = 2.0 * crossing(sol.value).t
+    field = (cr3bp_rhs, mu, mu)
+    degenerate, closure, not_closed = _orbit_checks(
+        field, state0, period, 2e-3 / DEGENERATE_FRACTION, closure_tol, True
+    )
+    return state0, period, sol, _orbit_status(sol, degenerate, not_closed), closure
 
 
 _FIX_FULL = {"x": 0, "z": 2}
@@ -448,14 +543,14 @@ _FIX_FULL = {"x": 0, "z": 2}
 
 def correct_periodic(
     mu: ArrayLike,
-    state0_guess: Float[Array, "6"],
+    state0_guess: Float[ArrayLike, "6"],
     period_guess: ArrayLike,
     *,
     fix: str = "x",
     tol: float = 1e-11,
     max_iter: int = 50,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
+    closure_tol: float = CLOSURE_TOL,
     throw: bool = True,
 ) -> PeriodicOrbit:
     """Full-period correction, for periodic orbits without the x–z symmetry.
@@ -469,64 +564,63 @@ def correct_periodic(
       (`fix="jacobi"`) held at the guess's value.
 
     Because the Jacobi integral makes one periodicity equation redundant, the
-    steps are Gauss–Newton (least squares), which converge quadratically on the
-    consistent system.
+    steps are Gauss–Newton (least squares, QR), which converge quadratically on the
+    consistent system. X(T) = X₀ also holds as T → 0: iterates are kept at
+    T > `DEGENERATE_FRACTION` × `period_guess`.
 
     **Arguments:**
 
     - `mu`: mass ratio; `state0_guess`: `(6,)` any state near the orbit.
-    - `period_guess`: T, nondimensional.
+    - `period_guess`: T (> 0), nondimensional (the full period here).
     - `fix`: `"x"`, `"z"` or `"jacobi"`.
     - `tol`: convergence threshold on max|X(T) − X₀| and the constraints.
     - other arguments as `correct_halo`.
 
     **Returns:** a `PeriodicOrbit` whose `state0` need not lie on the x–z plane.
     """
-    _check_common(mu, state0_guess, tol, max_iter)
+    _check_common(mu, state0_guess, tol, max_iter, closure_tol)
     check_finite_scalar(period_guess, "period_guess")
+    if is_concrete(period_guess) and not np.all(np.asarray(period_guess) > 0):
+        raise JaxffInputError(f"period_guess must be > 0; got {period_guess!r}")
     if fix not in ("x", "z", "jacobi"):
         raise JaxffInputError(f"fix must be 'x', 'z' or 'jacobi'; got {fix!r}")
     mu_arr = jnp.asarray(mu, dtype=float)
     guess = jnp.asarray(state0_guess, dtype=float)
-    state0, period, k, res = _correct_full(
+    state0, period, sol, status, closure = _correct_full(
         mu_arr,
         guess,
         jnp.asarray(period_guess, dtype=float),
+        _dyn(tol),
+        _dyn(max_iter, int),
+        _dyn(closure_tol),
         fix=fix,
-        tol=_dyn(tol),
-        max_iter=_dyn(max_iter, int),
-        rtol=rtol,
-        atol=atol,
+        integrator=integrator,
     )
-    # X(T) = X₀ also holds trivially at T = 0; a collapse towards it is a failure.
-    orbit = PeriodicOrbit(
-        state0=state0,
-        period=period,
-        mu=mu_arr,
-        converged=(res <= tol) & (period > 0.5 * period_guess),
-        iterations=k,
-        residual=res,
-        method=f"full-period correction with phase condition, {fix} fixed",
+    orbit = _make_orbit(mu_arr, state0, period, sol, status, closure)
+    return raise_if_failed(
+        orbit, throw, "correct_periodic", _detail(orbit, "max|X(T) - X0| (and constraints)", tol), max_iter
     )
-    _raise_if_failed(orbit, throw, tol, max_iter, "correct_periodic", "max|X(T) - X0| (and constraints)")
-    return orbit
 
 
 @eqx.filter_jit
-def _correct_full(mu, guess, period, *, fix, tol, max_iter, rtol, atol):
+def _correct_full(mu, guess, period, tol, max_iter, closure_tol, *, fix, integrator):
     f_hat = cr3bp_rhs(0.0, guess, mu)
     f_hat = f_hat / jnp.linalg.norm(f_hat)
     c_hat = jacobi_constant(guess, mu)
 
-    def residual(u):
+    def residual(u, _=None):
         x0, t = u[:6], u[6]
-        xf = flow(cr3bp_rhs, x0, 0.0, t, mu, rtol=rtol, atol=atol)
+        xf = integrator.flow(cr3bp_rhs, x0, 0.0, t, mu)
         if fix == "jacobi":
             param = jacobi_constant(x0, mu) - c_hat
         else:
             i = _FIX_FULL[fix]
             param = x0[i] - guess[i]
-        return jnp.concatenate([xf - x0, jnp.stack([jnp.dot(f_hat, x0 - guess), param])])
+        r = jnp.concatenate([xf - x0, jnp.stack([jnp.dot(f_hat, x0 - guess), param])])
+        ok = (t > DEGENERATE_FRACTION * period) & _clear_of_primaries(x0, mu)
+        return jnp.where(ok, r, jnp.inf)
 
-    u, k, res = _newton(residual, jnp.concatenate([guess, period[None]]), tol, max_iter)
-    return u[:6], u[6], k, res
+    sol = newton_solve(residual, jnp.concatenate([guess, period[None]]), solver=Newton(tol=tol, max_iter=max_iter))
+    state0, t = sol.value[:6], sol.value[6]
+    degenerate, closure, not_closed = _orbit_checks((cr3bp_rhs, mu, mu), state0, t, period, closure_tol, True)
+    return state0, t, sol, _orbit_status(sol, degenerate, not_closed), closure
