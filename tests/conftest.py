@@ -1,7 +1,15 @@
+import os
+
 import jax
 
 # jaxff never enables x64 itself; the test suite (like the CLI and notebooks) does.
 jax.config.update("jax_enable_x64", True)
+# JAX's persistent compilation cache: a rerun of the suite reuses compiled programs
+# (JAXFF_TEST_CACHE overrides the folder; an empty value disables the cache).
+_cache = os.environ.get("JAXFF_TEST_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "jaxff", "tests"))
+if _cache:
+    jax.config.update("jax_compilation_cache_dir", _cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 
 import pytest  # noqa: E402
 
