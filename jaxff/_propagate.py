@@ -331,6 +331,7 @@ def propagate(
     max_steps: int | None = None,
     dense: bool = False,
     throw: bool = True,
+    integrator: Integrator | None = None,
 ) -> Trajectory:
     """Integrate `dy/dt = vector_field(t, y, args)` from `t0` to `t1` with diffrax.
 
@@ -351,9 +352,18 @@ def propagate(
     - `dense`: keep the dense interpolant (`Trajectory.evaluate`).
     - `throw`: raise if the solver fails (max steps reached, step-size collapse);
       with `throw=False` the failure is reported in `Trajectory.successful`.
+    - `integrator`: an adaptive `Integrator`; when given, its `method`, `rtol`, `atol`
+      and `max_steps` replace the four arguments of those names.
 
     **Returns:** a `Trajectory`.
     """
+    if integrator is not None:
+        if integrator.steps is not None:
+            raise JaxffInputError(
+                "propagate samples an adaptive solution; Integrator(steps=...) is for end states "
+                "(Integrator.flow or flow(..., integrator=...))"
+            )
+        method, rtol, atol, max_steps = integrator.method, integrator.rtol, integrator.atol, integrator.max_steps
     sol = _run(
         vector_field,
         state0,
@@ -392,12 +402,21 @@ def flow(
     dt: float | None = None,
     max_steps: int | None = None,
     throw: bool = True,
+    integrator: Integrator | None = None,
 ) -> Float[Array, " d"]:
     """The flow map φ(t₁; t₀, X₀): the state at `t1` (forward-mode differentiable).
 
     Same arguments as `propagate`. Uses diffrax's `ForwardMode` adjoint, so
-    `jax.jacfwd`/`jax.jvp` work through it (in `state0`, `t1` and `args`).
+    `jax.jacfwd`/`jax.jvp` work through it (in `state0`, `t1` and `args`). With
+    `integrator`, its settings replace `method`, `rtol`, `atol`, `max_steps`; an
+    `Integrator(steps=n)` takes n fixed Dopri8 steps over [t0, t1] (no failure is
+    possible there, so `throw` does not apply).
     """
+    if integrator is not None:
+        if integrator.steps is not None:
+            _check_common(state0, t0, t1, "dopri8", None)
+            return integrator.flow(vector_field, jnp.asarray(state0, dtype=float), t0, t1, _as_arrays(args))
+        method, rtol, atol, max_steps = integrator.method, integrator.rtol, integrator.atol, integrator.max_steps
     sol = _run(
         vector_field,
         state0,

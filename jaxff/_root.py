@@ -160,10 +160,7 @@ class Newton(optx.AbstractRootFinder):
         # is halved up to `_MAX_HALVINGS` times before the solve gives up on it.
         finite = jnp.isfinite(_merit(ft))
         accept = (
-            s.first
-            | (_merit(ft) < _merit(s.f))
-            | ((s.n_bt >= self.backtrack) & finite)
-            | (s.n_bt >= _MAX_HALVINGS)
+            s.first | (_merit(ft) < _merit(s.f)) | ((s.n_bt >= self.backtrack) & finite) | (s.n_bt >= _MAX_HALVINGS)
         )
         pick = lambda new, old: jnp.where(accept, new, old)  # noqa: E731
         u, f, jac = pick(y, s.u), pick(ft, s.f), pick(jt, s.jac)

@@ -14,7 +14,6 @@ saved and compared alike:
 - `condition`: the 2-norm condition number of the Jacobian at the answer.
 """
 
-
 import equinox as eqx
 from equinox import AbstractVar
 from jaxtyping import Array

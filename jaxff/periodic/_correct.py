@@ -67,8 +67,14 @@ DEGENERATE_FRACTION = 0.5
 #: symmetric correction in a non-autonomous model misses by ~1e-5).
 CLOSURE_TOL = 1e-7
 
-# The closure check's own integrator: adaptive whatever the correction used.
-_CLOSURE_INTEGRATOR = Integrator(rtol=1e-13, atol=1e-13)
+
+def _closure_integrator(integrator: Integrator) -> Integrator:
+    """The closure check's integrator: over the full period, twice the correction's fixed
+    steps (the correction used `steps` over the half period), else adaptive Dopri8 at the
+    correction's tolerances."""
+    if integrator.steps is not None:
+        return Integrator(steps=2 * integrator.steps)
+    return Integrator(method=integrator.method, rtol=integrator.rtol, atol=integrator.atol)
 
 
 class PeriodicOrbit(SolverResult):
@@ -125,7 +131,7 @@ def _clear_of_primaries(x0, mu, r_min=1e-9):
     return (r1 > r_min) & (r2 > r_min)
 
 
-def _orbit_checks(field, state0, period, period_guess, closure_tol, closure_check):
+def _orbit_checks(field, state0, period, period_guess, closure_tol, closure_check, integrator=Integrator()):
     """Status refinements every periodic-orbit solver applies: DEGENERATE (collapsed
     period, an equilibrium) and NOT_CLOSED (independent full-period propagation)."""
     vf, args, _ = field
@@ -133,7 +139,7 @@ def _orbit_checks(field, state0, period, period_guess, closure_tol, closure_chec
     degenerate = ~(period > DEGENERATE_FRACTION * period_guess) | ~(speed > 1e-10)
     if not closure_check:
         return degenerate, jnp.asarray(jnp.nan), jnp.asarray(False)
-    xf = _CLOSURE_INTEGRATOR.flow(vf, state0, 0.0, jnp.where(degenerate, 0.0, period), args)
+    xf = _closure_integrator(integrator).flow(vf, state0, 0.0, jnp.where(degenerate, 0.0, period), args)
     closure = jnp.max(jnp.abs(xf - state0))
     return degenerate, closure, ~(closure <= closure_tol)
 
@@ -152,7 +158,9 @@ def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, 
     residual = _symmetric_residual(field, base, kind, integrator, DEGENERATE_FRACTION * tau)
     sol = newton_solve(residual, u0, solver=Newton(tol=tol, max_iter=max_iter))
     state0, period = base.at[free].set(sol.value[:-1]), 2.0 * sol.value[-1]
-    degenerate, closure, not_closed = _orbit_checks(field, state0, period, 2.0 * tau, closure_tol, closure_check)
+    degenerate, closure, not_closed = _orbit_checks(
+        field, state0, period, 2.0 * tau, closure_tol, closure_check, integrator
+    )
     return state0, period, sol, _orbit_status(sol, degenerate, not_closed), closure
 
 
@@ -622,5 +630,7 @@ def _correct_full(mu, guess, period, tol, max_iter, closure_tol, *, fix, integra
 
     sol = newton_solve(residual, jnp.concatenate([guess, period[None]]), solver=Newton(tol=tol, max_iter=max_iter))
     state0, t = sol.value[:6], sol.value[6]
-    degenerate, closure, not_closed = _orbit_checks((cr3bp_rhs, mu, mu), state0, t, period, closure_tol, True)
+    degenerate, closure, not_closed = _orbit_checks(
+        (cr3bp_rhs, mu, mu), state0, t, period, closure_tol, True, integrator
+    )
     return state0, t, sol, _orbit_status(sol, degenerate, not_closed), closure
