@@ -281,7 +281,7 @@ def _write(out, results, arrays, report_lines, figures):
     import numpy as np
 
     from . import __version__
-    from ._persist import atomic_savez, atomic_write
+    from ._io import atomic_savez, atomic_write
 
     os.makedirs(out, exist_ok=True)
     results = dict(

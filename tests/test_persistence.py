@@ -1,14 +1,18 @@
 """Saving and loading results (issue 9): every savable type round-trips bit for bit, with
 a version header; incompatible or foreign files are refused; writes are atomic."""
 
+import dataclasses
 import json
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxff
 from jaxff import JaxffInputError, leo
+from jaxff._io import register_result, registered_results
 from jaxff.formation import FormationDesign, FormationMetrics, FormationScan
 from jaxff.formation._optimise import AlphaOptimisation
 from jaxff.periodic import OrbitFamily, PeriodicOrbit
@@ -20,23 +24,127 @@ def _r(*shape):
     return jnp.asarray(RNG.standard_normal(shape))
 
 
+def _i(*shape):
+    return jnp.asarray(RNG.integers(0, 6, shape), jnp.int32)  # status codes are int32
+
+
+def _make(cls, **given):
+    """`cls(**given)`, dropping names the class does not have and filling its other
+    fields: defaults where it has them, else a random float64 scalar (the result types
+    gain and lose fields; persistence must not depend on which)."""
+    kw = {}
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        if f.name in given:
+            kw[f.name] = given[f.name]
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            kw[f.name] = _i() if f.name in ("status", "iterations", "rank") else _r()
+    return cls(**kw)
+
+
 # Persistence does not depend on how a result was computed: random float64 fields exercise
 # every bit pattern class (signs, exponents, denormal-free); one real orbit is below.
 SAMPLES = {
-    "PeriodicOrbit": lambda: PeriodicOrbit(_r(6), _r(), _r(), jnp.asarray(True), jnp.asarray(7), _r(), "label", _r()),
-    "OrbitFamily": lambda: OrbitFamily(_r(5, 6), _r(5), _r(), jnp.ones(5, bool), jnp.arange(5), _r(5), "natural"),
-    "FormationDesign": lambda: FormationDesign(_r(4, 6), _r(4, 3), jnp.ones(4, bool), jnp.arange(4.0), _r(4)),
-    "FormationScan": lambda: FormationScan(
-        *(_r(3) if k < 2 else _r(2, 3) if k != 2 else _r() for k in range(10)), _r(2, 3, 6)
+    "PeriodicOrbit": lambda: _make(
+        PeriodicOrbit,
+        state0=_r(6),
+        period=_r(),
+        mu=_r(),
+        converged=jnp.asarray(True),
+        iterations=jnp.asarray(7),
+        residual=_r(),
+        status=_i(),
+        condition=_r(),
+        closure=_r(),
     ),
-    "FormationMetrics": lambda: FormationMetrics(_r(5), _r(2, 5, 3), _r(2, 5), _r(2), _r(2), _r(2), _r(2), _r(2)),
-    "AlphaOptimisation": lambda: AlphaOptimisation(
-        1.8534, 0.0, 0.051, -1e-9, np.asarray(RNG.standard_normal((6, 3))), 6, True
+    "OrbitFamily": lambda: _make(
+        OrbitFamily,
+        state0=_r(5, 6),
+        period=_r(5),
+        mu=_r(),
+        converged=jnp.ones(5, bool),
+        iterations=jnp.arange(5),
+        residual=_r(5),
+        status=_i(5),
+        condition=_r(5),
+        closure=_r(5),
+        method="natural",
     ),
-    "LEODesign": lambda: leo.LEODesign(_r(6), jnp.asarray(True), jnp.asarray(2), _r(), _r(), _r(3), jnp.asarray(1)),
-    "RelativeTrajectory": lambda: leo.RelativeTrajectory(_r(9), _r(9, 6), _r(9, 6), "thesis"),
-    "KeepingResult": lambda: leo.KeepingResult(_r(12), _r(12, 6), _r(3, 3), _r(3), _r()),
+    "FormationDesign": lambda: _make(
+        FormationDesign,
+        state0=_r(4, 6),
+        offset=_r(4, 3),
+        converged=jnp.ones(4, bool),
+        iterations=jnp.arange(4.0),
+        residual=_r(4),
+        status=_i(4),
+        condition=_r(4),
+    ),
+    "FormationScan": lambda: _make(
+        FormationScan,
+        alphas=_r(3),
+        betas=_r(2),
+        rho=_r(),
+        **{k: _r(2, 3) for k in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max", "residual", "condition")},
+        converged=jnp.ones((2, 3), bool),
+        status=_i(2, 3),
+        state0=_r(2, 3, 6),
+    ),
+    "FormationMetrics": lambda: _make(
+        FormationMetrics,
+        ts=_r(5),
+        relative=_r(2, 5, 3),
+        rho=_r(2, 5),
+        **{k: _r(2) for k in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max")},
+    ),
+    "AlphaOptimisation": lambda: _make(
+        AlphaOptimisation,
+        alpha=1.8534,
+        beta=0.0,
+        value=0.051,
+        gradient=-1e-9,
+        history=np.asarray(RNG.standard_normal((6, 3))),
+        steps=6,
+        converged=True,
+    ),
+    "LEODesign": lambda: _make(
+        leo.LEODesign,
+        state0=_r(6),
+        converged=jnp.asarray(True),
+        iterations=jnp.asarray(2),
+        residual=_r(),
+        controllable_residual=_r(),
+        singular_values=_r(3),
+        rank=jnp.asarray(1),
+        status=_i(),
+        condition=_r(),
+    ),
+    "RelativeTrajectory": lambda: _make(
+        leo.RelativeTrajectory, ts=_r(9), states=_r(9, 6), chief=_r(9, 6), model="thesis"
+    ),
+    "KeepingResult": lambda: _make(
+        leo.KeepingResult, ts=_r(12), states=_r(12, 6), dv=_r(3, 3), dv_norm=_r(3), total_dv=_r()
+    ),
 }
+
+
+def test_every_registered_type_is_sampled():
+    # A newly registered result type must get a round-trip sample here.
+    assert sorted(n.rsplit(".", 1)[1] for n in registered_results() if n.startswith("jaxff.")) == sorted(SAMPLES)
+
+
+def _same(a, b, name):
+    if isinstance(a, (str, bool, int, float)) or a is None:
+        assert type(a) is type(b) and a == b, name
+    elif dataclasses.is_dataclass(a):
+        assert type(a) is type(b), name
+        for f in dataclasses.fields(a):
+            _same(getattr(a, f.name), getattr(b, f.name), f"{name}.{f.name}")
+    else:
+        assert isinstance(b, jax.Array), f"{name}: {type(b).__name__} after load, not a jax Array"
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name  # bit for bit
 
 
 @pytest.mark.parametrize("name", sorted(SAMPLES))
@@ -46,16 +154,48 @@ def test_round_trip_every_saved_type(name, tmp_path):
     jaxff.save(obj, path, model="test", mu=3.04e-6, tolerances=dict(rtol=1e-12))
     back = jaxff.load(path)
     assert type(back) is type(obj)
-    for f in obj.__dataclass_fields__:
-        a, b = getattr(obj, f), getattr(back, f)
-        if isinstance(a, (str, bool, int, float)) or a is None:
-            assert a == b, f
-        else:
-            a, b = np.asarray(a), np.asarray(b)
-            assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), f  # bit for bit
+    _same(obj, back, name)
     head = jaxff.load_metadata(path)
     assert head["jaxff_version"] == jaxff.__version__ and head["format_version"] == jaxff.FORMAT_VERSION
     assert head["metadata"] == dict(model="test", mu=3.04e-6, tolerances=dict(rtol=1e-12))
+
+
+class _Unregistered(eqx.Module):
+    x: jax.Array
+
+
+class _Nested(eqx.Module):
+    orbit: PeriodicOrbit
+    design: leo.LEODesign | None
+    label: str = eqx.field(static=True, default="n")
+
+
+register_result(_Nested)
+
+
+def test_nested_results_round_trip_and_stack(tmp_path):
+    # A result holding registered results (e.g. a design holding its chief orbit), and a
+    # stacked (vmapped) result with int32 status arrays: both come back bit for bit.
+    nested = _Nested(SAMPLES["PeriodicOrbit"](), None)
+    jaxff.save(nested, tmp_path / "n.npz")
+    _same(nested, jaxff.load(tmp_path / "n.npz"), "nested")
+    stacked = jax.tree.map(lambda *x: jnp.stack(x), *(SAMPLES["PeriodicOrbit"]() for _ in range(3)))
+    jaxff.save(stacked, tmp_path / "s.npz")
+    back = jaxff.load(tmp_path / "s.npz")
+    _same(stacked, back, "stacked")
+    assert back.status.dtype == jnp.int32 and back.status.shape == (3,)
+
+
+def test_unregistered_types_are_refused_with_the_savable_list(tmp_path):
+    with pytest.raises(JaxffInputError, match=r"_Unregistered: it is not a registered result type.*PeriodicOrbit"):
+        jaxff.save(_Unregistered(jnp.zeros(2)), tmp_path / "u.npz")
+    with pytest.raises(JaxffInputError, match=r"field 'orbit' holding a _Unregistered"):
+        jaxff.save(_Nested(_Unregistered(jnp.zeros(2)), None), tmp_path / "u.npz")
+    with pytest.raises(JaxffInputError, match="cannot save field 'design' of type list"):
+        jaxff.save(_Nested(SAMPLES["PeriodicOrbit"](), [1.0]), tmp_path / "u.npz")
+    with pytest.raises(JaxffInputError, match="already registered"):
+        register_result(type("PeriodicOrbit", (eqx.Module,), {"__module__": "jaxff.periodic._x"}))
+    assert not list(tmp_path.iterdir())
 
 
 def test_real_orbit_round_trip_keeps_status_and_condition(tmp_path):
@@ -82,7 +222,10 @@ def test_incompatible_or_foreign_files_are_refused(tmp_path):
     head["jaxff_version"] = "9.9.9"
     arrays["__jaxff__"] = np.array(json.dumps(head))
     np.savez(tmp_path / "future.npz", **arrays)
-    with pytest.raises(JaxffInputError, match=r"file format 2 \(jaxff 9\.9\.9\); this jaxff reads format 1"):
+    v = jaxff.FORMAT_VERSION
+    with pytest.raises(
+        JaxffInputError, match=rf"file format {v + 1} \(jaxff 9\.9\.9\); this jaxff reads format {v} only"
+    ):
         jaxff.load(tmp_path / "future.npz")
     np.savez(tmp_path / "plain.npz", x=np.zeros(3))
     with pytest.raises(JaxffInputError, match="not a jaxff result file"):
@@ -90,8 +233,17 @@ def test_incompatible_or_foreign_files_are_refused(tmp_path):
     head["format_version"], head["type"] = jaxff.FORMAT_VERSION, "os.system"
     arrays["__jaxff__"] = np.array(json.dumps(head))
     np.savez(tmp_path / "evil.npz", **arrays)
-    with pytest.raises(JaxffInputError, match="unknown result type"):
+    with pytest.raises(JaxffInputError, match="unknown result type 'os.system' \\(not registered\\)"):
         jaxff.load(tmp_path / "evil.npz")
+    head["type"] = "jaxff.leo.LEODesign"
+    arrays["__jaxff__"], arrays["extra"] = np.array(json.dumps(head)), np.zeros(2)
+    np.savez(tmp_path / "extra.npz", **arrays)
+    with pytest.raises(JaxffInputError, match=r"holds fields \['extra'\] that LEODesign does not have"):
+        jaxff.load(tmp_path / "extra.npz")
+    del arrays["extra"], arrays["state0"]
+    np.savez(tmp_path / "short.npz", **arrays)
+    with pytest.raises(JaxffInputError, match="lacks the field 'state0' of LEODesign"):
+        jaxff.load(tmp_path / "short.npz")
     with pytest.raises(JaxffInputError, match="cannot save"):
         jaxff.save(jaxff.SUN_EARTH_THESIS, tmp_path / "x.npz")
     with pytest.raises(JaxffInputError, match="JSON"):

@@ -37,3 +37,14 @@ from ._relative import relative_rhs as relative_rhs
 from ._relative import to_orbital as to_orbital
 from ._scan import FormationScan as FormationScan
 from ._scan import formation_scan as formation_scan
+
+
+def _register() -> None:
+    # Savable with jaxff.save / jaxff.load (registered here, not at the class definitions).
+    from .._io import register_result
+
+    for t in (FormationDesign, FormationScan, FormationMetrics, AlphaOptimisation):
+        register_result(t)
+
+
+_register()

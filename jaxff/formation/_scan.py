@@ -31,7 +31,7 @@ from jax.sharding import Mesh, PartitionSpec
 from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
-from .._persist import atomic_savez, atomic_write
+from .._io import atomic_savez, atomic_write
 from .._propagate import _rk8_dense, _sampled, variational_rhs
 from ._metrics import N_SAMPLES, _as_chief, _batch_stats, _samples, _stats
 from ._optics import Chief, _solve_one, formation_offset

@@ -49,3 +49,14 @@ from ._elements import state_to_elements as state_to_elements
 from ._keeping import KeepingResult as KeepingResult
 from ._keeping import energy_matching_dv as energy_matching_dv
 from ._keeping import formation_keeping as formation_keeping
+
+
+def _register() -> None:
+    # Savable with jaxff.save / jaxff.load (registered here, not at the class definitions).
+    from .._io import register_result
+
+    for t in (LEODesign, RelativeTrajectory, KeepingResult):
+        register_result(t)
+
+
+_register()

@@ -22,3 +22,14 @@ from ._richardson import richardson_orbit as richardson_orbit
 from ._stability import monodromy as monodromy
 from ._stability import monodromy_eigenvalues as monodromy_eigenvalues
 from ._stability import stability_indices as stability_indices
+
+
+def _register() -> None:
+    # Savable with jaxff.save / jaxff.load (registered here, not at the class definitions).
+    from .._io import register_result
+
+    for t in (PeriodicOrbit, OrbitFamily):
+        register_result(t)
+
+
+_register()
