@@ -48,7 +48,7 @@ def _grad_u(x, y, z, mu):
     )
 
 
-def cr3bp_rhs(t: ArrayLike, state: Float[Array, "6"], mu: ArrayLike) -> Float[Array, "6"]:
+def cr3bp_rhs(t: ArrayLike, state: Float[ArrayLike, "6"], mu: ArrayLike) -> Float[Array, "6"]:
     """Nondimensional CR3BP vector field, barycentric synodic frame (thesis eq. 2-58).
 
     ẍ =  x + 2ẏ − (1−μ)(x+μ)/r₁³ − μ(x−1+μ)/r₂³
@@ -64,12 +64,12 @@ def cr3bp_rhs(t: ArrayLike, state: Float[Array, "6"], mu: ArrayLike) -> Float[Ar
     **Returns:** the time derivative of `state`, shape `(6,)`.
     """
     del t
-    x, y, z, vx, vy, vz = state
+    x, y, z, vx, vy, vz = jnp.asarray(state)
     ux, uy, uz = _grad_u(x, y, z, mu)
     return jnp.stack([vx, vy, vz, ux + 2.0 * vy, uy - 2.0 * vx, uz])
 
 
-def cr3bp_rhs_centered(t: ArrayLike, state: Float[Array, "6"], args) -> Float[Array, "6"]:
+def cr3bp_rhs_centered(t: ArrayLike, state: Float[ArrayLike, "6"], args) -> Float[Array, "6"]:
     """CR3BP vector field with the origin at a collinear libration point (eq. 2-59).
 
     The state is measured from the point at `(Lx, 0, 0)`; the frame is only
@@ -82,11 +82,11 @@ def cr3bp_rhs_centered(t: ArrayLike, state: Float[Array, "6"], args) -> Float[Ar
     - `args`: `(mu, Lx)`, Lx the barycentric x of the libration point.
     """
     mu, lx = args
-    shifted = state.at[0].add(lx)
+    shifted = jnp.asarray(state).at[0].add(lx)
     return cr3bp_rhs(t, shifted, mu)
 
 
-def cr3bp_rhs_dimensional(t: ArrayLike, state: Float[Array, "6"], args) -> Float[Array, "6"]:
+def cr3bp_rhs_dimensional(t: ArrayLike, state: Float[ArrayLike, "6"], args) -> Float[Array, "6"]:
     """Dimensional CR3BP vector field in the synodic frame (thesis eq. 2-39).
 
     ẍ = ω²x + 2ωẏ − GM₁(x+x₁)/r₁³ − GM₂(x−x₂)/r₂³, etc., with ω = √(G(M₁+M₂)/R³),
@@ -104,7 +104,7 @@ def cr3bp_rhs_dimensional(t: ArrayLike, state: Float[Array, "6"], args) -> Float
     omega = jnp.sqrt(omega2)
     x1 = gm2 / (gm1 + gm2) * big_r
     x2 = big_r - x1
-    x, y, z, vx, vy, vz = state
+    x, y, z, vx, vy, vz = jnp.asarray(state)
     r1 = jnp.sqrt((x + x1) ** 2 + y**2 + z**2)
     r2 = jnp.sqrt((x - x2) ** 2 + y**2 + z**2)
     k1 = gm1 / r1**3
@@ -115,7 +115,7 @@ def cr3bp_rhs_dimensional(t: ArrayLike, state: Float[Array, "6"], args) -> Float
     return jnp.stack([vx, vy, vz, ax, ay, az])
 
 
-def cr3bp_inertial_rhs(t: ArrayLike, state: Float[Array, "6"], mu: ArrayLike) -> Float[Array, "6"]:
+def cr3bp_inertial_rhs(t: ArrayLike, state: Float[ArrayLike, "6"], mu: ArrayLike) -> Float[Array, "6"]:
     """CR3BP in the barycentric *inertial* frame (thesis App J, eq. A-80).
 
     The primaries move on circles: larger at −μ(cos t, sin t, 0), smaller at
@@ -127,9 +127,10 @@ def cr3bp_inertial_rhs(t: ArrayLike, state: Float[Array, "6"], mu: ArrayLike) ->
     - `state`: inertial `[X, Y, Z, Ẋ, Ẏ, Ż]`, nondimensional.
     - `mu`: mass ratio μ.
     """
-    c, s = jnp.cos(t), jnp.sin(t)
+    c, s, mu = jnp.cos(t), jnp.sin(t), jnp.asarray(mu)
     p1 = jnp.stack([-mu * c, -mu * s, 0.0 * c])
     p2 = jnp.stack([(1.0 - mu) * c, (1.0 - mu) * s, 0.0 * c])
+    state = jnp.asarray(state)
     r = state[:3]
     d1 = r - p1
     d2 = r - p2
@@ -137,7 +138,7 @@ def cr3bp_inertial_rhs(t: ArrayLike, state: Float[Array, "6"], mu: ArrayLike) ->
     return jnp.concatenate([state[3:], acc])
 
 
-def cr3bp_jacobian(state: Float[Array, "6"], mu: ArrayLike) -> Float[Array, "6 6"]:
+def cr3bp_jacobian(state: Float[ArrayLike, "6"], mu: ArrayLike) -> Float[Array, "6 6"]:
     """The 6×6 Jacobian A = ∂f/∂X of `cr3bp_rhs` (thesis eq. 2-80 to 2-82).
 
     Computed by `jax.jacfwd`, not by hand: the hand-written partials of the thesis
@@ -146,7 +147,7 @@ def cr3bp_jacobian(state: Float[Array, "6"], mu: ArrayLike) -> Float[Array, "6 6
     return jax.jacfwd(cr3bp_rhs, argnums=1)(0.0, state, mu)
 
 
-def effective_potential(position: Float[Array, "... 3"], mu: ArrayLike) -> Float[Array, "..."]:
+def effective_potential(position: Float[ArrayLike, "... 3"], mu: ArrayLike) -> Float[Array, "..."]:
     """Effective (pseudo-)potential U = ½(x²+y²) + (1−μ)/r₁ + μ/r₂ (thesis eq. 2-62).
 
     **Arguments:**
@@ -161,7 +162,7 @@ def effective_potential(position: Float[Array, "... 3"], mu: ArrayLike) -> Float
     return 0.5 * (x**2 + y**2) + (1.0 - mu) / r1 + mu / r2
 
 
-def jacobi_constant(state: Float[Array, "... 6"], mu: ArrayLike) -> Float[Array, "..."]:
+def jacobi_constant(state: Float[ArrayLike, "... 6"], mu: ArrayLike) -> Float[Array, "..."]:
     """Jacobi constant C = x² + y² + 2(1−μ)/r₁ + 2μ/r₂ − v² (thesis eq. 2-67).
 
     Works on a single `(6,)` state or any batch `(..., 6)`.
@@ -173,7 +174,7 @@ def jacobi_constant(state: Float[Array, "... 6"], mu: ArrayLike) -> Float[Array,
 
 
 def zero_velocity_function(
-    x: Float[Array, "..."], y: Float[Array, "..."], mu: ArrayLike, z: ArrayLike = 0.0
+    x: Float[ArrayLike, "..."], y: Float[ArrayLike, "..."], mu: ArrayLike, z: ArrayLike = 0.0
 ) -> Float[Array, "..."]:
     """2U(x, y, z): the Jacobi constant of a particle at rest (thesis eq. 2-84).
 
@@ -184,7 +185,9 @@ def zero_velocity_function(
     return 2.0 * effective_potential(pos, mu)
 
 
-def hill_region(C: ArrayLike, mu: ArrayLike, x: Float[Array, " nx"], y: Float[Array, " ny"]) -> Bool[Array, "ny nx"]:
+def hill_region(
+    C: ArrayLike, mu: ArrayLike, x: Float[ArrayLike, " nx"], y: Float[ArrayLike, " ny"]
+) -> Bool[Array, "ny nx"]:
     """Hill region of the plane z = 0 for Jacobi constant C (thesis 2.4).
 
     **Arguments:**
@@ -200,7 +203,7 @@ def hill_region(C: ArrayLike, mu: ArrayLike, x: Float[Array, " nx"], y: Float[Ar
     return zero_velocity_function(xx, yy, mu) >= C
 
 
-def force_map(mu: ArrayLike, x: Float[Array, " nx"], y: Float[Array, " ny"]) -> Float[Array, "ny nx"]:
+def force_map(mu: ArrayLike, x: Float[ArrayLike, " nx"], y: Float[ArrayLike, " ny"]) -> Float[Array, "ny nx"]:
     """Magnitude of the net force per unit mass on a particle at rest (eq. 2-73, 2-74).
 
     |∇U| in the plane z = 0, nondimensional (multiply by ω²R for m/s² or km/s²).

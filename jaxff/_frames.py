@@ -26,7 +26,7 @@ def rotation_z(theta: ArrayLike) -> Float[Array, "... 3 3"]:
 
 
 def synodic_to_inertial(
-    state: Float[Array, "... 6"], t: ArrayLike, t_ref: ArrayLike = 0.0, omega: ArrayLike = 1.0
+    state: Float[ArrayLike, "... 6"], t: ArrayLike, t_ref: ArrayLike = 0.0, omega: ArrayLike = 1.0
 ) -> Float[Array, "... 6"]:
     """Synodic `[r, v]` at time `t` → barycentric inertial `[R, V]` (eq. A-78, A-79).
 
@@ -44,7 +44,7 @@ def synodic_to_inertial(
 
 
 def inertial_to_synodic(
-    state: Float[Array, "... 6"], t: ArrayLike, t_ref: ArrayLike = 0.0, omega: ArrayLike = 1.0
+    state: Float[ArrayLike, "... 6"], t: ArrayLike, t_ref: ArrayLike = 0.0, omega: ArrayLike = 1.0
 ) -> Float[Array, "... 6"]:
     """Inverse of `synodic_to_inertial`: r = Cᵀ R, v = Cᵀ V − ω ẑ × r."""
     state = jnp.asarray(state)

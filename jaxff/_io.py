@@ -16,10 +16,9 @@ builds registered types: it never imports a module or evaluates a name from a fi
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from collections.abc import Callable
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -45,7 +44,7 @@ def register_result(cls: _T) -> _T:
 
     Registering the same class twice is a no-op; a different class under a name already
     taken is refused (two savable types may not share a name)."""
-    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+    if not (isinstance(cls, type) and hasattr(cls, "__dataclass_fields__")):
         raise JaxffInputError(f"register_result takes a dataclass or eqx.Module type; got {cls!r}")
     name = result_name(cls)
     other = _REGISTRY.get(name)
@@ -74,6 +73,6 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], object], suffix
             os.remove(tmp)
 
 
-def atomic_savez(path: str | os.PathLike, **arrays: np.ndarray) -> None:
-    """`np.savez` to `path` through a temporary file and an atomic rename."""
+def atomic_savez(path: str | os.PathLike, **arrays: Any) -> None:
+    """`np.savez(path, **arrays)` (array-likes) through a temporary file and an atomic rename."""
     atomic_write(path, lambda tmp: np.savez(tmp, **arrays), ".npz")

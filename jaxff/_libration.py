@@ -124,7 +124,7 @@ def collinear_gamma(mu: ArrayLike, point: int) -> Array:
     p = check_point(point)
     if p > 3:
         raise ValueError("collinear_gamma is defined for points 1..3 only")
-    x = libration_points(mu)[p - 1, 0]
+    x, mu = libration_points(mu)[p - 1, 0], jnp.asarray(mu)
     return (1.0 - mu) / jnp.abs(x + mu) ** 3 + mu / jnp.abs(x - 1.0 + mu) ** 3
 
 
@@ -141,7 +141,7 @@ def _sort_pairs(eigs: np.ndarray) -> np.ndarray:
     for i in imag:
         out += [1j * i, -1j * i]
     if len(out) != 6:  # complex quartet (μ above Routh's value at L4/L5): keep as is
-        return eigs[np.lexsort((-eigs.imag, -eigs.real))]
+        return eigs[np.lexsort((-np.imag(eigs), -np.real(eigs)))]
     return np.array(out)
 
 
@@ -207,8 +207,8 @@ def libration_stability(mu: ArrayLike, point: int) -> LibrationStability:
     p = check_point(point)
     eigs = np.asarray(libration_eigenvalues(mu, p))
     scale = np.max(np.abs(eigs))
-    n_real = int(np.sum(np.abs(eigs.real) > 1e-9 * scale))
-    n_center = int(np.sum(np.abs(eigs.real) <= 1e-9 * scale)) // 2
+    n_real = int(np.sum(np.abs(np.real(eigs)) > 1e-9 * scale))
+    n_center = int(np.sum(np.abs(np.real(eigs)) <= 1e-9 * scale)) // 2
     if n_real == 0:
         kind = " x ".join(["center"] * 3)
     elif n_real == 2:

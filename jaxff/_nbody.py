@@ -38,7 +38,7 @@ def _gravity(pos, G, masses):
     return G * jnp.einsum("ij,j,ijk->ik", inv3, masses, diff)
 
 
-def three_body_rhs(t: ArrayLike, y: Float[Array, "3 6"], args) -> Float[Array, "3 6"]:
+def three_body_rhs(t: ArrayLike, y: Float[ArrayLike, "3 6"], args) -> Float[Array, "3 6"]:
     """Newtonian three-body vector field in an inertial frame (thesis eq. 2-2, 2-3).
 
     **Arguments:** `t` (unused), `y` the `(3, 6)` state, `args = (G, masses)` with
@@ -46,10 +46,11 @@ def three_body_rhs(t: ArrayLike, y: Float[Array, "3 6"], args) -> Float[Array, "
     """
     del t
     G, masses = args
+    y = jnp.asarray(y)
     return jnp.concatenate([y[:, 3:], _gravity(y[:, :3], G, jnp.asarray(masses))], axis=1)
 
 
-def three_body_rotating_rhs(t: ArrayLike, y: Float[Array, "3 6"], args) -> Float[Array, "3 6"]:
+def three_body_rotating_rhs(t: ArrayLike, y: Float[ArrayLike, "3 6"], args) -> Float[Array, "3 6"]:
     """Three-body vector field in a frame rotating at constant ω about z (eq. 2-37).
 
     r̈ = Σ G m_j r_ij/|r_ij|³ − (2Ω̃ṙ + Ω̃²r), with Ω = (0, 0, ω) and Ω̇ = 0; the
@@ -59,6 +60,7 @@ def three_body_rotating_rhs(t: ArrayLike, y: Float[Array, "3 6"], args) -> Float
     """
     del t
     G, masses, omega = args
+    y = jnp.asarray(y)
     pos, vel = y[:, :3], y[:, 3:]
     w = jnp.array([0.0, 0.0, 1.0]) * omega
     coriolis = 2.0 * jnp.cross(w, vel)
@@ -67,18 +69,18 @@ def three_body_rotating_rhs(t: ArrayLike, y: Float[Array, "3 6"], args) -> Float
     return jnp.concatenate([vel, acc], axis=1)
 
 
-def center_of_mass(y: Float[Array, "... 3 6"], masses) -> Float[Array, "... 6"]:
+def center_of_mass(y: Float[ArrayLike, "... 3 6"], masses) -> Float[Array, "... 6"]:
     """Centre-of-mass position and velocity `[r_CoM, v_CoM]` (thesis eq. 2-4)."""
     masses = jnp.asarray(masses)
     return jnp.einsum("...ij,i->...j", y, masses) / jnp.sum(masses)
 
 
-def to_center_of_mass_frame(y: Float[Array, "... 3 6"], masses) -> Float[Array, "... 3 6"]:
+def to_center_of_mass_frame(y: Float[ArrayLike, "... 3 6"], masses) -> Float[Array, "... 3 6"]:
     """States relative to the non-rotating centre-of-mass frame (thesis eq. 2-5)."""
-    return y - center_of_mass(y, masses)[..., None, :]
+    return jnp.asarray(y) - center_of_mass(y, masses)[..., None, :]
 
 
-def inertial_to_rotating(y: Float[Array, "... 6"], t: ArrayLike, omega: ArrayLike = 1.0):
+def inertial_to_rotating(y: Float[ArrayLike, "... 6"], t: ArrayLike, omega: ArrayLike = 1.0):
     """CoM-inertial `[r, v]` → the frame rotating at ω about z (thesis eq. 2-6, 2-7).
 
     r_m = Rot(ωt) r, v_m = Rot(ωt) v − Ω × r_m; the same map as
@@ -87,7 +89,7 @@ def inertial_to_rotating(y: Float[Array, "... 6"], t: ArrayLike, omega: ArrayLik
     return inertial_to_synodic(y, t, 0.0, omega)
 
 
-def rotating_to_inertial(y: Float[Array, "... 6"], t: ArrayLike, omega: ArrayLike = 1.0):
+def rotating_to_inertial(y: Float[ArrayLike, "... 6"], t: ArrayLike, omega: ArrayLike = 1.0):
     """Inverse of `inertial_to_rotating` (= `synodic_to_inertial` with rate ω)."""
     return synodic_to_inertial(y, t, 0.0, omega)
 
@@ -113,10 +115,9 @@ class ThreeBodyIntegrals(eqx.Module):
         return jnp.concatenate([self.c1, self.c2, self.c3, self.c4[..., None]], axis=-1)
 
 
-def integrals_of_motion(t: ArrayLike, y: Float[Array, "... 3 6"], G, masses) -> ThreeBodyIntegrals:
+def integrals_of_motion(t: ArrayLike, y: Float[ArrayLike, "... 3 6"], G, masses) -> ThreeBodyIntegrals:
     """Evaluate the ten integrals of motion at time(s) `t` for inertial state(s) `y`."""
-    masses = jnp.asarray(masses)
-    t = jnp.asarray(t)
+    masses, t, y = jnp.asarray(masses), jnp.asarray(t), jnp.asarray(y)
     com = center_of_mass(y, masses)
     c1 = com[..., 3:]
     c2 = com[..., :3] - t[..., None] * c1

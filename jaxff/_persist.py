@@ -131,7 +131,7 @@ def load_metadata(path: str | os.PathLike) -> dict:
 
 def _as_jnp(path, key, a):
     wide = a.dtype.itemsize > (8 if a.dtype.kind == "c" else 4)
-    if a.dtype.kind in "iufc" and wide and not jax.config.jax_enable_x64:
+    if a.dtype.kind in "iufc" and wide and not jax.config.read("jax_enable_x64"):
         raise JaxffInputError(
             f"{path}: field {key!r} is {a.dtype}; enable 64-bit JAX "
             '(jax.config.update("jax_enable_x64", True)) before load, or it would be rounded'
@@ -171,7 +171,7 @@ def load(path: str | os.PathLike):
             f"{path} was written in jaxff file format {head.get('format_version')} (jaxff {head.get('jaxff_version')}); "
             f"this jaxff reads format {FORMAT_VERSION} only"
         )
-    cls = registered_results().get(head.get("type"))
+    cls = registered_results().get(str(head.get("type")))
     if cls is None:
         raise JaxffInputError(
             f"{path} holds an unknown result type {head.get('type')!r} (not registered); loadable types: {_savable()}"

@@ -318,12 +318,12 @@ def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_
 
 def propagate(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, "*shape"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
     *,
-    ts: Float[Array, " n"] | None = None,
+    ts: Float[ArrayLike, " n"] | None = None,
     rtol: float = 1e-12,
     atol: float = 1e-12,
     method: str = "dopri8",
@@ -381,7 +381,7 @@ def propagate(
 
 def flow(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, "*shape"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
@@ -392,7 +392,7 @@ def flow(
     dt: float | None = None,
     max_steps: int | None = None,
     throw: bool = True,
-) -> Float[Array, " d"]:
+) -> Float[Array, "*shape"]:
     """The flow map φ(t₁; t₀, X₀): the state at `t1` (forward-mode differentiable).
 
     Same arguments as `propagate`. Uses diffrax's `ForwardMode` adjoint, so
@@ -419,7 +419,7 @@ def flow(
 
 def flow_stm(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
@@ -457,7 +457,7 @@ def variational_rhs(t, y, args):
 
 def flow_stm_variational(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,

@@ -147,6 +147,7 @@ def _first_crossing(vector_field, state0, args, t0, t_max, *, index, value, dire
     x0 = jax.lax.stop_gradient(state0)
     a_args = jax.lax.stop_gradient(args)
     ts, sol = _dense(vector_field, x0, t0, t_max, a_args, n_grid, rtol, atol)
+    assert sol.ys is not None  # saved at the ts grid (diffrax types ys as optional)
     gs = sol.ys[:, index] - value
     change = _brackets(ts, gs, direction)
     found = jnp.any(change)
@@ -205,6 +206,7 @@ def _section_crossings(
     vector_field, state0, args, t0, t_max, *, index, value, direction, max_crossings, n_grid, rtol, atol
 ):
     ts, sol = _dense(vector_field, state0, t0, t_max, args, n_grid, rtol, atol)
+    assert sol.ys is not None  # saved at the ts grid (diffrax types ys as optional)
     gs = sol.ys[:, index] - value
     change = _brackets(ts, gs, direction)
     (idx,) = jnp.nonzero(change, size=max_crossings, fill_value=0)
@@ -244,7 +246,20 @@ def poincare_map(
     if states0.ndim != 2:
         raise JaxffInputError(f"states0 must be (n, d); got shape {states0.shape}")
     _check(index, states0, direction)
-    kw = dict(t_max=t_max, index=index, value=value, direction=direction, max_crossings=max_crossings)
-    return jax.vmap(lambda s: section_crossings(vector_field, s, args, n_grid=n_grid, rtol=rtol, atol=atol, **kw))(
-        states0
-    )
+
+    def one(s):
+        return section_crossings(
+            vector_field,
+            s,
+            args,
+            t_max=t_max,
+            index=index,
+            value=value,
+            direction=direction,
+            max_crossings=max_crossings,
+            n_grid=n_grid,
+            rtol=rtol,
+            atol=atol,
+        )
+
+    return jax.vmap(one)(states0)

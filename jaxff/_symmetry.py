@@ -19,13 +19,13 @@ __all__ = ["mirror_state", "symmetric_pair"]
 _S = jnp.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 
 
-def mirror_state(state: Float[Array, "... 6"]) -> Float[Array, "... 6"]:
+def mirror_state(state: Float[ArrayLike, "... 6"]) -> Float[Array, "... 6"]:
     """S X = (x, −y, z, −ẋ, ẏ, −ż): the mirror image in the x–z plane (eq. 3-7)."""
     return jnp.asarray(state) * _S
 
 
 def symmetric_pair(
-    state0: Float[Array, "6"], t: ArrayLike, mu: ArrayLike, **kwargs
+    state0: Float[ArrayLike, "6"], t: ArrayLike, mu: ArrayLike, **kwargs
 ) -> tuple[Float[Array, "6"], Float[Array, "6"]]:
     """Propagate `state0` forward to `t` and backward to `−t` (thesis Table 3.1).
 

@@ -7,7 +7,12 @@ primaries' distance) unless a `CR3BP` system is passed to convert to km.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, cast
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d import Axes3D
 
 
 def _plt():
@@ -24,6 +29,10 @@ def _ax(ax, projection=None):
         fig = plt.figure(figsize=(6, 5))
         ax = fig.add_subplot(111, projection=projection)
     return ax
+
+
+def _ax3d(ax) -> Axes3D:
+    return cast("Axes3D", _ax(ax, projection="3d"))
 
 
 def plot_zero_velocity(mu, C, x, y, *, ax=None, mark_points=True, title=None):
@@ -138,7 +147,7 @@ def plot_orbit_3d(ys, *, ax=None, system=None, label=None, mark_points=None, mu=
     """3-D synodic trajectory `ys` `(n, 6)`; in km if a `CR3BP` `system` is given.
     `mark_points` (e.g. `(1,)`) marks libration points and `mark_earth` the secondary at
     x = 1 − μ (μ from `system` or `mu`)."""
-    ax = _ax(ax, projection="3d")
+    ax = _ax3d(ax)
     ys = np.asarray(ys)
     scale = 1.0 if system is None else system.length_km
     unit = "[-]" if system is None else "[km]"
@@ -154,7 +163,7 @@ def plot_family_3d(trajectories, *, ax=None, system=None, mark_points=None, mark
     """A family of orbits `(m, n, 6)` in 3-D, coloured by member (thesis Fig. 3-8, 3-11);
     km with a `CR3BP` `system`; libration points / Earth marked as in `plot_orbit_3d`."""
     plt = _plt()
-    ax = _ax(ax, projection="3d")
+    ax = _ax3d(ax)
     trajectories = np.asarray(trajectories)[::every]
     scale = 1.0 if system is None else system.length_km
     unit = "[-]" if system is None else "[km]"
@@ -232,13 +241,13 @@ def plot_poincare(crossings, *, ax=None, dims=(0, 3), s=2, title="Poincaré map"
 def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None):
     """Deputy trajectories relative to the chief, `(n, nt, 3)` (Fig. 4-4, 4-10, 4-17);
     multiply by `scale` (e.g. the system's length in km). The chief is the black dot."""
-    ax = _ax(ax, projection="3d")
+    ax = _ax3d(ax)
     rel = np.asarray(relative).reshape(-1, *np.shape(relative)[-2:]) * scale
     for k, r in enumerate(rel):
         lab = None if labels is None else labels[k]
         ax.plot(r[:, 0], r[:, 1], r[:, 2], lw=0.9, label=lab)
         ax.scatter(*r[0], s=12)
-    ax.scatter([0], [0], [0], c="k", s=20)
+    ax.scatter([0], [0], 0, c="k", s=20)
     for f, a in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
         f(f"ρ{a} {unit}")
     return ax
@@ -277,7 +286,7 @@ def plot_formation_planes(relative, *, ax=None, n_planes=12, scale=1.0, unit="[k
     Fig. 4-15, 4-24, 4-45; `relative` `(n ≥ 3, nt, 3)`, deputies in polygon order."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    ax = _ax(ax, projection="3d")
+    ax = _ax3d(ax)
     rel = np.asarray(relative) * scale
     idx = np.linspace(0, rel.shape[1] - 1, n_planes).astype(int)
     for k, i in enumerate(idx):

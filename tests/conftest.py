@@ -28,6 +28,25 @@ def mu():
     return MU
 
 
+@pytest.fixture(autouse=True)
+def _ill_typed(request):
+    # A test marked `ill_typed` passes arguments that violate jaxff's annotations on
+    # purpose (a string for a libration point, None for a number) to check jaxff's own
+    # JaxffInputError; the jaxtyping/beartype hook (pyproject addopts) would answer
+    # first, so it is switched off for that test only.
+    if request.node.get_closest_marker("ill_typed") is None:
+        yield
+        return
+    import jaxtyping
+
+    before = jaxtyping.config.jaxtyping_disable
+    jaxtyping.config.update("jaxtyping_disable", True)
+    try:
+        yield
+    finally:
+        jaxtyping.config.update("jaxtyping_disable", before)
+
+
 def pytest_collection_modifyitems(config, items):
     # With pytest-xdist's `--dist loadgroup` (pyproject addopts): the tests of one file
     # stay on one worker, so module fixtures and JAX compilations are not repeated;

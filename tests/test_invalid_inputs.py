@@ -14,7 +14,17 @@ TABLE = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(TABLE)
 
 
-@pytest.mark.parametrize("area, what, call", TABLE.CASES, ids=[f"{a}: {w}" for a, w, _ in TABLE.CASES])
+# Cases whose arguments violate the annotations themselves (a float libration point, a
+# (5,) state where (6,) is annotated): jaxff's own error is tested with the jaxtyping
+# checks off, as a user without them meets it; every other case runs checked.
+ILL_TYPED = {"libration point 1.5", "state of shape (5,)"}
+CASES = [
+    pytest.param(a, w, c, id=f"{a}: {w}", marks=[pytest.mark.ill_typed] if w in ILL_TYPED else [])
+    for a, w, c in TABLE.CASES
+]
+
+
+@pytest.mark.parametrize("area, what, call", CASES)
 def test_invalid_input_raises_a_clear_error(area, what, call):
     with pytest.raises((JaxffInputError, ConvergenceError, RuntimeError)) as info:
         call()
@@ -24,5 +34,6 @@ def test_invalid_input_raises_a_clear_error(area, what, call):
         assert "residual" in msg and "iterations" in msg
 
 
+@pytest.mark.ill_typed  # the table shows what a user meets: jaxff's errors, no type checker
 def test_docs_table_is_current():
     assert TABLE.OUT.read_text() == TABLE.render(), "run python tools/invalid_inputs_table.py"

@@ -137,7 +137,7 @@ def test_libration_points_other_systems():
     assert abs(float(jaxff.libration_points(0.5)[0, 0])) < 1e-15
 
 
-@pytest.mark.parametrize("bad", [0, 6, -1, 1.5, "L1", None])
+@pytest.mark.parametrize("bad", [0, 6, -1, *(pytest.param(b, marks=pytest.mark.ill_typed) for b in (1.5, "L1", None))])
 def test_unknown_point_rejected(bad):
     with pytest.raises(jaxff.JaxffInputError, match="libration point"):
         jaxff.libration_eigenvalues(MU, bad)

@@ -48,22 +48,23 @@ def _load():
         raise ImportError("DE421 needs the 'de421' and 'jplephem' packages: pip install de421 jplephem") from e
     eph = Ephemeris(de421)
     coeffs = {name: jnp.asarray(np.asarray(eph.load(name), dtype=float)) for name in DE421_BODIES}
-    au_km = float(eph.AU)
+    const = vars(eph)  # jplephem sets the file's constants (AU, GM*, jalpha, ...) as instance attributes
+    au_km = float(const["AU"])
     day = 86400.0
     gm = {  # GM in km³/s² from the file's constants (AU³/day²)
-        "sun": float(eph.GMS),
-        "mercury": float(eph.GM1),
-        "venus": float(eph.GM2),
-        "earthmoon": float(eph.GMB),
-        "mars": float(eph.GM4),
-        "jupiter": float(eph.GM5),
-        "saturn": float(eph.GM6),
-        "uranus": float(eph.GM7),
-        "neptune": float(eph.GM8),
-        "pluto": float(eph.GM9),
+        "sun": float(const["GMS"]),
+        "mercury": float(const["GM1"]),
+        "venus": float(const["GM2"]),
+        "earthmoon": float(const["GMB"]),
+        "mars": float(const["GM4"]),
+        "jupiter": float(const["GM5"]),
+        "saturn": float(const["GM6"]),
+        "uranus": float(const["GM7"]),
+        "neptune": float(const["GM8"]),
+        "pluto": float(const["GM9"]),
     }
     gm = {k: v * au_km**3 / day**2 for k, v in gm.items()}
-    return coeffs, float(eph.jalpha), float(eph.jomega), float(eph.EMRAT), au_km, gm
+    return coeffs, float(const["jalpha"]), float(const["jomega"]), float(const["EMRAT"]), au_km, gm
 
 
 class DE421(eqx.Module):

@@ -24,7 +24,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
 from .._propagate import propagate
@@ -276,11 +276,11 @@ _MODELS = ("nonlinear", "thesis", "linear_j2")
 
 def propagate_relative(
     chief: ChiefOrbit,
-    rel_state0: Float[Array, "6"],
-    n_orbits: float,
+    rel_state0: Float[ArrayLike, "6"],
+    n_orbits: ArrayLike,
     *,
     j2: bool = True,
-    ts: Float[Array, " n"] | None = None,
+    ts: Float[ArrayLike, " n"] | None = None,
     model: str = "nonlinear",
     rtol: float = 1e-12,
     atol: float = 1e-13,
