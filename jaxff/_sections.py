@@ -20,6 +20,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._errors import JaxffInputError, check_state, check_x64
 from ._propagate import _as_arrays, _sampled, flow
+from ._typing import RealScalarLike
 
 __all__ = ["Crossing", "SectionCrossings", "first_crossing", "section_crossings", "poincare_map"]
 
@@ -96,13 +97,13 @@ def _check(index, state0, direction):
 
 def first_crossing(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     args=None,
     *,
     t0: ArrayLike = 0.0,
     t_max: ArrayLike = 2.0 * jnp.pi,
     index: int = 1,
-    value: float = 0.0,
+    value: RealScalarLike = 0.0,
     direction: int = 0,
     n_grid: int = 256,
     rtol: float = 1e-13,
@@ -164,13 +165,13 @@ def _first_crossing(vector_field, state0, args, t0, t_max, *, index, value, dire
 
 def section_crossings(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     args=None,
     *,
     t0: ArrayLike = 0.0,
     t_max: ArrayLike,
     index: int = 1,
-    value: float = 0.0,
+    value: RealScalarLike = 0.0,
     direction: int = 0,
     max_crossings: int = 64,
     n_grid: int = 4096,
@@ -222,12 +223,12 @@ def _section_crossings(
 
 def poincare_map(
     vector_field: Callable,
-    states0: Float[Array, "n d"],
+    states0: Float[ArrayLike, "n d"],
     args=None,
     *,
     t_max: ArrayLike,
     index: int = 1,
-    value: float = 0.0,
+    value: RealScalarLike = 0.0,
     direction: int = 1,
     max_crossings: int = 64,
     n_grid: int = 4096,

@@ -184,7 +184,11 @@ def test_bad_input_errors():
         jaxff.propagate(jaxff.cr3bp_rhs, X0, 0.0, 1.0, MU, method="euler")
     with pytest.raises(jaxff.JaxffInputError, match="float64"):
         jaxff.jacobi_constant(np.asarray(X0, dtype=np.float32), MU)
-    with pytest.raises(jaxff.JaxffInputError, match="shape"):
-        jaxff.jacobi_constant(np.zeros(5), MU)
     with pytest.raises(jaxff.JaxffInputError, match="t1"):
         jaxff.flow(jaxff.cr3bp_rhs, X0, 0.0, float("inf"), MU)
+
+
+@pytest.mark.ill_typed  # a (5,) state where (..., 6) is annotated: jaxff's own message
+def test_wrong_state_shape_is_rejected():
+    with pytest.raises(jaxff.JaxffInputError, match="shape"):
+        jaxff.jacobi_constant(np.zeros(5), MU)

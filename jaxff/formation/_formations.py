@@ -20,6 +20,8 @@ the thesis) or, for the "optimum ISF", the best elevation from a scan (102.5° a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -27,6 +29,7 @@ from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
 from .._propagate import flow
+from .._typing import RealScalarLike
 from ._optics import Chief, FormationDesign, formation_offset, optics
 
 __all__ = [
@@ -85,20 +88,20 @@ def square(rho: float) -> Formation:
     return Formation(rho, _deg(0.0, 90.0, 0.0, -90.0), _deg(90.0, 0.0, -90.0, 0.0), "SF")
 
 
-def inclined_square(rho: float, inclination: float) -> Formation:
+def inclined_square(rho: float, inclination: RealScalarLike) -> Formation:
     """ISF (Table 4.6): the square with its z pair tilted to elevation `inclination` (radians)
     and `inclination − π` in the x–z plane (126.7775° and −53.2225° in the thesis)."""
     i = float(inclination)
     return Formation(rho, np.array([0.0, i, 0.0, i - np.pi]), _deg(90.0, 0.0, -90.0, 0.0), "ISF")
 
 
-def uniform_aligned(rhos: ArrayLike, alpha: float, beta: float = 0.0) -> Formation:
+def uniform_aligned(rhos: ArrayLike | Sequence[ArrayLike], alpha: float, beta: float = 0.0) -> Formation:
     """UAF (Tables 4.10, 4.17): deputies on one line at elevation α (radians), ρ = `rhos`."""
     rhos = np.asarray(rhos, dtype=float)
     return Formation(rhos, np.full(rhos.shape, float(alpha)), np.full(rhos.shape, float(beta)), "UAF")
 
 
-def successive_pairs(rhos: ArrayLike, alpha: float, beta: float = 0.0) -> Formation:
+def successive_pairs(rhos: ArrayLike | Sequence[ArrayLike], alpha: float, beta: float = 0.0) -> Formation:
     """Formation with successive pairs (4.3.2.2, Fig. 4-54): `rhos` at elevation α and the
     same at α − π (the opposite side of the chief)."""
     rhos = np.asarray(rhos, dtype=float)

@@ -87,7 +87,7 @@ class Chief(eqx.Module):
             steps=self.steps,
         )
 
-    def linear_velocity(self, offset: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
+    def linear_velocity(self, offset: Float[ArrayLike, "... 3"]) -> Float[Array, "... 3"]:
         """Deputy velocities of the OPTICs problem linearised about the chief (needs `stm`):
         Φ_rr δr + Φ_rv δv = δr after one period, δv = Φ_rv⁻¹ (I − Φ_rr) δr."""
         if self.stm is None:

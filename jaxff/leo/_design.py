@@ -456,7 +456,7 @@ def _optics_batch(chief, positions, v0s, tol, max_iter, rcond, *, model, j2, rto
 
 def optics(
     chief: ChiefOrbit,
-    position: Float[Array, "3"],
+    position: Float[ArrayLike, "... 3"],
     *,
     j2: bool = True,
     velocity_guess: Float[Array, "3"] | None = None,

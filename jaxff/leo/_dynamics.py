@@ -28,6 +28,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
 from .._propagate import propagate
+from .._typing import RealScalarLike
 from ._elements import ChiefOrbit, eci_to_lvlh, elements_to_state, kepler_eccentric_anomaly, lvlh_to_eci
 
 __all__ = [
@@ -277,7 +278,7 @@ _MODELS = ("nonlinear", "thesis", "linear_j2")
 def propagate_relative(
     chief: ChiefOrbit,
     rel_state0: Float[ArrayLike, "6"],
-    n_orbits: ArrayLike,
+    n_orbits: RealScalarLike,
     *,
     j2: bool = True,
     ts: Float[ArrayLike, " n"] | None = None,

@@ -22,7 +22,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from .._cr3bp import jacobi_constant
 from .._errors import JaxffInputError
@@ -33,7 +33,9 @@ from ._disturbed import DisturbedModel, disturbed_rhs
 __all__ = ["KeepingResult", "jacobi_band_exit", "jacobi_history", "keep_halo"]
 
 
-def jacobi_band_exit(ts: Float[Array, " n"], jacobi: Float[Array, " n"], t_ref: float) -> tuple[float, float, float]:
+def jacobi_band_exit(
+    ts: Float[ArrayLike, " n"], jacobi: Float[ArrayLike, " n"], t_ref: float
+) -> tuple[float, float, float]:
     """Critical time of thesis Fig. 3-44.
 
     **Arguments:** `ts`, `jacobi`: C(t) samples; `t_ref`: end of the window that sets
