@@ -318,12 +318,12 @@ def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_
 
 def propagate(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, "*shape"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
     *,
-    ts: Float[Array, " n"] | None = None,
+    ts: Float[ArrayLike, " n"] | None = None,
     rtol: float = 1e-12,
     atol: float = 1e-12,
     method: str = "dopri8",
@@ -391,7 +391,7 @@ def propagate(
 
 def flow(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, "*shape"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
@@ -403,7 +403,7 @@ def flow(
     max_steps: int | None = None,
     throw: bool = True,
     integrator: Integrator | None = None,
-) -> Float[Array, " d"]:
+) -> Float[Array, "*shape"]:
     """The flow map φ(t₁; t₀, X₀): the state at `t1` (forward-mode differentiable).
 
     Same arguments as `propagate`. Uses diffrax's `ForwardMode` adjoint, so
@@ -438,7 +438,7 @@ def flow(
 
 def flow_stm(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
@@ -476,7 +476,7 @@ def variational_rhs(t, y, args):
 
 def flow_stm_variational(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
