@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import jax
 import numpy as np
+from jax.core import Tracer
 
 __all__ = ["ConvergenceError", "JaxffInputError", "JaxffWarning"]
 
@@ -38,12 +39,12 @@ class ConvergenceError(RuntimeError):
 def is_concrete(x) -> bool:
     """True when `x` holds a concrete value (not a JAX tracer)."""
     leaves = jax.tree_util.tree_leaves(x)
-    return not any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
+    return not any(isinstance(leaf, Tracer) for leaf in leaves)
 
 
 def check_x64() -> None:
     """Raise `RuntimeError` with the one line to add when x64 is disabled."""
-    if not jax.config.jax_enable_x64:
+    if not jax.config.read("jax_enable_x64"):
         raise RuntimeError(_X64_HINT)
 
 

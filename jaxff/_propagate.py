@@ -146,6 +146,12 @@ def _sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, dense=False,
     )
 
 
+def _ys(sol: diffrax.Solution) -> Array:
+    """The saved states of a solve (always saved: `SaveAt(t0, t1)` or `SaveAt(ts)`)."""
+    assert sol.ys is not None
+    return sol.ys  # pyright: ignore[reportReturnType]  (a PyTree of arrays; here one array)
+
+
 def _dopri8_step(vector_field, t, y, h, args, k0):
     """One step of the Dormand–Prince 8(7) tableau with its 8th-order weights, unrolled
     (compiles to straight-line code): the 14 stages k_0 … k_13 (k_0 = f(t, y) is given;
@@ -169,7 +175,10 @@ def _rk8_fixed(vector_field, y0, t0, h, n, args, save=False):
         return (t + h, y), (y if save else None)
 
     (_, y), ys = jax.lax.scan(step, (jnp.asarray(t0, dtype=float), y0), None, length=n)
-    return jnp.concatenate([y0[None], ys]) if save else y
+    if not save:
+        return y
+    assert ys is not None
+    return jnp.concatenate([y0[None], ys])
 
 
 def _rk8_dense(vector_field, y0, t0, h, n, q, args):
@@ -255,7 +264,7 @@ class Integrator(eqx.Module):
                 adjoint=diffrax.ForwardMode(),
                 throw=False,
             )
-            y1 = sol.ys[-1]
+            y1 = _ys(sol)[-1]
             return jnp.where(sol.result == diffrax.RESULTS.successful, y1, jnp.inf)
         t0 = jnp.asarray(t0, dtype=float)
         return _rk8_fixed(vector_field, state0, t0, (jnp.asarray(t1, dtype=float) - t0) / self.steps, self.steps, args)
@@ -380,9 +389,10 @@ def propagate(
         adjoint=diffrax.RecursiveCheckpointAdjoint(),
         throw=throw,
     )
+    assert sol.ts is not None  # SaveAt(t0, t1) or SaveAt(ts): always saved
     return Trajectory(
         ts=sol.ts,
-        ys=sol.ys,
+        ys=_ys(sol),
         num_steps=sol.stats["num_steps"],
         successful=sol.result == diffrax.RESULTS.successful,
         solution=sol,
@@ -433,7 +443,7 @@ def flow(
         adjoint=diffrax.ForwardMode(),
         throw=throw,
     )
-    return sol.ys[-1]
+    return _ys(sol)[-1]
 
 
 def flow_stm(

@@ -88,12 +88,12 @@ class Newton(optx.AbstractRootFinder):
     Use it through `newton_solve` (or `optx.root_find(..., max_steps=None)`).
     """
 
-    tol: ArrayLike = 1e-12
-    max_iter: ArrayLike = 50
-    backtrack: int = eqx.field(static=True, default=4)
-    weight: Array | None = None
-    linear_solver: lx.AbstractLinearSolver = lx.AutoLinearSolver(well_posed=None)
-    jacobian: str = eqx.field(static=True, default="fwd")
+    tol: ArrayLike
+    max_iter: ArrayLike
+    backtrack: int = eqx.field(static=True)
+    weight: Array | None
+    linear_solver: lx.AbstractLinearSolver
+    jacobian: str = eqx.field(static=True)
 
     @property
     def rtol(self):
@@ -107,9 +107,25 @@ class Newton(optx.AbstractRootFinder):
     def norm(self) -> Callable:  # pyright: ignore[reportIncompatibleVariableOverride]
         return _merit
 
-    def __check_init__(self):
-        if self.jacobian not in ("fwd", "aux"):
-            raise ValueError(f"jacobian must be 'fwd' or 'aux'; got {self.jacobian!r}")
+    def __init__(
+        self,
+        tol: ArrayLike = 1e-12,
+        max_iter: ArrayLike = 50,
+        backtrack: int = 4,
+        weight: Array | None = None,
+        linear_solver: lx.AbstractLinearSolver = lx.AutoLinearSolver(well_posed=None),
+        jacobian: str = "fwd",
+    ):
+        # An explicit __init__: optimistix's abstract `rtol`/`atol`/`norm` are properties
+        # here (derived from `tol`), not constructor arguments.
+        if jacobian not in ("fwd", "aux"):
+            raise ValueError(f"jacobian must be 'fwd' or 'aux'; got {jacobian!r}")
+        self.tol = tol
+        self.max_iter = max_iter
+        self.backtrack = backtrack
+        self.weight = weight
+        self.linear_solver = linear_solver
+        self.jacobian = jacobian
 
     def _value_and_jac(self, fn, y, args):
         if self.jacobian == "aux":
