@@ -209,11 +209,11 @@ def case_optics(repeats):
     chief, orbit = _chief()
     plain = jaxff.optics(chief, jaxff.formation_offset(1.0 / KM, math.radians(-30.0), math.radians(90.0)))
     # The chief's monodromy (once per chief) seeds Newton; 120 fixed Dopri8 steps per period.
-    chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120).with_stm()
+    chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, integrator=jaxff.Integrator(steps=120)).with_stm()
     off = jaxff.formation_offset(1.0 / KM, math.radians(-30.0), math.radians(90.0))
     med, first, d = _timeit(lambda: jax.block_until_ready(jaxff.optics(chief, off)), repeats)
     row = dict(
-        case="one deputy OPTICs (Table 4.1, 1 km), STM seed, 120 fixed steps",
+        case="one deputy OPTICs (Table 4.1, 1 km), STM seed, Integrator(steps=120)",
         jaxff_s=med,
         jaxff_first_s=first,
         fixed_vs_adaptive_v=float(jnp.max(jnp.abs(d.state0 - plain.state0))),
@@ -341,7 +341,7 @@ def case_scan19(repeats):
     grid = jnp.radians(jnp.arange(0.0, 181.0, 10.0))
     n = 4000
     # The linear scan with the fixed-step chief: Φ(t) by 129 Dopri8 steps and their dense output.
-    fixed_chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120)
+    fixed_chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, integrator=jaxff.Integrator(steps=120))
 
     def lin():
         return jax.block_until_ready(
@@ -365,7 +365,9 @@ def case_scan19(repeats):
     med, first, sig_lin = _timeit(lin, repeats)
     lam, _, sig_la = _timeit(lin_adaptive, repeats)
     nm, nf, sig = _timeit(new, 1)
-    fast_chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, steps=120).with_stm()  # seed + fixed steps
+    fast_chief = jaxff.Chief(
+        chief.state0, chief.period, args=chief.args, integrator=jaxff.Integrator(steps=120)
+    ).with_stm()  # seed + fixed steps
 
     def fast():
         return jax.block_until_ready(
@@ -374,10 +376,10 @@ def case_scan19(repeats):
 
     fm, _, sig_fast = _timeit(fast, 1)
     row = dict(
-        case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief, linear, Chief(steps=120)",
+        case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief, linear, Integrator(steps=120)",
         jaxff_s=med,
         jaxff_first_s=first,
-        jaxff_method="linear (chief STM, Chief(steps=120))",
+        jaxff_method="linear (chief STM, Chief(integrator=Integrator(steps=120)))",
         linear_adaptive_s=lam,
         linear_fixed_vs_adaptive_sigma_max_rel=float(
             np.nanmax(np.abs(np.asarray(sig_lin) - np.asarray(sig_la)) / np.asarray(sig_la))

@@ -214,9 +214,19 @@ def _at_least(opts, key, lo):
     return v
 
 
+#: An independent propagation of the corrected chief must return to its start within this
+#: (km) after one period, or the command fails (exit 1). OPTICs' own tolerance is 1e-13
+#: (1.5 cm); a second integration at rtol 1e-12 differs by centimetres to decimetres (the
+#: halo's unstable mode amplifies integration error ~1.5e3-fold per period); thesis
+#: Table 4.1's check is 0.21 m.
+CHIEF_CLOSURE_KM = 1e-2
+
+
 def _chief(opts, log):
-    """Correct the chief halo (CR3BP or disturbed) and return (Chief, metadata)."""
+    """Correct the chief halo (CR3BP or disturbed), check its closure, and return
+    (Chief, metadata, trajectory over one period)."""
     import jax.numpy as jnp
+    import numpy as np
 
     import jaxff
     from jaxff.perturbations import SRP, DisturbedModel, disturbed_rhs
@@ -249,32 +259,87 @@ def _chief(opts, log):
         )
     model = str(opts["model"])
     meta = dict(point=f"L{point}", mu=sysm.mu, chief_source=source, model=model)
+    if model not in ("cr3bp", "disturbed"):
+        raise CLIError(f"model must be cr3bp or disturbed; got {model!r}")
+    # The CR3BP halo through the guess (symmetric half-period correction, thesis 3.2.2).
+    orbit = jaxff.correct_halo(sysm.mu, guess, half, fix="z")
     if model == "cr3bp":
-        orbit = jaxff.correct_halo(sysm.mu, guess, half, fix="z")
         chief = jaxff.Chief.from_orbit(orbit)
-    elif model == "disturbed":
+        iterations, residual = int(orbit.iterations), float(orbit.residual)
+        correction = "symmetric half-period correction (correct_halo, fix z), thesis 3.2.2"
+    else:
         from jaxff.ephemeris import DE421
 
         eph = None if opts["ephemeris"] == "mean" else DE421()
         dm = DisturbedModel(jd, srp=SRP(), planet_form=str(opts["planets"]), ephemeris=eph)
-        orbit = jaxff.correct_halo(sysm.mu, guess, half, fix="z", vector_field=disturbed_rhs, args=dm)
-        chief = jaxff.Chief(orbit.state0, orbit.period, args=dm, vector_field=disturbed_rhs)
+        # The disturbed model is not autonomous (the planets move with the date), so the
+        # symmetric conditions do not make an orbit periodic there. The chief is corrected,
+        # as in thesis Table 4.1, by OPTICs' position return r(t0 + T) = r(t0) from the CR3BP
+        # halo (its velocity solved, T the halo's period); its velocity then does not repeat
+        # (reported below as the full-state miss).
+        first = jaxff.Chief(orbit.state0, orbit.period, args=dm, vector_field=disturbed_rhs)
+        fix = jaxff.optics(first, jnp.zeros(3))
+        chief = jaxff.Chief(fix.state0, orbit.period, args=dm, vector_field=disturbed_rhs)
+        iterations, residual = int(fix.iterations), float(fix.residual)
+        correction = (
+            "OPTICs position return r(t0 + T) = r(t0) from the CR3BP halo (thesis Table 4.1), T the halo's period"
+        )
         meta.update(
             epoch=str(opts["epoch"]), epoch_jd=jd, planets=str(opts["planets"]), ephemeris=str(opts["ephemeris"])
         )
-    else:
-        raise CLIError(f"model must be cr3bp or disturbed; got {model!r}")
+    closure, traj = _closure(chief, sysm)
     log(
-        f"chief: L{point} halo ({source}), period {float(orbit.period) * sysm.time_s / 86400:.4f} d, "
-        f"{int(orbit.iterations)} Newton iterations, residual {float(orbit.residual):.1e}"
+        f"chief: L{point} halo ({source}), {model}, period {float(chief.period) * sysm.time_s / 86400:.4f} d, "
+        f"{iterations} Newton iterations, residual {residual:.1e}; after one period |r(T) - r(0)| = "
+        f"{closure['position_km']:.2e} km, |v(T) - v(0)| = {closure['velocity_m_s']:.2e} m/s"
     )
+    if not closure["closes"]:
+        raise jaxff.ConvergenceError(
+            f"the corrected chief does not close: an independent propagation misses its start by "
+            f"{closure['position_km']:.3e} km after one period (tolerance {CHIEF_CLOSURE_KM:g} km)"
+        )
     meta.update(
-        chief_state0=[float(v) for v in orbit.state0],
-        chief_period=float(orbit.period),
-        chief_period_days=float(orbit.period) * sysm.time_s / 86400,
-        chief_iterations=int(orbit.iterations),
+        chief_state0=[float(v) for v in np.asarray(chief.state0)],
+        chief_period=float(chief.period),
+        chief_period_days=float(chief.period) * sysm.time_s / 86400,
+        chief_iterations=iterations,
+        chief_residual=residual,
+        chief_correction=correction,
+        chief_closure=closure,
     )
-    return chief, orbit, meta
+    return chief, meta, traj
+
+
+def _closure(chief, sysm):
+    """The chief over one period by an independent adaptive propagation (rtol = atol =
+    1e-12, 600 samples for the figure) and its closure: position miss |r(T) − r(0)| (km)
+    and velocity miss |v(T) − v(0)| (m/s)."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxff
+
+    traj = jaxff.propagate(
+        chief.vector_field,
+        chief.state0,
+        chief.t0,
+        chief.t0 + chief.period,
+        chief.args,
+        ts=jnp.linspace(chief.t0, chief.t0 + chief.period, 600),
+        throw=False,
+    )
+    miss = np.asarray(traj.ys[-1]) - np.asarray(chief.state0)
+    pos_km = float(np.linalg.norm(miss[:3])) * sysm.length_km
+    vel = float(np.linalg.norm(miss[3:])) * sysm.length_km / sysm.time_s * 1e3
+    closes = bool(traj.successful) and pos_km <= CHIEF_CLOSURE_KM
+    closure = dict(
+        position_km=pos_km if math.isfinite(pos_km) else None,
+        velocity_m_s=vel if math.isfinite(vel) else None,
+        tolerance_km=CHIEF_CLOSURE_KM,
+        closes=closes,
+        check="independent adaptive Dopri8 propagation over one period, rtol = atol = 1e-12",
+    )
+    return closure, traj
 
 
 def _write(out, results, arrays, report_lines, figures):
@@ -330,7 +395,7 @@ def _design(opts, log):
     t_start = time.perf_counter()
     rho_km = _positive(opts, "rho_km")
     samples = _at_least(opts, "samples", 10)
-    chief, orbit, meta = _chief(opts, log)
+    chief, meta, traj = _chief(opts, log)
     sysm = jaxff.SUN_EARTH_THESIS
     km = sysm.length_km
     rho = rho_km / km
@@ -362,14 +427,6 @@ def _design(opts, log):
     plane = jaxff.formation_plane(jnp.asarray(rel)) if len(form) >= 3 else None
 
     figures = {}
-    traj = jaxff.propagate(
-        chief.vector_field,
-        chief.state0,
-        chief.t0,
-        chief.t0 + chief.period,
-        chief.args,
-        ts=jnp.linspace(chief.t0, chief.t0 + chief.period, 600),
-    )
     ax = plotting.plot_orbit_3d(np.asarray(traj.ys), system=sysm, label="chief", mark_points=(point,))
     ax.set_title(f"Chief halo orbit ({meta['point']}, {meta['model']})")
     figures["chief_orbit.png"] = ax.figure
@@ -394,9 +451,7 @@ def _design(opts, log):
         ax = plotting.plot_formation_planes(rel, scale=km)
         figures["formation_planes.png"] = ax.figure
 
-    stats = {
-        k: (np.asarray(getattr(m, k)) * km).tolist() for k in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max")
-    }
+    stats = {k: v.tolist() for k, v in m.statistics(km).items()}
     results = dict(
         command="design",
         options=opts,
@@ -410,12 +465,18 @@ def _design(opts, log):
         ),
         deputies=dict(
             converged=np.asarray(design.converged).tolist(),
+            status=[jaxff.Status(int(c)).name for c in np.atleast_1d(np.asarray(design.status))],
             iterations=np.asarray(design.iterations).astype(int).tolist(),
             residual_m=(np.asarray(design.residual) * km * 1e3).tolist(),
         ),
         statistics_km=stats,
+        rho_band_km=[float(np.min(stats["rho_min"])), float(np.max(stats["rho_max"]))],
         n_samples=samples,
-        tolerances=dict(optics_tol=1e-13, rtol=1e-12, atol=1e-12),
+        tolerances=dict(
+            optics_tol=1e-13,
+            optics_integrator=dict(rtol=chief.integrator.rtol, atol=chief.integrator.atol),
+            metrics_integrator=dict(rtol=1e-12, atol=1e-12),
+        ),
         runtime_s=time.perf_counter() - t_start,
     )
     arrays = dict(
@@ -430,11 +491,16 @@ def _design(opts, log):
     report = [
         f"# jaxff design — {form.name} formation at {meta['point']}",
         "",
-        f"- chief: {meta['chief_source']}, model {meta['model']}, period {meta['chief_period_days']:.4f} d",
+        f"- chief: {meta['chief_source']}, model {meta['model']}, period {meta['chief_period_days']:.4f} d, "
+        f"corrected by {meta['chief_correction']}",
+        f"- chief closure after one period ({meta['chief_closure']['check']}): |r(T) − r(0)| = "
+        f"{meta['chief_closure']['position_km']:.2e} km (tolerance {CHIEF_CLOSURE_KM:g} km), "
+        f"|v(T) − v(0)| = {meta['chief_closure']['velocity_m_s']:.2e} m/s",
         f"- formation: {len(form)} deputies, ρ = {', '.join(f'{r:.3g}' for r in rho_req * km)} km, α = "
         f"{', '.join(f'{a:.2f}' for a in np.degrees(np.asarray(form.alpha)))}°, β = {', '.join(f'{b:.2f}' for b in np.degrees(np.asarray(form.beta)))}°",
         f"- OPTICs: all converged = {bool(np.all(np.asarray(design.converged)))}, worst return residual "
         f"{float(np.max(np.asarray(design.residual))) * km * 1e3:.2e} m",
+        f"- ρ(t) band over one period: {results['rho_band_km'][0]:.4f} – {results['rho_band_km'][1]:.4f} km",
         "",
         "| deputy | ρ min [km] | ρ max [km] | σ [km] | σ_req [km] | max dev [km] |",
         "|---|---|---|---|---|---|",
@@ -467,7 +533,7 @@ def _scan(opts, log):
     da, db = _positive(opts, "alpha_step_deg"), _positive(opts, "beta_step_deg")
     chunk = _at_least(opts, "chunk", 1)
     samples = _at_least(opts, "samples", 10)
-    chief, orbit, meta = _chief(opts, log)
+    chief, meta, _ = _chief(opts, log)
     sysm = jaxff.SUN_EARTH_THESIS
     km = sysm.length_km
     alphas = np.arange(0.0, 180.0 + 1e-9, da)
@@ -495,11 +561,9 @@ def _scan(opts, log):
         ax = plotting.plot_scan_heatmap(scan, stat, scale=km)
         figures[f"heatmap_{stat}.png"] = ax.figure
     best = {stat: np.degrees(np.asarray(scan.best_alpha(stat))).tolist() for stat in ("sigma", "sigma_req", "max_dev")}
-    arrays = {
-        k: np.asarray(getattr(scan, k))
-        for k in ("alphas", "betas", "sigma", "sigma_req", "max_dev", "rho_min", "rho_max")
-    }
+    arrays = dict(alphas=np.asarray(scan.alphas), betas=np.asarray(scan.betas), **scan.statistics())
     arrays["converged"] = np.asarray(scan.converged)
+    arrays["status"] = np.asarray(scan.status)
     results = dict(
         command="scan",
         options=opts,
@@ -515,6 +579,9 @@ def _scan(opts, log):
     report = [
         f"# jaxff scan — one deputy at {meta['point']}, ρ = {rho_km} km",
         "",
+        f"- chief: {meta['chief_source']}, model {meta['model']}, corrected by {meta['chief_correction']}; "
+        f"after one period |r(T) − r(0)| = {meta['chief_closure']['position_km']:.2e} km, "
+        f"|v(T) − v(0)| = {meta['chief_closure']['velocity_m_s']:.2e} m/s",
         f"- grid: α 0–180° step {da}°, β 0–180° step {db}° ({arrays['sigma'].size} points, {results['n_failed']} failed), method {method}",
         f"- minimum σ_req = {arrays['sigma_req'][i, j] * km:.4f} km at α = {alphas[j]:.1f}°, β = {betas[i]:.1f}°",
         "",

@@ -124,3 +124,48 @@ def test_scan_linear_method_agrees_with_newton(tmp_path):
     # Within 5e-4 ρ (0.5 m for ρ = 1 km), as tests/test_formation_ch4.py for the library call.
     np.testing.assert_allclose(b["sigma"], a["sigma"], rtol=0, atol=5e-4 / km)
     assert "method linear" in (tmp_path / "l" / "report.md").read_text()
+
+
+def test_design_disturbed_chief_closes_and_its_band_matches_cr3bp(tmp_path):
+    # Issue 16 acceptance: in the disturbed model (CR3BP + SRP + planets at 2018-06-01 12:00,
+    # not autonomous) the chief is corrected by OPTICs' position return (thesis Table 4.1),
+    # it closes, and the deputy's ρ(t) band is that of the CR3BP design within a factor of
+    # 2. (The symmetric half-period correction used before missed its start by 3 550 km
+    # and gave a band of 1–3 504 km.) One deputy and 200 samples keep the run short.
+    import jax.numpy as jnp
+
+    import jaxff
+    from jaxff._cli import CHIEF_CLOSURE_KM, _jd
+    from jaxff.perturbations import SRP, DisturbedModel, disturbed_rhs
+
+    base = ["design", "--formation", "single", "--samples", "200"]
+    assert main(base + ["--model", "cr3bp", "--out", str(tmp_path / "c")]) == 0
+    assert main(base + ["--model", "disturbed", "--out", str(tmp_path / "d")]) == 0
+    rc, rd = (json.loads((tmp_path / k / "results.json").read_text()) for k in ("c", "d"))
+    for r in (rc, rd):
+        cl = r["chief_closure"]
+        assert cl["closes"] and cl["position_km"] <= CHIEF_CLOSURE_KM == cl["tolerance_km"], cl
+    assert "OPTICs position return" in rd["chief_correction"]
+    assert rd["chief_closure"]["position_km"] < 1e-3  # measured 1.5e-5 km (OPTICs tol 1e-13 = 1.5 cm)
+    # An independent check of the reported closure (adaptive Dopri8 at rtol 1e-13, not the
+    # CLI's 1e-12): the position returns within 1 m, the velocity miss (the model has no
+    # periodic orbit: measured 0.596 m/s) is the reported one to 1e-4 m/s (the two
+    # integrations' difference, amplified ~1.5e3 by the unstable mode, is ~1e-6 m/s).
+    km, vel = jaxff.SUN_EARTH_THESIS.length_km, jaxff.SUN_EARTH_THESIS.length_km / jaxff.SUN_EARTH_THESIS.time_s
+    dm = DisturbedModel(_jd(rd["epoch"]), srp=SRP(), planet_form=rd["planets"])
+    s0 = jnp.asarray(rd["chief_state0"])
+    xf = jaxff.flow(disturbed_rhs, s0, 0.0, rd["chief_period"], dm, rtol=1e-13, atol=1e-13)
+    assert float(jnp.linalg.norm(xf[:3] - s0[:3])) * km < 1e-3
+    np.testing.assert_allclose(
+        float(jnp.linalg.norm(xf[3:] - s0[3:])) * vel * 1e3, rd["chief_closure"]["velocity_m_s"], atol=1e-4
+    )
+    assert rd["chief_closure"]["velocity_m_s"] > 0.1  # a real velocity miss, reported as such
+    # The bands: acceptance is a factor of 2; measured within 0.1 % (SRP and the planets act
+    # on chief and deputy 1 km apart almost alike; the chief itself moves by 0.7 m/s), so we
+    # also hold the band to 2 %.
+    (lo_c, hi_c), (lo_d, hi_d) = rc["rho_band_km"], rd["rho_band_km"]
+    assert 0.5 < lo_d / lo_c < 2 and 0.5 < hi_d / hi_c < 2 and 0.5 < (hi_d - lo_d) / (hi_c - lo_c) < 2
+    np.testing.assert_allclose([lo_d, hi_d], [lo_c, hi_c], rtol=0.02)
+    assert abs(hi_c - 1.0) < 1e-3 and abs(lo_c - 0.835) < 0.01  # ρ_req = 1 km; thesis 0.84 km at α = 102.5°
+    report = (tmp_path / "d" / "report.md").read_text()
+    assert "chief closure after one period" in report and "ρ(t) band" in report

@@ -2,14 +2,17 @@
 ρ(t) statistics and an α×β scan. (Issue 5 in progress: the thesis's formations, the
 disturbed chief of Table 4.1 and the optimisation come next.)"""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from conftest import MU
 
 import jaxff
+from jaxff._errors import JaxffWarning
 
 KM = jaxff.SUN_EARTH_THESIS.length_km
+VEL_M_S = KM / jaxff.SUN_EARTH_THESIS.time_s * 1e3  # m/s per nondimensional velocity unit
 GUESS_L1 = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
 
 
@@ -42,7 +45,7 @@ def scan(chief):
 
 def test_optics_periodicity_and_batch(chief, scan):
     offs = jaxff.formation_offset(1.0 / KM, ALPHAS, 0.0).at[3].set(0.0)  # row 3: ρ = 0, the chief itself
-    d = jaxff.optics(chief, offs, rtol=1e-13, atol=1e-13)
+    d = jaxff.optics(chief, offs)
     assert d.state0.shape == (7, 6) and bool(jnp.all(d.converged))
     # Position periodicity after one chief period, checked by an independent propagation:
     # sub-metre as Table 4.1's 0.19 m (OPTICs' own residual is ≤ 1e-13 ≈ 1.5 cm; a second
@@ -51,14 +54,23 @@ def test_optics_periodicity_and_batch(chief, scan):
         xf = jaxff.flow(jaxff.cr3bp_rhs, s, 0.0, chief.period, MU, rtol=1e-13, atol=1e-13)
         assert float(jnp.max(jnp.abs(xf[:3] - s[:3]))) * KM * 1e3 < 0.2
     np.testing.assert_allclose(d.state0[:, :3], chief.state0[:3] + offs, atol=0)
-    # The deputy's velocity differs from the chief's by mm/s–cm/s for a 1 km offset.
-    dv = (
-        np.linalg.norm(np.asarray(d.state0[:, 3:] - chief.state0[3:]), axis=1)
-        * KM
-        / jaxff.SUN_EARTH_THESIS.time_s
-        * 1e3
-    )
-    assert np.all(dv < 0.1)
+    assert np.all(np.asarray(d.status) == jaxff.Status.CONVERGED) and np.all(np.asarray(d.residual) <= 1e-13)
+    # Φ_rv is well conditioned (measured 4.6e3), far from ILL_CONDITIONED (1e12).
+    assert np.all((1e2 < np.asarray(d.condition)) & (np.asarray(d.condition) < 1e5))
+    # The deputy's velocity minus the chief's (0.4–0.9 mm/s here for 1 km) against the
+    # linearised solution δv = Φ_rv⁻¹ (I − Φ_rr) δr, Φ from the 42 variational equations
+    # (an independent integration). They differ by the second-order terms, ~ρ/r ≈ 1e-6
+    # relative (ρ = 1 km, r ≈ 1.5e6 km from the Earth; measured ≤ 2.5e-6), and OPTICs'
+    # own velocity error, tol/|Φ_rv| ≈ 1e-15, is far below; we allow 1e-5 of |Δv| (a vector
+    # norm: the smallest component, 7 % of |Δv|, carries the same absolute error).
+    _, phi = jaxff.flow_stm_variational(jaxff.cr3bp_rhs, chief.state0, 0.0, chief.period, MU, rtol=1e-13, atol=1e-13)
+    phi = np.asarray(phi)
+    lin = np.linalg.solve(phi[:3, 3:], (np.eye(3) - phi[:3, :3]) @ np.asarray(offs).T).T
+    dv = np.asarray(d.state0[:, 3:] - chief.state0[3:])
+    moved = np.arange(7) != 3
+    assert np.all(np.linalg.norm(dv[moved], axis=1) * VEL_M_S > 3e-4)  # a real, mm/s-scale Δv
+    err = np.linalg.norm(dv[moved] - lin[moved], axis=1) / np.linalg.norm(dv[moved], axis=1)
+    assert np.all(err < 1e-5), err
     # ρ = 0: OPTICs on the chief itself returns (to tol) the periodic chief's velocity.
     np.testing.assert_allclose(d.state0[3], chief.state0, atol=1e-10)
     # The same solves as the scan's β = 0 row.
@@ -67,7 +79,7 @@ def test_optics_periodicity_and_batch(chief, scan):
 
 def test_metrics_and_scan(chief, scan):
     assert scan.sigma_req.shape == (2, 7) and bool(np.all(scan.converged))
-    m = jaxff.formation_metrics(chief, scan.state0[0], 1.0 / KM, n_samples=500, rtol=1e-13, atol=1e-13)
+    m = jaxff.formation_metrics(chief, scan.state0[0], 1.0 / KM, n_samples=500, integrator=jaxff.Integrator())
     np.testing.assert_allclose(m.sigma_req, scan.sigma_req[0], rtol=1e-12)
     rho = np.asarray(m.rho[2])
     # ρ(0) = 1 km to the float64 spacing of positions near 1 AU (~1e-16 AU = 15 nm, times
@@ -112,3 +124,34 @@ def test_relative_eom_in_the_orbital_frame(chief):
     yd = jaxff.propagate(jaxff.cr3bp_rhs, xd, 0.0, half, MU, ts=ts, rtol=1e-13, atol=1e-16).ys
     ref = jnp.stack([to_orbital(a, b, args=MU) for a, b in zip(yc, yd)])
     assert float(jnp.max(jnp.abs(rel.ys[:, 6:9] - ref[:, :3]))) * KM * 1e3 < 0.01  # m
+
+
+def test_plausibility_warnings_name_the_likely_intent(chief):
+    # Issue 16 item 4: legal but almost surely mistaken inputs warn (JaxffWarning) with the fix.
+    rad = np.radians([0.0, 30.0, 90.0])
+    with pytest.warns(JaxffWarning, match=r"did you pass km\? Use rho_km / system.length_km"):
+        jaxff.formation_offset(1.0, 0.3, 0.0)  # ρ = 1 km passed as 1: 1 AU
+    with pytest.warns(JaxffWarning, match=r"alpha.*did you pass degrees\? Use np.radians"):
+        jaxff.formation_offset(1.0 / KM, [0.0, 30.0, 90.0], 0.0)  # zeros are ambiguous, the rest beyond 2π
+    with pytest.warns(JaxffWarning, match=r"beta.*degrees"):
+        jaxff.formation_offset(1.0 / KM, 0.3, -90.0)
+    with pytest.warns(JaxffWarning, match=r"\|offset\|.*did you pass km"):
+        jaxff.optics(chief, jnp.array([0.0, 1.0, 0.0]), max_iter=0, throw=False)
+    with pytest.warns(JaxffWarning, match=r"rho.*did you pass km"):
+        with pytest.raises(jaxff.JaxffInputError, match="chunk"):  # warned before the (cheap) refusal
+            jaxff.formation_scan(chief, 1.0, rad, rad, chunk=0, progress=False)
+    with pytest.warns(JaxffWarning, match=r"alphas.*degrees"):
+        with pytest.raises(jaxff.JaxffInputError, match="chunk"):
+            jaxff.formation_scan(chief, 1.0 / KM, [0.0, 90.0, 180.0], rad, chunk=0, progress=False)
+    # Plausible inputs stay silent: radians (up to 2π, and negative), a 1 000 km deputy (6.7e-6).
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", JaxffWarning)
+        jaxff.formation_offset(1000.0 / KM, np.radians([-180.0, 0.0, 350.0]), 2 * np.pi)
+        jaxff.formation_offset(1.0 / KM, 0.0, 0.0)
+        jaxff.optics(chief, jaxff.formation_offset(1000.0 / KM, 0.3, 0.0), max_iter=0, throw=False)
+    # Traced values are not checked (no warning at trace time, none at run time).
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", JaxffWarning)
+        jax.jit(jaxff.formation_offset)(1.0, 30.0, 90.0)

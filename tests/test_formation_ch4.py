@@ -85,7 +85,7 @@ def test_table_4_1_in_the_thesis_model():
 
     m = DisturbedModel(julian_date(2018, 6, 1, 12), srp=SRP(pressure_n_m2=THESIS_P_L1), printed_sign=True)
     o = jaxff.correct_halo(MU, jnp.array([0.9919754554386, 0, -0.001885431277, 0, -0.01097102715, 0]), 1.53)
-    d = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=m)
+    d = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=m, throw=False)
     keep = keep_halo(m, d.state0, float(d.period), n_manoeuvres=1, scheme="thesis", n_samples=20)
     v_guess = keep.states[0][3:] + keep.dv[0]  # our own chief's velocity 43 km away
     start = jnp.concatenate([jnp.array(TABLE_4_1_CHIEF[:3]).at[1].set(0.000000190354307), v_guess])
@@ -212,9 +212,18 @@ def test_tables_4_8_and_4_15(point, chief_l1, chief_l2):
     lin = jaxff.formation_scan(chief, RHO, GRID, GRID, chunk=64, n_samples=500, progress=False, method="linear")
     for stat in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max"):
         np.testing.assert_allclose(getattr(lin, stat), getattr(scan, stat), rtol=0, atol=5e-4 * RHO, err_msg=stat)
+    # Argmins, every row: off β = 90° the best grid α beats the runner-up by ≥ 6.8e-4 ρ
+    # (measured over both tables), more than twice the linearisation error (≤ 2.6e-4 ρ), so
+    # the linear scan must pick the same α. At β = 90° (row 9) α and 180° − α are the mirror
+    # tie above; the linear map keeps that symmetry exactly (its two values agree to rounding,
+    # measured 3e-13 relative), so rounding picks one of the pair.
     for stat in table:
-        row9 = np.degrees(lin.best_alpha(stat))[:9], np.degrees(scan.best_alpha(stat))[:9]
-        np.testing.assert_array_equal(*row9)  # β = 90° is the exact tie discussed above
+        a_lin, a_nl = np.degrees(lin.best_alpha(stat)), np.degrees(scan.best_alpha(stat))
+        off_tie = np.arange(19) != 9
+        np.testing.assert_array_equal(a_lin[off_tie], a_nl[off_tie], err_msg=stat)
+        assert a_lin[9] in (a_nl[9], 180.0 - a_nl[9]), (stat, a_lin[9], a_nl[9])
+        row = np.asarray(getattr(lin, stat))[9]
+        np.testing.assert_allclose(row, row[::-1], rtol=1e-10, err_msg=stat)
     dv_lin = np.asarray(lin.state0[..., 3:] - chief.state0[3:])
     dv_nl = np.asarray(scan.state0[..., 3:] - chief.state0[3:])
     assert np.max(np.abs(dv_lin - dv_nl)) < 1e-4 * np.max(np.abs(dv_nl))
@@ -366,11 +375,16 @@ def test_chief_stm_seed_needs_one_newton_step(chief_l1):
     np.testing.assert_allclose(scan.state0[0, 0], seeded.state0, rtol=0, atol=1e-15)
     # Fixed Dopri8 steps for the return map (Chief.steps, the benchmark's fast path): 120 per
     # period give the adaptive answer to 1e-13 (measured 3e-14 ≈ 1e-9 m/s).
-    fast = jaxff.optics(jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, steps=120).with_stm(), off)
+    fast = jaxff.optics(
+        jaxff.Chief(
+            chief_l1.state0, chief_l1.period, args=chief_l1.args, integrator=jaxff.Integrator(steps=120)
+        ).with_stm(),
+        off,
+    )
     assert bool(fast.converged)
     np.testing.assert_allclose(fast.state0, plain.state0, rtol=0, atol=1e-13)
     with pytest.raises(jaxff.JaxffInputError, match="steps"):
-        jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, steps=4)
+        jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, integrator=jaxff.Integrator(steps=4))
 
 
 def test_linear_scan_fixed_step_chief_matches_adaptive(chief_l1):
@@ -382,7 +396,7 @@ def test_linear_scan_fixed_step_chief_matches_adaptive(chief_l1):
     from jaxff.formation._scan import _dense_steps
 
     assert _dense_steps(4000, 120) == 129 and _dense_steps(500, 120) == 499 and _dense_steps(10, 120) is None
-    fixed = jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, steps=120)
+    fixed = jaxff.Chief(chief_l1.state0, chief_l1.period, args=chief_l1.args, integrator=jaxff.Integrator(steps=120))
     grid = np.radians(np.arange(0.0, 181.0, 45.0))
     for n in (500, 4000):
         a = jaxff.formation_scan(chief_l1, RHO, grid, grid, chunk=25, n_samples=n, progress=False, method="linear")

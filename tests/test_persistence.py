@@ -25,9 +25,11 @@ def _r(*shape):
 SAMPLES = {
     "PeriodicOrbit": lambda: PeriodicOrbit(_r(6), _r(), _r(), jnp.asarray(True), jnp.asarray(7), _r(), "label", _r()),
     "OrbitFamily": lambda: OrbitFamily(_r(5, 6), _r(5), _r(), jnp.ones(5, bool), jnp.arange(5), _r(5), "natural"),
-    "FormationDesign": lambda: FormationDesign(_r(4, 6), _r(4, 3), jnp.ones(4, bool), jnp.arange(4.0), _r(4)),
+    "FormationDesign": lambda: FormationDesign(
+        _r(4, 6), _r(4, 3), jnp.ones(4, bool), jnp.arange(4), _r(4), jnp.zeros(4, jnp.int32), _r(4)
+    ),
     "FormationScan": lambda: FormationScan(
-        *(_r(3) if k < 2 else _r(2, 3) if k != 2 else _r() for k in range(10)), _r(2, 3, 6)
+        *(_r(3) if k < 2 else _r(2, 3) if k != 2 else _r() for k in range(10)), jnp.ones((2, 3), jnp.int32), _r(2, 3, 6)
     ),
     "FormationMetrics": lambda: FormationMetrics(_r(5), _r(2, 5, 3), _r(2, 5), _r(2), _r(2), _r(2), _r(2), _r(2)),
     "AlphaOptimisation": lambda: AlphaOptimisation(

@@ -38,6 +38,29 @@ def test_batched_optics_reports_status_per_deputy():
     assert d.status.shape == (2,) and np.all(np.asarray(d.status) == Status.MAX_ITERATIONS)
 
 
+def test_optics_that_cannot_converge_returns_max_iterations_or_raises():
+    # The Table 4.1 deputy from the chief's velocity needs two Newton steps to reach 1e-13
+    # (tests/test_formation_ch4.py): with max_iter = 0 or 1 it cannot converge.
+    import equinox as eqx
+
+    chief = jaxff.Chief.from_orbit(jaxff.correct_halo(MU, GUESS, 1.53, fix="x"))
+    off = jaxff.formation_offset(1.0 / 1.496e8, jnp.radians(-30.0), jnp.radians(90.0))
+    for n in (0, 1):
+        d = jaxff.optics(chief, off, max_iter=n, throw=False)
+        assert int(d.status) == Status.MAX_ITERATIONS and not bool(d.converged), n
+        assert int(d.iterations) == n and float(d.residual) > 1e-13 and np.isfinite(float(d.condition))
+    with pytest.raises(ConvergenceError, match=r"optics did not converge: MAX_ITERATIONS.*after 1 of 1 iterations"):
+        jaxff.optics(chief, off, max_iter=1)
+    # Under jit the status is data (throw=False) or a compiled-in check (throw=True).
+    quiet = eqx.filter_jit(lambda c, o: jaxff.optics(c, o, max_iter=1, throw=False))(chief, off)
+    assert int(quiet.status) == Status.MAX_ITERATIONS
+    loud = eqx.filter_jit(lambda c, o: jaxff.optics(c, o, max_iter=1).state0)
+    with pytest.raises(eqx.EquinoxRuntimeError, match="optics did not converge: MAX_ITERATIONS"):
+        jax.block_until_ready(loud(chief, off))
+    ok = eqx.filter_jit(lambda c, o: jaxff.optics(c, o).state0)(chief, off)  # converges: no error
+    np.testing.assert_array_equal(ok, jaxff.optics(chief, off).state0)
+
+
 def test_integration_failure_is_an_error_or_a_status_never_a_short_trajectory():
     x0 = GUESS.at[2].set(-0.0015437)
     with pytest.raises(Exception, match="max_steps|maximum number of"):

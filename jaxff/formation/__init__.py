@@ -18,6 +18,7 @@ from ._formations import uniform_aligned as uniform_aligned
 from ._metrics import FormationDrift as FormationDrift
 from ._metrics import FormationMetrics as FormationMetrics
 from ._metrics import FormationPlane as FormationPlane
+from ._metrics import FormationStatistics as FormationStatistics
 from ._metrics import formation_drift as formation_drift
 from ._metrics import formation_metrics as formation_metrics
 from ._metrics import formation_plane as formation_plane

@@ -26,8 +26,8 @@ import numpy as np
 from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
-from .._propagate import flow
-from ._optics import Chief, FormationDesign, formation_offset, optics
+from .._propagate import Integrator
+from ._optics import Chief, FormationDesign, _offset, optics
 
 __all__ = [
     "Formation",
@@ -67,8 +67,9 @@ class Formation(eqx.Module):
         return int(self.rho.shape[0])
 
     def offsets(self) -> Array:
-        """`(n, 3)` offsets (eq. 4-20), in the units of `rho`."""
-        return formation_offset(self.rho, self.alpha, self.beta)
+        """`(n, 3)` offsets (eq. 4-20), in the units of `rho` (`optics` checks that they
+        are plausible nondimensional lengths)."""
+        return _offset(self.rho, self.alpha, self.beta)
 
 
 def _deg(*v):
@@ -106,20 +107,23 @@ def successive_pairs(rhos: ArrayLike, alpha: float, beta: float = 0.0) -> Format
     return Formation(np.concatenate([rhos, rhos]), a, np.full(a.shape, float(beta)), "successive pairs")
 
 
-def quasi_plane_inclination(chief: Chief, *, rtol: float = 1e-12, atol: float = 1e-12) -> Array:
+def quasi_plane_inclination(chief: Chief, *, integrator: Integrator = Integrator(rtol=1e-12, atol=1e-12)) -> Array:
     """Inclination of the chief's quasi-plane to the x–y plane (4.3.1.3, Fig. 4-26), radians.
 
     The thesis takes the line from the chief's half-period position (its "2nd point")
     to its initial position (the "1st point") in the x–z projection:
     i = atan2(z₁ − z₂, x₁ − x₂), in (0, π) — 126.7775° for its L1 chief.
 
-    **Returns:** i in radians.
+    **Arguments:** `chief`; `integrator` of the half-period propagation (default
+    adaptive Dopri8 at rtol = atol = 1e-12).
+
+    **Returns:** i in radians (NaN if the propagation fails).
     """
     chief = chief if isinstance(chief, Chief) else Chief.from_orbit(chief)
+    if not isinstance(integrator, Integrator):
+        raise JaxffInputError(f"integrator must be a jaxff Integrator; got {type(integrator).__name__}")
     r1 = chief.state0[:3]
-    r2 = flow(
-        chief.vector_field, chief.state0, chief.t0, chief.t0 + 0.5 * chief.period, chief.args, rtol=rtol, atol=atol
-    )[:3]
+    r2 = integrator.flow(chief.vector_field, chief.state0, chief.t0, chief.t0 + 0.5 * chief.period, chief.args)[:3]
     i = jnp.arctan2(r1[2] - r2[2], r1[0] - r2[0])
     return jnp.where(i < 0, i + jnp.pi, i)
 

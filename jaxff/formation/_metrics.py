@@ -3,15 +3,17 @@ inter-deputy distances (Fig. 4-14, 4-22, 4-48), the plane of the deputies (Fig. 
 4-24) and the multi-period drift caused by the halo's unstable mode.
 
 ρ(t) = |r_d(t) − r_c(t)|, synodic axes, sampled over one chief period (4 000 samples
-≈ hourly for Sun–Earth, as the thesis's 1 h Simulink step). Statistics, in ρ's units:
+≈ hourly for Sun–Earth, as the thesis's 1 h Simulink step). Statistics, in ρ's units
+(`FormationStatistics`, the base of `FormationMetrics` and `FormationScan`):
 
 - σ = std ρ(t) (the thesis's "sigma results STD");
 - σ_req = RMS(ρ(t) − ρ_req) ("sigma to rhoReq");
 - max_dev = max |ρ(t) − ρ_req| ("dA(rho − rhoReq)");
 - ρ_min, ρ_max.
-"""
 
-from __future__ import annotations
+The sampled trajectories are integrated by an adaptive `Integrator` (the `integrator`
+argument); the chief's own integrator (`Chief.integrator`) is for its one-period maps.
+"""
 
 import itertools
 
@@ -20,16 +22,18 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from equinox import AbstractVar
 from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import JaxffInputError, check_state
-from .._propagate import _sampled, flow_stm
-from ._optics import Chief
+from .._propagate import Integrator, _solve
+from ._optics import Chief, _monodromy
 
 __all__ = [
     "FormationDrift",
     "FormationMetrics",
     "FormationPlane",
+    "FormationStatistics",
     "formation_drift",
     "formation_metrics",
     "formation_plane",
@@ -39,11 +43,42 @@ __all__ = [
 N_SAMPLES = 4000  # per period: ≈ hourly for the Sun–Earth halo (T ≈ 177.6 d ≈ 4 262 h)
 
 
-class FormationMetrics(eqx.Module):
+#: The five ρ(t) statistics every `FormationStatistics` holds, in this order.
+STATISTICS = ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max")
+
+
+class FormationStatistics(eqx.Module):
+    """The ρ(t) statistics of one or many deputies over one chief period, in ρ's units:
+    the base of `FormationMetrics` (one design) and `FormationScan` (an α×β grid).
+
+    **Fields:** `sigma` σ = std ρ(t); `sigma_req` σ_req = RMS(ρ(t) − ρ_req);
+    `max_dev` max |ρ(t) − ρ_req|; `rho_min`, `rho_max` (thesis 4.3.2, Tables 4.8, 4.15).
+    """
+
+    sigma: AbstractVar[Array]
+    sigma_req: AbstractVar[Array]
+    max_dev: AbstractVar[Array]
+    rho_min: AbstractVar[Array]
+    rho_max: AbstractVar[Array]
+
+    def statistic(self, name: str) -> Array:
+        """One statistic by name (one of `STATISTICS`)."""
+        if name not in STATISTICS:
+            raise JaxffInputError(f"statistic must be one of {STATISTICS}; got {name!r}")
+        return getattr(self, name)
+
+    def statistics(self, scale: float = 1.0) -> dict[str, np.ndarray]:
+        """The five statistics as NumPy arrays, multiplied by `scale` (e.g.
+        `system.length_km` for km)."""
+        return {k: np.asarray(getattr(self, k)) * scale for k in STATISTICS}
+
+
+class FormationMetrics(FormationStatistics):
     """ρ(t) and its statistics for one or many deputies (units of the inputs).
 
     **Fields:** `ts` `(nt,)`; `relative` `(..., nt, 3)` r_d − r_c (synodic axes);
-    `rho` `(..., nt)`; `sigma`, `sigma_req`, `max_dev`, `rho_min`, `rho_max` `(...)`.
+    `rho` `(..., nt)`; `sigma`, `sigma_req`, `max_dev`, `rho_min`, `rho_max` `(...)`
+    (`FormationStatistics`).
     """
 
     ts: Array
@@ -60,11 +95,38 @@ def _samples(chief, n_samples, n_periods=1):
     return jnp.linspace(chief.t0, chief.t0 + n_periods * chief.period, n_samples)
 
 
-def _trajectory(chief, state0, ts, rtol, atol, forward=False):
+def _check_sampling(integrator, name="integrator"):
+    """ρ(t) is sampled by an adaptive solve (diffrax's dense saves): refuse fixed steps."""
+    if not isinstance(integrator, Integrator):
+        raise JaxffInputError(f"{name} must be a jaxff Integrator; got {type(integrator).__name__}")
+    if integrator.steps is not None:
+        raise JaxffInputError(
+            f"{name}: ρ(t) is sampled by an adaptive solve; pass an Integrator without steps "
+            f"(got steps={integrator.steps}; a chief's fixed steps go in Chief(integrator=...))"
+        )
+    return integrator
+
+
+def _trajectory(chief, state0, ts, integrator, forward=False):
     # `forward`: diffrax's ForwardMode adjoint, so that jax.jvp/jacfwd go through the
-    # sampled solve (the differentiable objective); otherwise the default adjoint.
-    adjoint = diffrax.ForwardMode() if forward else None
-    return _sampled(chief.vector_field, state0, ts[0], ts[-1], chief.args, ts, rtol=rtol, atol=atol, adjoint=adjoint).ys
+    # sampled solve (the differentiable objective); otherwise the default adjoint. Never
+    # raises: samples a failed solve did not reach are inf.
+    return _solve(
+        chief.vector_field,
+        state0,
+        ts[0],
+        ts[-1],
+        chief.args,
+        ts,
+        method=integrator.method,
+        rtol=integrator.rtol,
+        atol=integrator.atol,
+        dt=None,
+        max_steps=integrator.max_steps,
+        dense=False,
+        adjoint=diffrax.ForwardMode() if forward else diffrax.RecursiveCheckpointAdjoint(),
+        throw=False,
+    ).ys
 
 
 def _stats(rho, rho_req):
@@ -81,15 +143,15 @@ def _stats(rho, rho_req):
 
 
 @eqx.filter_jit
-def _batch_relative(chief, states, ts, rtol, atol):
-    yc = _trajectory(chief, chief.state0, ts, rtol, atol)
-    yd = jax.vmap(lambda s: _trajectory(chief, s, ts, rtol, atol))(states)
+def _batch_relative(chief, states, ts, integrator):
+    yc = _trajectory(chief, chief.state0, ts, integrator)
+    yd = jax.vmap(lambda s: _trajectory(chief, s, ts, integrator))(states)
     return yd[..., :3] - yc[None, :, :3]
 
 
 @eqx.filter_jit
-def _batch_stats(chief, states, rho_req, ts, rtol, atol):
-    rho = jnp.linalg.norm(_batch_relative(chief, states, ts, rtol, atol), axis=-1)
+def _batch_stats(chief, states, rho_req, ts, integrator):
+    rho = jnp.linalg.norm(_batch_relative(chief, states, ts, integrator), axis=-1)
     return _stats(rho, rho_req)
 
 
@@ -103,23 +165,25 @@ def formation_metrics(
     rho_req: ArrayLike,
     *,
     n_samples: int = N_SAMPLES,
-    rtol: float = 1e-12,
-    atol: float = 1e-12,
+    integrator: Integrator = Integrator(rtol=1e-12, atol=1e-12),
 ) -> FormationMetrics:
     """ρ(t) over one chief period for deputies `(6,)` or `(n, 6)`, and its statistics.
 
     **Arguments:** `chief`; `deputy_state0` (e.g. `optics(...).state0`, or
     `design_formation(...).state0`); `rho_req` the required distance, scalar or per
     deputy (same units as the offsets: nondimensional); `n_samples` per period
-    (default 4 000 ≈ hourly for Sun–Earth); integrator tolerances.
+    (default 4 000 ≈ hourly for Sun–Earth); `integrator` of the sampled chief and
+    deputy trajectories (adaptive; default Dopri8 at rtol = atol = 1e-12). A failed
+    integration gives non-finite statistics, never an exception.
 
     **Returns:** a `FormationMetrics`; all deputies are one `vmap` batch.
     """
     chief = _as_chief(chief)
+    integrator = _check_sampling(integrator)
     check_state(deputy_state0, None, "deputy_state0")
     states = jnp.atleast_2d(jnp.asarray(deputy_state0, dtype=float))
     ts = _samples(chief, int(n_samples))
-    rel = _batch_relative(chief, states, ts, rtol, atol)
+    rel = _batch_relative(chief, states, ts, integrator)
     rho = jnp.linalg.norm(rel, axis=-1)
     req = jnp.asarray(rho_req, dtype=float)
     stats = _stats(rho, req[..., None] if req.ndim else req)
@@ -213,8 +277,7 @@ def formation_drift(
     n_periods: int = 4,
     band: float = 0.2,
     samples_per_period: int = 1000,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
 ) -> FormationDrift:
     """Propagate deputies and chief for `n_periods` and report when ρ leaves ±`band`.
 
@@ -224,11 +287,15 @@ def formation_drift(
     returned `growth` is measured; compare it with `lambda_max`.
 
     **Arguments:** `chief`; `deputy_state0` `(n, 6)`; `rho_req` (nondimensional);
-    `n_periods` ≥ 2; `band` fraction (default 0.2 = ±20 %); `samples_per_period`.
+    `n_periods` ≥ 2; `band` fraction (default 0.2 = ±20 %); `samples_per_period`;
+    `integrator` of the sampled trajectories (adaptive, default rtol = atol = 1e-13).
+    `lambda_max` comes from the chief's `stm` when it has one, else from its one-period
+    map by the chief's integrator.
 
     **Returns:** a `FormationDrift`.
     """
     chief = _as_chief(chief)
+    integrator = _check_sampling(integrator)
     if int(n_periods) < 2:
         raise JaxffInputError(f"n_periods must be >= 2 to measure a growth; got {n_periods!r}")
     if not 0 < float(band) < 1:
@@ -236,7 +303,7 @@ def formation_drift(
     states = jnp.atleast_2d(jnp.asarray(deputy_state0, dtype=float))
     n_periods = int(n_periods)
     ts = _samples(chief, n_periods * int(samples_per_period) + 1, n_periods)
-    rel = np.asarray(_batch_relative(chief, states, ts, rtol, atol))
+    rel = np.asarray(_batch_relative(chief, states, ts, integrator))
     rho = np.linalg.norm(rel, axis=-1)
     req = float(rho_req)
     out = np.abs(rho - req) > band * req
@@ -244,9 +311,7 @@ def formation_drift(
     exit_time = np.where(out.any(axis=1), t[np.argmax(out, axis=1)], np.inf)
     idx = [k * int(samples_per_period) for k in range(1, n_periods + 1)]
     err = np.linalg.norm(rel[:, idx, :] - rel[:, :1, :], axis=-1)
-    _, stm = flow_stm(
-        chief.vector_field, chief.state0, chief.t0, chief.t0 + chief.period, chief.args, rtol=rtol, atol=atol
-    )
+    stm = chief.stm if chief.stm is not None else _monodromy(chief)
     lam = float(np.max(np.abs(np.linalg.eigvals(np.asarray(stm)))))
     return FormationDrift(
         ts=ts,

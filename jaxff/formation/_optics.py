@@ -6,14 +6,17 @@ position one chief period later equals its initial position:
 
     r_d(t₀ + T; v) − r_d(t₀) = 0,      v ← v − Φ_rv⁻¹ Δr      (eq. 4-21, 4-22)
 
-with Φ_rv = ∂r(T)/∂v from `jax.jacfwd` through the solve (the thesis's D_f of eq. 4-22).
-The first guess is the chief's velocity (as the thesis). Works for any vector field
-f(t, y, args): the CR3BP, or the disturbed model of thesis 4.2 (`perturbations`).
+with Φ_rv = ∂r(T)/∂v from `jax.jacfwd` through the solve (the thesis's D_f of eq. 4-22),
+solved by the library's one root finder (`jaxff._root.newton_solve`). The first guess is
+the chief's velocity (as the thesis). Works for any vector field f(t, y, args): the
+CR3BP, or the disturbed model of thesis 4.2 (`perturbations`), where a zero offset
+corrects the chief itself by the same position return (Table 4.1).
 """
 
 from __future__ import annotations
 
 import functools
+import warnings
 
 import equinox as eqx
 import jax
@@ -23,27 +26,76 @@ from jax.custom_derivatives import SymbolicZero
 from jaxtyping import Array, ArrayLike, Float
 
 from .._cr3bp import cr3bp_rhs
-from .._errors import ConvergenceError, JaxffInputError, check_state, check_x64, is_concrete
-from .._propagate import _rk8_fixed, flow, flow_stm
-from .._status import solver_status
-from ..periodic._correct import _newton
+from .._errors import JaxffInputError, JaxffWarning, check_state, check_x64, is_concrete
+from .._propagate import Integrator
+from .._root import Newton, newton_solve
+from .._solution import SolverResult
+from .._status import Status, raise_if_failed
 
 __all__ = ["Chief", "FormationDesign", "formation_offset", "optics"]
+
+#: A distance at or above this (nondimensional) is almost surely given in km: for
+#: Sun–Earth units 1e-3 is 1e-3 AU ≈ 150 000 km, no formation's size.
+RHO_PLAUSIBLE_BELOW = 1e-3
+
+#: Fewer fixed steps per chief period than this cannot resolve a halo (a Sun–Earth halo
+#: needs ~80 for 1e-13 in the deputy velocity).
+_MIN_CHIEF_STEPS = 8
+
+
+def _warn_rho(rho, name: str, stacklevel: int = 3) -> None:
+    """`JaxffWarning` when a concrete distance is ≥ `RHO_PLAUSIBLE_BELOW` (km given?)."""
+    if not is_concrete(rho):
+        return
+    r = np.abs(np.asarray(rho, dtype=float))
+    if r.size and np.nanmax(r) >= RHO_PLAUSIBLE_BELOW:
+        warnings.warn(
+            f"{name} = {float(np.nanmax(r)):.6g} is >= {RHO_PLAUSIBLE_BELOW:g} in the chief's nondimensional length "
+            "unit (for Sun–Earth 1e-3 AU ≈ 150 000 km): did you pass km? Use rho_km / system.length_km "
+            "(e.g. jaxff.SUN_EARTH_THESIS.length_km).",
+            JaxffWarning,
+            stacklevel=stacklevel,
+        )
+
+
+def _warn_degrees(stacklevel: int = 3, **angles) -> None:
+    """`JaxffWarning` for a concrete angle array whose every nonzero element exceeds 2π in
+    magnitude (and that has one): such values are degrees, not radians."""
+    for name, a in angles.items():
+        if not is_concrete(a):
+            continue
+        a = np.abs(np.asarray(a, dtype=float))
+        nonzero = a[a != 0]
+        if nonzero.size and np.all(nonzero > 2 * np.pi):
+            warnings.warn(
+                f"every nonzero {name} exceeds 2π in magnitude (largest {float(np.max(nonzero)):.6g}): angles are "
+                "radians; did you pass degrees? Use np.radians.",
+                JaxffWarning,
+                stacklevel=stacklevel,
+            )
 
 
 class Chief(eqx.Module):
     """The chief of a formation: its state at `t0`, its period and its dynamics.
 
-    **Fields:** `state0` `(6,)` nondimensional synodic; `period` T; `t0` start time
-    (nondimensional, since the model's epoch for a disturbed field); `args` of the
-    field (μ for the CR3BP, a `DisturbedModel`); `vector_field` (static); `stm` the
-    chief's Φ(t₀ + T, t₀) or None; `steps` (static): OPTICs' one-period return map by
-    this many fixed Dopri8 steps instead of the adaptive solve (faster; 80 steps for a
-    Sun–Earth halo agree with the adaptive solve to 1e-13 in the deputy velocity). `Chief.from_orbit(orbit)` wraps a CR3BP `PeriodicOrbit`.
+    **Fields:**
 
-    With `stm` (`chief.with_stm()`), `optics` starts each deputy from the linearised
-    solution δv = Φ_rv⁻¹ (I − Φ_rr) δr instead of the chief's velocity: for km-size
-    offsets one Newton step then reaches the tolerance (half the solves).
+    - `state0` `(6,)`: nondimensional synodic state at `t0`.
+    - `period`: T, nondimensional.
+    - `t0`: start time (nondimensional; since the model's epoch for a disturbed field).
+    - `args`: of the field (μ for the CR3BP, a `DisturbedModel`).
+    - `vector_field` (static): f(t, y, args), default `cr3bp_rhs`.
+    - `stm`: the chief's Φ(t₀ + T, t₀) or None.
+    - `integrator`: the `Integrator` of the chief's one-period maps: OPTICs' return map,
+      `with_stm`, and Φ(t) in the linearised scan. Default adaptive Dopri8 at
+      rtol = atol = 1e-13; `Integrator(steps=120)` takes 120 fixed Dopri8 steps per
+      period (~3× faster; for a Sun–Earth halo within 1e-13 of the adaptive answer in the
+      deputy velocity).
+
+    `Chief.from_orbit(orbit)` wraps a CR3BP `PeriodicOrbit`. With `stm`
+    (`chief.with_stm()`), `optics` starts each deputy from the linearised solution
+    δv = Φ_rv⁻¹ (I − Φ_rr) δr instead of the chief's velocity: for km-size offsets one
+    Newton step then reaches the tolerance (half the solves).
     """
 
     state0: Float[Array, "6"]
@@ -52,39 +104,52 @@ class Chief(eqx.Module):
     args: object
     vector_field: object = eqx.field(static=True, default=cr3bp_rhs)
     stm: Array | None = None
-    steps: int | None = eqx.field(static=True, default=None)
+    integrator: Integrator = Integrator()
 
-    def __init__(self, state0, period, *, t0=0.0, args=None, vector_field=cr3bp_rhs, stm=None, steps=None):
+    def __init__(
+        self,
+        state0,
+        period,
+        *,
+        t0=0.0,
+        args=None,
+        vector_field=cr3bp_rhs,
+        stm=None,
+        integrator: Integrator = Integrator(),
+    ):
         check_state(state0, 6, "chief state0")
+        if not isinstance(integrator, Integrator):
+            raise JaxffInputError(f"integrator must be a jaxff Integrator; got {type(integrator).__name__}")
+        if integrator.steps is not None and integrator.steps < _MIN_CHIEF_STEPS:
+            raise JaxffInputError(
+                f"Integrator(steps={integrator.steps}) cannot resolve a chief period: use steps >= {_MIN_CHIEF_STEPS} "
+                "(120 for a Sun–Earth halo) or the adaptive default"
+            )
         self.state0 = jnp.asarray(state0, dtype=float)
         self.period = jnp.asarray(period, dtype=float)
         self.t0 = jnp.asarray(t0, dtype=float)
         self.args = args
         self.vector_field = vector_field
         self.stm = None if stm is None else jnp.asarray(stm, dtype=float)
-        if steps is not None and (int(steps) != steps or int(steps) < 8):
-            raise JaxffInputError(f"steps must be an integer >= 8; got {steps!r}")
-        self.steps = None if steps is None else int(steps)
+        self.integrator = integrator
 
     @classmethod
-    def from_orbit(cls, orbit, *, with_stm: bool = False, steps: int | None = None) -> "Chief":
+    def from_orbit(cls, orbit, *, with_stm: bool = False, integrator: Integrator = Integrator()) -> Chief:
         """A chief on a CR3BP `PeriodicOrbit` (x–z plane start, t0 = 0)."""
-        chief = cls(orbit.state0, orbit.period, args=orbit.mu, steps=steps)
+        chief = cls(orbit.state0, orbit.period, args=orbit.mu, integrator=integrator)
         return chief.with_stm() if with_stm else chief
 
-    def with_stm(self, *, rtol: float = 1e-13, atol: float = 1e-13) -> "Chief":
-        """This chief with its one-period state transition matrix (`flow_stm`) attached."""
-        _, phi = flow_stm(
-            self.vector_field, self.state0, self.t0, self.t0 + self.period, self.args, rtol=rtol, atol=atol
-        )
+    def with_stm(self) -> Chief:
+        """This chief with its one-period state transition matrix attached (`jax.jacfwd`
+        through the chief's `integrator`)."""
         return Chief(
             self.state0,
             self.period,
             t0=self.t0,
             args=self.args,
             vector_field=self.vector_field,
-            stm=phi,
-            steps=self.steps,
+            stm=_monodromy(self),
+            integrator=self.integrator,
         )
 
     def linear_velocity(self, offset: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
@@ -97,18 +162,32 @@ class Chief(eqx.Module):
         return (self.state0[3:] + dv).reshape(jnp.shape(offset))
 
 
+def _period_map(chief, x):
+    """φ(t₀ + T; t₀, x) by the chief's integrator (inf where an adaptive solve fails)."""
+    return chief.integrator.flow(chief.vector_field, x, chief.t0, chief.t0 + chief.period, chief.args)
+
+
+@eqx.filter_jit
+def _monodromy(chief):
+    return jax.jacfwd(lambda s: _period_map(chief, s))(chief.state0)
+
+
 def formation_offset(rho: ArrayLike, alpha: ArrayLike, beta: ArrayLike) -> Float[Array, "... 3"]:
     """Deputy offset of thesis eq. 4-20 in synodic axes:
     (ρ cos α cos β, ρ cos α sin β, ρ sin α).
 
-    **Arguments:** `rho` (any length unit, returned in it), elevation `alpha` and
-    azimuth `beta` in radians. Broadcasts.
+    **Arguments:** `rho` > 0 in the chief's length unit (nondimensional; a value
+    ≥ 1e-3 warns: 1e-3 AU is 150 000 km, so km were probably passed), elevation `alpha`
+    and azimuth `beta` in radians (an array whose every nonzero value exceeds 2π warns:
+    degrees). Broadcasts.
 
-    **Returns:** `(..., 3)` offsets.
+    **Returns:** `(..., 3)` offsets, in the unit of `rho`.
     """
     rho, a, b = (jnp.asarray(v, dtype=float) for v in (rho, alpha, beta))
     if is_concrete(rho) and np.any(np.asarray(rho) <= 0):
         raise JaxffInputError(f"rho must be > 0; got {np.asarray(rho)}")
+    _warn_rho(rho, "rho")
+    _warn_degrees(alpha=a, beta=b)
     return _offset(rho, a, b)
 
 
@@ -119,11 +198,13 @@ def _offset(rho, a, b):  # one compiled call (eagerly, the ten operations cost ~
     )
 
 
-class FormationDesign(eqx.Module):
-    """OPTICs result for one or many deputies.
+class FormationDesign(SolverResult):
+    """OPTICs result for one or many deputies (a `SolverResult`).
 
     **Fields:** `state0` `(..., 6)` deputy initial states; `offset` `(..., 3)`;
-    `converged`, `iterations`, `residual` (max |r(t₀+T) − r(t₀)|, nondimensional).
+    `converged` (`status == Status.CONVERGED`), `iterations` (Newton steps),
+    `residual` (max |r(t₀+T) − r(t₀)|, nondimensional), `status` (`jaxff.Status`),
+    `condition` (2-norm condition number of Φ_rv at the answer), each shaped `(...)`.
     """
 
     state0: Array
@@ -131,104 +212,121 @@ class FormationDesign(eqx.Module):
     converged: Array
     iterations: Array
     residual: Array
-
-    @property
-    def status(self) -> Array:
-        """`jaxff.Status` codes (as data), shaped like `converged`."""
-        return solver_status(self.converged, self.residual)
+    status: Array
+    condition: Array
 
 
-def _return_residual(chief, offset, v, rtol, atol):
+def _return_residual(chief, offset, v):
     """Eq. 4-18: r(t₀ + T) − r(t₀) for the deputy at r_c(t₀) + offset with velocity v."""
     r0 = chief.state0[:3] + offset
-    x = jnp.concatenate([r0, v])
-    if chief.steps is None:
-        xf = flow(chief.vector_field, x, chief.t0, chief.t0 + chief.period, chief.args, rtol=rtol, atol=atol)
-    else:
-        xf = _rk8_fixed(chief.vector_field, x, chief.t0, chief.period / chief.steps, chief.steps, chief.args)
-    return xf[:3] - r0
+    return _period_map(chief, jnp.concatenate([r0, v]))[:3] - r0
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(5, 6))
-def _implicit_velocity(chief, offset, v0, tol, max_iter, rtol, atol):
+def _residual(v, args):
+    chief, offset = args
+    return _return_residual(chief, offset, v)
+
+
+def _with_jacobians(v, args):
+    """The residual and, from one forward pass with six tangents, ∂F/∂v = Φ_rv (Newton's
+    Jacobian) and ∂F/∂offset = Φ_rr − I (the offset derivative, at no extra solve)."""
+    chief, offset = args
+
+    def f(w):
+        r = _return_residual(chief, offset + w[:3], v + w[3:])
+        return r, r
+
+    jac, r = jax.jacfwd(f, has_aux=True)(jnp.zeros(6))
+    return r, (jac[:, 3:], jac[:, :3])
+
+
+def _info(sol):
+    # (iterations, residual, status, condition) as one float vector: the custom JVP's
+    # non-differentiable outputs (integer outputs would need float0 tangents).
+    return jnp.stack([sol.iterations, sol.residual, sol.status, sol.condition]).astype(float)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(5,))
+def _implicit_velocity(chief, offset, v0, tol, max_iter, condition):
     """The OPTICs velocity v*(chief, offset), differentiable by the implicit function theorem.
 
-    Newton (eq. 4-22) gives v* with F(v*; p) = 0, F the return residual. Its derivative
-    is dv* = −(∂F/∂v)⁻¹ (∂F/∂p) dp: one 3×3 solve at the converged point, never a
-    derivative of the Newton iterations themselves. Returns `(v*, iterations, residual)`.
+    Newton (eq. 4-22, `newton_solve`) gives v* with F(v*; p) = 0, F the return residual.
+    Its derivative is dv* = −(∂F/∂v)⁻¹ (∂F/∂p) dp: one 3×3 solve at the converged point,
+    never a derivative of the Newton iterations (a custom JVP, cheaper than optimistix's
+    `ImplicitAdjoint`: the offset tangents ride on Newton's own solves). Returns
+    `(v*, info)` with info = (iterations, residual, status, condition) as floats.
     """
-    v, k, res = _newton(lambda v: _return_residual(chief, offset, v, rtol, atol), v0, tol, max_iter)
-    return v, k.astype(float), res
+    sol = newton_solve(_residual, v0, (chief, offset), solver=Newton(tol, max_iter), condition=condition)
+    return sol.value, _info(sol)
 
 
 @functools.partial(_implicit_velocity.defjvp, symbolic_zeros=True)
-def _implicit_velocity_jvp(rtol, atol, primals, tangents):
+def _implicit_velocity_jvp(condition, primals, tangents):
     chief, offset, v0, tol, max_iter = primals
     d_chief, d_offset = tangents[:2]  # v* depends on neither the first guess nor tol
     is_zero = lambda t: isinstance(t, SymbolicZero)  # noqa: E731
     if all(is_zero(t) for t in jax.tree_util.tree_leaves(d_chief, is_leaf=is_zero)):
         # Only the offset moves (the (α, β) gradients): ∂F/∂offset = Φ_rr − I rides on
-        # Newton's own solves as three more tangents, so no extra integration is needed.
-        def value_and_jac(v):
-            def f(w):
-                r = _return_residual(chief, offset + w[:3], v + w[3:], rtol, atol)
-                return r, r
-
-            jac, r = jax.jacfwd(f, has_aux=True)(jnp.zeros(6))
-            return r, jac[:, 3:], jac  # jac = [Φ_rr − I | Φ_rv] at v
-
-        v, k, res, jac = _newton(None, v0, tol, max_iter, value_and_jac=value_and_jac)
-        dv = jnp.zeros_like(v) if is_zero(d_offset) else -jnp.linalg.solve(jac[:, 3:], jac[:, :3] @ d_offset)
-        return (v, k.astype(float), res), (dv, jnp.zeros_like(res), jnp.zeros_like(res))
+        # Newton's own solves as three more tangents (Newton's Jacobian hook), so no
+        # extra integration is needed.
+        solver = Newton(tol, max_iter, jacobian="aux")
+        sol = newton_solve(_with_jacobians, v0, (chief, offset), solver=solver, condition=condition)
+        v = sol.value
+        dv = jnp.zeros_like(v) if is_zero(d_offset) else -jnp.linalg.solve(sol.jacobian, sol.aux @ d_offset)
+        info = _info(sol)
+        return (v, info), (dv, jnp.zeros_like(info))
     d_chief = jax.tree_util.tree_map(
         lambda t: jnp.zeros(t.shape, t.dtype) if is_zero(t) else t, d_chief, is_leaf=is_zero
     )
     d_offset = jnp.zeros_like(offset) if is_zero(d_offset) else d_offset
-    v, k, res = _implicit_velocity(chief, offset, v0, tol, max_iter, rtol, atol)
+    v, info = _implicit_velocity(chief, offset, v0, tol, max_iter, condition)
 
     def along(w):  # F(v + w[:3]; p + w[3] dp): one forward pass gives ∂F/∂v (Φ_rv) and ∂F/∂p dp
         c = jax.tree_util.tree_map(lambda x, d: x if d.dtype == jax.dtypes.float0 else x + w[3] * d, chief, d_chief)
-        return _return_residual(c, offset + w[3] * d_offset, v + w[:3], rtol, atol)
+        return _return_residual(c, offset + w[3] * d_offset, v + w[:3])
 
     jac = jax.jacfwd(along)(jnp.zeros(4))
     dv = -jnp.linalg.solve(jac[:, :3], jac[:, 3])
-    return (v, k, res), (dv, jnp.zeros_like(k), jnp.zeros_like(res))
+    return (v, info), (dv, jnp.zeros_like(info))
 
 
-def _solve_one(chief, offset, v0, tol, max_iter, rtol, atol):
-    v, k, res = _implicit_velocity(chief, offset, v0, tol, max_iter, rtol, atol)
-    return jnp.concatenate([chief.state0[:3] + offset, v]), k, res
+def _solve_one(chief, offset, v0, tol, max_iter, condition=True):
+    """One deputy: `(state0, info)`, info = (iterations, residual, status, condition)."""
+    v, info = _implicit_velocity(chief, offset, v0, tol, max_iter, condition)
+    return jnp.concatenate([chief.state0[:3] + offset, v]), info
 
 
 @eqx.filter_jit
-def _optics_batch(chief, offsets, v0s, tol, max_iter, rtol, atol):
-    return jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter, rtol, atol))(offsets, v0s)
+def _optics_batch(chief, offsets, v0s, tol, max_iter, condition=True):
+    return jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter, condition))(offsets, v0s)
 
 
 def optics(
     chief: Chief,
-    offset: Float[Array, "... 3"],
+    offset: Float[ArrayLike, "... 3"],
     *,
-    velocity_guess: Float[Array, "... 3"] | None = None,
+    velocity_guess: Float[ArrayLike, "... 3"] | None = None,
     tol: float = 1e-13,
     max_iter: int = 30,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
     throw: bool = True,
 ) -> FormationDesign:
     """OPTICs: deputy initial velocities for position periodicity over one chief period.
 
     **Arguments:**
 
-    - `chief`: a `Chief` (or a `PeriodicOrbit`, wrapped with `Chief.from_orbit`).
+    - `chief`: a `Chief` (or a `PeriodicOrbit`, wrapped with `Chief.from_orbit`); its
+      `integrator` integrates the return map.
     - `offset`: `(3,)` or `(n, 3)` deputy offsets from the chief, nondimensional
-      synodic (`formation_offset(rho / length_km, alpha, beta)`); all deputies are
-      solved as one `vmap` batch. A zero offset corrects the chief itself (Table 4.1).
+      synodic (`formation_offset(rho_km / system.length_km, alpha, beta)`; an offset of
+      length ≥ 1e-3 warns: km were probably passed); all deputies are solved as one `vmap`
+      batch. A zero offset corrects the chief itself (Table 4.1).
     - `velocity_guess`: first guess; default the chief's velocity (thesis 4.3), or the
       linearised solution when the chief carries its `stm` (`Chief.with_stm`).
     - `tol`: convergence on max |Δr| (1e-13 ≈ 1.5 cm for Sun–Earth).
-    - `max_iter`, `rtol`, `atol`: Newton limit and integrator tolerances.
-    - `throw`: raise `ConvergenceError` if any deputy fails (outside `jit`).
+    - `max_iter`: Newton iteration limit (0 evaluates the guess).
+    - `throw`: raise `ConvergenceError` if any deputy fails (inside `jit`, an
+      `EquinoxRuntimeError` through `eqx.error_if`); with `throw=False` a failure is
+      reported in `status` and never raises.
 
     **Returns:** a `FormationDesign` shaped like `offset`.
     """
@@ -239,6 +337,8 @@ def optics(
     check_state(offset, None, "offset")
     if offset.shape[-1] != 3:
         raise JaxffInputError(f"offset must be (..., 3); got shape {offset.shape}")
+    if is_concrete(offset):
+        _warn_rho(np.linalg.norm(np.asarray(offset), axis=-1), "|offset|")
     batch = offset.shape[:-1]
     flat = offset.reshape(-1, 3)
     if velocity_guess is None and chief.stm is not None:
@@ -248,18 +348,17 @@ def optics(
         if velocity_guess is None
         else jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
     )
-    states, k, res = _optics_batch(chief, flat, v0, jnp.asarray(tol), jnp.asarray(max_iter), rtol, atol)
+    states, info = _optics_batch(chief, flat, v0, jnp.asarray(tol, dtype=float), jnp.asarray(max_iter))
+    status = info[:, 2].astype(jnp.int32).reshape(batch)
     design = FormationDesign(
         state0=states.reshape(batch + (6,)),
         offset=offset,
-        converged=(res <= tol).reshape(batch),
-        iterations=k.reshape(batch),
-        residual=res.reshape(batch),
+        converged=status == int(Status.CONVERGED),
+        iterations=info[:, 0].astype(jnp.int32).reshape(batch),
+        residual=info[:, 1].reshape(batch),
+        status=status,
+        condition=info[:, 3].reshape(batch),
     )
-    if throw and is_concrete(design.converged) and not bool(jnp.all(design.converged)):
-        bad = int(jnp.sum(~design.converged))
-        raise ConvergenceError(
-            f"optics: {bad} of {flat.shape[0]} deputies did not converge: worst residual "
-            f"max|r(T) - r0| = {float(jnp.max(res)):.3e} > tol = {tol:.1e} after up to {int(jnp.max(k))} of {max_iter} iterations"
-        )
-    return design
+    concrete = is_concrete((tol, max_iter))
+    detail = f"residual is max|r(t0 + T) - r(t0)| (nondimensional), tol = {tol:.1e}" if concrete else ""
+    return raise_if_failed(design, throw, "optics", detail, int(max_iter) if concrete else None)

@@ -24,7 +24,9 @@ import optax
 from jaxtyping import Array, ArrayLike
 
 from .._errors import ConvergenceError, JaxffInputError
-from ._metrics import N_SAMPLES, _as_chief, _samples, _stats, _trajectory
+from .._propagate import Integrator
+from .._status import Status
+from ._metrics import N_SAMPLES, _as_chief, _check_sampling, _samples, _stats, _trajectory
 from ._optics import _implicit_velocity, formation_offset
 
 __all__ = ["AlphaOptimisation", "formation_gradient", "formation_objective", "optimise_alpha"]
@@ -42,8 +44,7 @@ def formation_objective(
     n_samples: int = N_SAMPLES,
     tol: float = 1e-13,
     max_iter: int = 30,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
 ) -> Array:
     """A deputy's ρ(t) statistic over one chief period, relative to ρ_req (dimensionless).
 
@@ -53,37 +54,48 @@ def formation_objective(
 
     **Arguments:** `chief`; `rho` required distance (nondimensional); `alpha`, `beta`
     radians; `statistic` `"sigma_req"` (default), `"sigma"` or `"max_dev"` (max_dev is
-    only piecewise smooth); OPTICs and integrator tolerances.
+    only piecewise smooth); `tol`, `max_iter` of OPTICs (whose return map the chief's
+    integrator integrates); `integrator` of the sampled ρ(t) (adaptive, default
+    rtol = atol = 1e-13).
 
     **Returns:** a scalar array.
     """
-    chief, rho, solve = _prepare(chief, rho, statistic, n_samples, tol, max_iter, rtol, atol)
+    chief, rho, solve = _prepare(chief, rho, statistic, n_samples, tol, max_iter, integrator)
     return _objective(chief, rho, jnp.asarray(alpha, dtype=float), jnp.asarray(beta, dtype=float), *solve)
 
 
-def _prepare(chief, rho, statistic, n_samples, tol, max_iter, rtol, atol):
+def _prepare(chief, rho, statistic, n_samples, tol, max_iter, integrator):
     # Shared by formation_objective and formation_gradient: checks, and the solver
     # settings as arrays (changing them, or the statistic, reuses the compilation).
     if statistic not in _INDEX:
         raise JaxffInputError(f"statistic must be one of {tuple(_INDEX)}; got {statistic!r}")
-    solve = (jnp.asarray(tol), jnp.asarray(max_iter), jnp.asarray(_INDEX[statistic]), int(n_samples), rtol, atol)
+    integrator = _check_sampling(integrator)
+    solve = (
+        jnp.asarray(tol, dtype=float),
+        jnp.asarray(max_iter),
+        jnp.asarray(_INDEX[statistic]),
+        int(n_samples),
+        integrator,
+    )
     return _as_chief(chief), jnp.asarray(rho, dtype=float), solve
 
 
 @eqx.filter_jit
-def _objective(chief, rho, alpha, beta, tol, max_iter, statistic, n_samples, rtol, atol):
+def _objective(chief, rho, alpha, beta, tol, max_iter, statistic, n_samples, integrator):
     offset = formation_offset(rho, alpha, beta)
-    v, _, _ = _implicit_velocity(chief, offset, chief.state0[3:], tol, max_iter, rtol, atol)
+    # No condition number: the objective does not report it.
+    v, info = _implicit_velocity(chief, offset, chief.state0[3:], tol, max_iter, False)
     ts = _samples(chief, n_samples)
-    yd = _trajectory(chief, jnp.concatenate([chief.state0[:3] + offset, v]), ts, rtol, atol, forward=True)
-    yc = _trajectory(chief, chief.state0, ts, rtol, atol, forward=True)
+    yd = _trajectory(chief, jnp.concatenate([chief.state0[:3] + offset, v]), ts, integrator, forward=True)
+    yc = _trajectory(chief, chief.state0, ts, integrator, forward=True)
     r = jnp.linalg.norm(yd[:, :3] - yc[:, :3], axis=-1)
-    return jnp.stack(_stats(r, rho)[:3])[statistic] / rho  # statistic: an index array (no recompile)
+    j = jnp.stack(_stats(r, rho)[:3])[statistic] / rho  # statistic: an index array (no recompile)
+    return jnp.where(info[2] == int(Status.CONVERGED), j, jnp.nan)  # NaN where OPTICs failed
 
 
 @eqx.filter_jit
-def _value_and_grad(chief, rho, angles, tol, max_iter, statistic, n_samples, rtol, atol):
-    f = lambda ab: _objective(chief, rho, ab[0], ab[1], tol, max_iter, statistic, n_samples, rtol, atol)  # noqa: E731
+def _value_and_grad(chief, rho, angles, tol, max_iter, statistic, n_samples, integrator):
+    f = lambda ab: _objective(chief, rho, ab[0], ab[1], tol, max_iter, statistic, n_samples, integrator)  # noqa: E731
 
     def value_twice(ab):
         y = f(ab)  # one traced solve: the primal is also the aux output
@@ -103,14 +115,13 @@ def formation_gradient(
     n_samples: int = N_SAMPLES,
     tol: float = 1e-13,
     max_iter: int = 30,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
 ) -> tuple[Array, Array]:
     """`formation_objective` and its gradient (∂J/∂α, ∂J/∂β) per radian, in one forward-mode pass.
 
     **Returns:** `(J, grad)` with `grad` of shape `(2,)`.
     """
-    chief, rho, solve = _prepare(chief, rho, statistic, n_samples, tol, max_iter, rtol, atol)
+    chief, rho, solve = _prepare(chief, rho, statistic, n_samples, tol, max_iter, integrator)
     angles = jnp.stack([jnp.asarray(alpha, dtype=float), jnp.asarray(beta, dtype=float)])
     return _value_and_grad(chief, rho, angles, *solve)
 
@@ -158,8 +169,8 @@ def optimise_alpha(
     **Arguments:** `chief`; `rho` (nondimensional); `alpha0`, `beta` radians (the
     thesis's scans start from 90°); `statistic` as `formation_objective`; `max_steps`;
     `xtol` convergence on |Δα| (radians; 1e-4 ≈ 0.006°); `max_step` radians;
-    `throw` raise `ConvergenceError` if not converged; `tolerances` go to
-    `formation_objective`.
+    `throw` raise `ConvergenceError` if not converged; `tolerances` (`tol`,
+    `max_iter`, `integrator`) go to `formation_objective`.
 
     **Returns:** an `AlphaOptimisation`.
     """

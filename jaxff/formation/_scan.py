@@ -2,8 +2,10 @@
 4.15, 4.16): OPTICs for a deputy at every (α, β) of a grid, then its ρ(t) statistics.
 
 The grid is flattened and processed in chunks; each chunk is one compiled, `vmap`-ed
-batch, split across every local JAX device with `jax.shard_map` (each device runs its
-own share of the Newton solves and sampled propagations, with no communication).
+batch, split across every local JAX device: the Newton scan by XLA's SPMD partitioner
+(each device runs its share of the Newton solves and sampled propagations; the devices
+only agree, by a scalar reduction, on when each loop ends), the linear scan by
+`jax.shard_map` (no communication).
 
 - CPU: expose the cores as devices before JAX starts,
   `XLA_FLAGS=--xla_force_host_platform_device_count=2` (two cores here);
@@ -27,27 +29,41 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, PartitionSpec
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
 from .._persist import atomic_savez, atomic_write
-from .._propagate import _rk8_dense, _sampled, variational_rhs
-from ._metrics import N_SAMPLES, _as_chief, _batch_stats, _samples, _stats
-from ._optics import Chief, _solve_one, formation_offset
+from .._propagate import Integrator, _rk8_dense, _sampled, variational_rhs
+from .._status import Status, combine_status, solver_status
+from ._metrics import (
+    N_SAMPLES,
+    STATISTICS,
+    FormationStatistics,
+    _as_chief,
+    _batch_stats,
+    _check_sampling,
+    _samples,
+    _stats,
+)
+from ._optics import Chief, _offset, _solve_one, _warn_degrees, _warn_rho
 
 __all__ = ["FormationScan", "formation_scan"]
 
-_STATS = ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max")
+_STATS = STATISTICS
+#: Bumped when the chunk files' contents change, so an old checkpoint folder is refused.
+_CHECKPOINT_VERSION = 2
 
 
-class FormationScan(eqx.Module):
+class FormationScan(FormationStatistics):
     """Statistics of an α×β scan, each `(len(betas), len(alphas))`, in ρ's units.
 
     **Fields:** `alphas`, `betas` (radians); `rho` (required distance); `sigma`,
-    `sigma_req`, `max_dev`, `rho_min`, `rho_max`; `converged`, `residual` (OPTICs);
-    `state0` `(nβ, nα, 6)` deputy states. Failed OPTICs points have NaN statistics
-    (never mixed into a minimum); `n_failed` counts them.
+    `sigma_req`, `max_dev`, `rho_min`, `rho_max` (`FormationStatistics`); `converged`
+    (`status == Status.CONVERGED`), `residual` (OPTICs), `status` (`jaxff.Status`:
+    the OPTICs solve's, NONFINITE where ρ(t)'s integration failed); `state0`
+    `(nβ, nα, 6)` deputy states. Failed points have NaN statistics (never mixed into a
+    minimum); `n_failed` counts them.
     `save(path)` / `FormationScan.load(path)` round-trip through `.npz` exactly.
     """
 
@@ -61,6 +77,7 @@ class FormationScan(eqx.Module):
     rho_max: Array
     converged: Array
     residual: Array
+    status: Array
     state0: Array
 
     @property
@@ -71,12 +88,12 @@ class FormationScan(eqx.Module):
         """For each β, the grid α minimising `statistic` (thesis Tables 4.8, 4.15), radians."""
         if statistic not in _STATS[:3]:
             raise JaxffInputError(f"statistic must be one of {_STATS[:3]}; got {statistic!r}")
-        return self.alphas[np.nanargmin(np.asarray(getattr(self, statistic)), axis=1)]
+        return self.alphas[np.nanargmin(np.asarray(self.statistic(statistic)), axis=1)]
 
     def refined_alpha(self, statistic: str = "sigma_req", row: int = 0) -> float:
         """The minimising α of one β row, refined by a parabola through the grid minimum
         and its two neighbours (radians); the grid value at an end of the grid."""
-        s = np.asarray(getattr(self, statistic))[row]
+        s = np.asarray(self.statistic(statistic))[row]
         a = np.asarray(self.alphas)
         i = int(np.nanargmin(s))
         if i == 0 or i == len(a) - 1:
@@ -102,24 +119,30 @@ class FormationScan(eqx.Module):
         return obj
 
 
-def _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol):
-    states, _, res = jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter, rtol, atol))(offsets, v0)
-    return (states, res) + _batch_stats(chief, states, rho_req, ts, rtol, atol)
+def _with_stats_status(states, res, status, stats):
+    # A point whose ρ(t) integration failed (non-finite statistics) is NONFINITE.
+    bad = ~jnp.all(jnp.isfinite(jnp.stack(stats)), axis=0)
+    return (states, res, combine_status(status, bad, Status.NONFINITE)) + tuple(stats)
+
+
+def _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, integrator):
+    states, info = jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter))(offsets, v0)
+    stats = _batch_stats(chief, states, rho_req, ts, integrator)
+    return _with_stats_status(states, info[:, 1], info[:, 2].astype(jnp.int32), stats)
 
 
 @eqx.filter_jit
-def _scan_chunk(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol, mesh):
+def _scan_chunk(chief, offsets, v0, rho_req, ts, tol, max_iter, integrator, mesh):
     if mesh is None:
-        return _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, rtol, atol)
-    batch, rep = PartitionSpec("devices"), PartitionSpec()
-    core = jax.shard_map(
-        lambda c, o, v, r, t, tl, mi: _chunk_core(c, o, v, r, t, tl, mi, rtol, atol),
-        mesh=mesh,
-        in_specs=(rep, batch, batch, rep, rep, rep, rep),
-        out_specs=batch,
-        check_vma=False,
-    )
-    return core(chief, offsets, v0, rho_req, ts, tol, max_iter)
+        return _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, integrator)
+    # The deputies are split over the mesh by XLA's SPMD partitioner (the batch axis of
+    # every array sharded, the chief replicated). Not `shard_map`: inside it lineax
+    # refuses Newton's linear solves (the manual mesh's sharding enters the vector's
+    # structure but not the operator's).
+    batch = NamedSharding(mesh, PartitionSpec("devices"))
+    offsets, v0 = (jax.lax.with_sharding_constraint(x, batch) for x in (offsets, v0))
+    out = _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, integrator)
+    return jax.lax.with_sharding_constraint(out, batch)
 
 
 def _dense_steps(n_samples, steps):
@@ -130,17 +153,29 @@ def _dense_steps(n_samples, steps):
 
 
 @eqx.filter_jit
-def _chief_stm_samples(chief, ts, rtol, atol):
-    # Φ(t, t₀) along the chief at the sample times. A chief with `steps`: jacfwd through
-    # fixed Dopri8 steps sampled by the dense output (2.2 ms for 4 000 samples, 9e-12
-    # relative from the adaptive answer); otherwise the 42 variational equations, adaptive.
-    n = _dense_steps(ts.shape[0], chief.steps) if chief.steps is not None else None
+def _chief_stm_samples(chief, ts):
+    # Φ(t, t₀) along the chief at the sample times, by the chief's integrator. Fixed steps:
+    # jacfwd through fixed Dopri8 steps sampled by the dense output (2.2 ms for 4 000
+    # samples, 9e-12 relative from the adaptive answer; adaptive when no divisor of
+    # n_samples − 1 fits); adaptive: the 42 variational equations at its rtol/atol.
+    steps = chief.integrator.steps
+    n = _dense_steps(ts.shape[0], steps) if steps is not None else None
     if n is not None:
         q = (ts.shape[0] - 1) // n
         flow_samples = lambda y: _rk8_dense(chief.vector_field, y, chief.t0, chief.period / n, n, q, chief.args)  # noqa: E731
         return jax.jacfwd(flow_samples)(chief.state0)
     y0 = jnp.concatenate([chief.state0, jnp.eye(6).ravel()])
-    sol = _sampled(variational_rhs, y0, ts[0], ts[-1], (chief.vector_field, chief.args), ts, rtol=rtol, atol=atol)
+    sol = _sampled(
+        variational_rhs,
+        y0,
+        ts[0],
+        ts[-1],
+        (chief.vector_field, chief.args),
+        ts,
+        rtol=chief.integrator.rtol,
+        atol=chief.integrator.atol,
+        max_steps=chief.integrator.max_steps,
+    )
     return sol.ys[:, 6:].reshape(-1, 6, 6)
 
 
@@ -155,6 +190,7 @@ def _linear_chunk(phis, chief_state, offsets, rho_req):
     k = jnp.linalg.solve(phi_t[:3, 3:], jnp.eye(3) - phi_t[:3, :3])
     dx = jnp.concatenate([offsets, offsets @ k.T], axis=-1)
     res = jnp.max(jnp.abs(dx @ phi_t[:3].T - offsets), axis=-1)  # the linear map's own return error
+    res = jnp.where(jnp.all(jnp.isfinite(dx), axis=-1), res, jnp.inf)
     a = phis[:, :3, :3] + phis[:, :3, 3:] @ k
     h = jnp.einsum("tki,tkj->tij", a, a)
     sq = sum(
@@ -162,17 +198,28 @@ def _linear_chunk(phis, chief_state, offsets, rho_req):
         for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
     )
     states = chief_state[None] + dx
-    return (states, res) + _stats(jnp.sqrt(sq), rho_req)
+    return states, res, _stats(jnp.sqrt(sq), rho_req)
+
+
+def _linear_core(phis, chief_state, offsets, rho_req, tol, cond):
+    states, res, stats = _linear_chunk(phis, chief_state, offsets, rho_req)
+    # The linear "solve" is one 3×3 solve with Φ_rv(T), the same for every deputy: its
+    # condition number is the chief's (`cond`, replicated).
+    status = solver_status(res <= tol, res, jnp.broadcast_to(cond, res.shape))
+    return _with_stats_status(states, res, status, stats)
 
 
 @eqx.filter_jit
-def _linear_sharded(phis, chief_state, offsets, rho_req, mesh):
+def _linear_sharded(phis, chief_state, offsets, rho_req, tol, mesh):
     # The linear chunk with its deputies split over the mesh (Φ(t) replicated).
+    cond = jnp.linalg.cond(phis[-1][:3, 3:])
     if mesh is None:
-        return _linear_chunk(phis, chief_state, offsets, rho_req)
+        return _linear_core(phis, chief_state, offsets, rho_req, tol, cond)
     batch, rep = PartitionSpec("devices"), PartitionSpec()
-    core = jax.shard_map(_linear_chunk, mesh=mesh, in_specs=(rep, rep, batch, rep), out_specs=batch, check_vma=False)
-    return core(phis, chief_state, offsets, rho_req)
+    core = jax.shard_map(
+        _linear_core, mesh=mesh, in_specs=(rep, rep, batch, rep, rep, rep), out_specs=batch, check_vma=False
+    )
+    return core(phis, chief_state, offsets, rho_req, tol, cond)
 
 
 def _mesh(devices):
@@ -193,15 +240,16 @@ def formation_scan(
     devices=None,
     tol: float = 1e-13,
     max_iter: int = 30,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
     method: str = "newton",
 ) -> FormationScan:
     """α×β scan: OPTICs for a deputy at every (α, β), then its ρ(t) statistics.
 
     **Arguments:**
 
-    - `chief`; `rho` the required distance (nondimensional); `alphas`, `betas` radians.
+    - `chief`; `rho` the required distance (nondimensional; ≥ 1e-3 warns: km?);
+      `alphas`, `betas` radians (an array whose every nonzero value exceeds 2π warns:
+      degrees?).
     - `chunk`: deputies per compiled batch (memory ∝ chunk × n_samples); rounded up to
       a multiple of the device count. The last chunk is padded, so every chunk reuses
       one compilation.
@@ -209,23 +257,32 @@ def formation_scan(
     - `progress`: a progress line on stderr per chunk.
     - `checkpoint`: folder for finished chunks; a rerun with the same grid skips them.
     - `devices`: JAX devices to shard over (default all local devices).
-    - `tol`, `max_iter`, `rtol`, `atol`: as `optics` and `formation_metrics`.
+    - `tol`, `max_iter`: as `optics` (the return map is integrated by the chief's
+      `integrator`).
+    - `integrator`: of the sampled ρ(t) trajectories (adaptive; default Dopri8 at
+      rtol = atol = 1e-13), as `formation_metrics`.
     - `method`: `"newton"` (default: OPTICs by Newton and a nonlinear ρ(t) for every
       deputy) or `"linear"`: OPTICs and ρ(t) linearised about the chief, from its state
       transition matrix sampled once (δv solves Φ_rr δr + Φ_rv δv = δr at T; δX(t) =
       Φ(t) δX₀). Error ∝ ρ: for ρ = 1 km at L1, σ within 6e-5 relative (9 mm) and every
       Table 4.8 argmin equal (docs/formation.md); ~100× faster. `residual` is then the
-      linear map's own return error. A chief with `steps` samples Φ(t) by fixed Dopri8
-      steps and their dense output (the smallest divisor of n_samples − 1 that is at
-      least `steps`; 2× faster than the adaptive sampling).
+      linear map's own return error. Φ(t) is sampled by the chief's integrator: with
+      fixed `steps`, by fixed Dopri8 steps and their dense output (the smallest divisor
+      of n_samples − 1 that is at least `steps`; 2× faster than the adaptive sampling).
+
+    Never raises for a numerical failure: a failed point has its `status` and NaN
+    statistics.
 
     **Returns:** a `FormationScan` with arrays shaped `(len(betas), len(alphas))`.
     """
     chief = _as_chief(chief)
+    integrator = _check_sampling(integrator)
     alphas = np.atleast_1d(np.asarray(alphas, dtype=float))
     betas = np.atleast_1d(np.asarray(betas, dtype=float))
     if not float(rho) > 0:
         raise JaxffInputError(f"rho must be > 0; got {rho!r}")
+    _warn_rho(rho, "rho")
+    _warn_degrees(alphas=alphas, betas=betas)
     if int(chunk) < 1:
         raise JaxffInputError(f"chunk must be >= 1; got {chunk!r}")
     if method not in ("newton", "linear"):
@@ -234,7 +291,7 @@ def formation_scan(
     n_dev = 1 if mesh is None else mesh.devices.size
     chunk = -(-int(chunk) // n_dev) * n_dev
     bb, aa = np.meshgrid(betas, alphas, indexing="ij")
-    offsets = np.asarray(formation_offset(rho, aa, bb)).reshape(-1, 3)
+    offsets = np.asarray(_offset(jnp.asarray(float(rho)), jnp.asarray(aa), jnp.asarray(bb))).reshape(-1, 3)
     n = offsets.shape[0]
     ts = _samples(chief, int(n_samples))
     if checkpoint is not None:
@@ -243,7 +300,7 @@ def formation_scan(
             [
                 offsets.ravel(),
                 np.asarray(chief.state0),
-                [float(chief.period), float(n_samples), chunk, float(method == "linear")],
+                [float(chief.period), float(n_samples), chunk, float(method == "linear"), _CHECKPOINT_VERSION],
             ]
         )
         key_path = os.path.join(checkpoint, "grid.npy")
@@ -252,20 +309,21 @@ def formation_scan(
         atomic_write(key_path, lambda tmp: np.save(tmp, key), ".npy")  # atomic, like the chunks
     outs = []
     t_start = time.time()
-    args = (jnp.asarray(rho, dtype=float), ts, jnp.asarray(tol), jnp.asarray(max_iter))
-    phis = _chief_stm_samples(chief, ts, rtol, atol) if method == "linear" else None
+    args = (jnp.asarray(rho, dtype=float), ts, jnp.asarray(tol, dtype=float), jnp.asarray(max_iter))
+    phis = _chief_stm_samples(chief, ts) if method == "linear" else None
+    fields = ("state0", "residual", "status") + _STATS
     for i in range(0, n, chunk):
         path = None if checkpoint is None else os.path.join(checkpoint, f"chunk_{i // chunk:06d}.npz")
         m = min(chunk, n - i)
         if path is not None and os.path.exists(path):
             with np.load(path) as d:
-                outs.append([d[k] for k in ("state0", "residual") + _STATS])
+                outs.append([d[k] for k in fields])
         else:
             off = offsets[i : i + chunk]
             if m < chunk:
                 off = np.concatenate([off, np.repeat(off[-1:], chunk - m, axis=0)])
             if phis is not None:
-                res = _linear_sharded(phis, chief.state0, jnp.asarray(off), args[0], mesh)
+                res = _linear_sharded(phis, chief.state0, jnp.asarray(off), args[0], args[2], mesh)
             else:
                 # As `optics`: the linearised solution seeds Newton when the chief has its STM.
                 v0 = (
@@ -273,11 +331,11 @@ def formation_scan(
                     if chief.stm is None
                     else chief.linear_velocity(off)
                 )
-                res = _scan_chunk(chief, jnp.asarray(off), jnp.asarray(v0), *args, rtol, atol, mesh)
+                res = _scan_chunk(chief, jnp.asarray(off), jnp.asarray(v0), *args, integrator, mesh)
             res = [np.asarray(a)[:m] for a in res]
             outs.append(res)
             if path is not None:
-                atomic_savez(path, **dict(zip(("state0", "residual") + _STATS, res)))
+                atomic_savez(path, **dict(zip(fields, res)))
         if progress:
             done = min(i + chunk, n)
             el = time.time() - t_start
@@ -288,16 +346,17 @@ def formation_scan(
             )
     if progress:
         print(file=_sys.stderr)
-    states, res, *stats = (np.concatenate(c) for c in zip(*outs))
+    states, res, status, *stats = (np.concatenate(c) for c in zip(*outs))
     shape = (betas.shape[0], alphas.shape[0])
-    converged = res <= tol
+    converged = status == int(Status.CONVERGED)
     stats = [np.where(converged, s, np.nan).reshape(shape) for s in stats]
     return FormationScan(
-        alphas=alphas,
-        betas=betas,
-        rho=np.asarray(float(rho)),
-        **dict(zip(_STATS, stats)),
-        converged=converged.reshape(shape),
-        residual=res.reshape(shape),
-        state0=states.reshape(shape + (6,)),
+        alphas=jnp.asarray(alphas),
+        betas=jnp.asarray(betas),
+        rho=jnp.asarray(float(rho)),
+        **{k: jnp.asarray(v) for k, v in zip(_STATS, stats)},
+        converged=jnp.asarray(converged.reshape(shape)),
+        residual=jnp.asarray(res.reshape(shape)),
+        status=jnp.asarray(status.reshape(shape)),
+        state0=jnp.asarray(states.reshape(shape + (6,))),
     )
