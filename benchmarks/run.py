@@ -474,8 +474,10 @@ def case_leo(repeats):
         return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90).states)
 
     def fixed():  # 50 fixed Dopri8 steps per orbit in a lax.scan (OPTICs and propagation)
-        d = leo.optics(c, pos, velocity_guess=guess, steps=50)
-        return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90, steps_per_orbit=50).states)
+        d = leo.optics(c, pos, velocity_guess=guess, integrator=jaxff.Integrator(steps=50))
+        return jax.block_until_ready(
+            leo.propagate_relative(c, d.state0, 90, integrator=jaxff.Integrator(steps=50 * 90)).states
+        )
 
     am, _, ref = _timeit(adaptive, repeats)
     med, first, fx = _timeit(fixed, repeats)

@@ -33,7 +33,7 @@ def _registry():
     from .formation._scan import FormationScan
     from .leo._design import LEODesign
     from .leo._dynamics import RelativeTrajectory
-    from .leo._keeping import KeepingResult as LEOKeepingResult
+    from .leo._keeping import LEOKeepingResult
     from .periodic._correct import PeriodicOrbit
     from .periodic._family import OrbitFamily
 

@@ -316,7 +316,7 @@ def plot_scan_heatmap(scan, statistic="sigma_req", *, ax=None, scale=1.0, unit="
 def plot_leo_rho(runs, *, ax=None, period=None, rho_req=1.0, title=None):
     """Relative distance ρ(t) [km] of LEO deputies against chief orbits (Fig. 8-1, 8-9, 8-24).
 
-    `runs`: `(label, RelativeTrajectory)` pairs (or `KeepingResult`); `period` (s) scales the
+    `runs`: `(label, RelativeTrajectory)` pairs (or `leo.LEOKeepingResult`); `period` (s) scales the
     time axis to orbits (default: seconds); `rho_req` draws the required distance.
     """
     plt = _plt()

@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from jaxff import ConvergenceError, JaxffInputError, leo
+import jaxff
+from jaxff import ConvergenceError, Integrator, JaxffInputError, Status, leo
 
 CHIEF = leo.ChiefOrbit.from_degrees(7092, 0, 70, 45, 0, 0)
 N = float(CHIEF.n)
@@ -38,6 +39,8 @@ def test_kepler_equation_residual_and_implicit_derivative():
         fd_m = (leo.kepler_eccentric_anomaly(1.3 + h, e) - leo.kepler_eccentric_anomaly(1.3 - h, e)) / (2 * h)
         fd_e = (leo.kepler_eccentric_anomaly(1.3, e + h) - leo.kepler_eccentric_anomaly(1.3, e - h)) / (2 * h)
         np.testing.assert_allclose(g, (fd_m, fd_e), rtol=1e-8)
+    # One Kepler solver in the package: the planetary ephemeris uses the same function.
+    assert jaxff.ephemeris.kepler_eccentric_anomaly is leo.kepler_eccentric_anomaly
 
 
 def test_curtis_example_4_3_state_to_elements():
@@ -346,15 +349,50 @@ def test_optics_full_newton_option_and_failure_message():
     assert int(full.rank) == 3 and int(mn.rank) == 1
     assert float(full.residual) < float(mn.residual)
     assert float(jnp.linalg.norm(full.state0[3:] - guess)) > 10 * float(jnp.linalg.norm(mn.state0[3:] - guess))
+    # The solved part of Phi_rv is what `condition` reports: sigma_1/sigma_rank.
+    s = np.asarray(full.singular_values)
+    np.testing.assert_allclose([float(mn.condition), float(full.condition)], [1.0, s[0] / s[2]], rtol=1e-14)
     with pytest.raises(ConvergenceError, match="controllable return error"):
         leo.optics(CHIEF, pos, max_iter=0, tol=1e-30)
-    # The fixed-step return map (steps=50, the benchmark's fast path) gives the adaptive
-    # velocity to 1e-14 km/s (measured 1.3e-16; Dopri8 at h = T/50 ≈ 2 min is far inside
-    # the adaptive rtol 1e-12). Bad step counts are refused.
-    fast = leo.optics(CHIEF, pos, velocity_guess=guess, steps=50)
+    # The fixed-step return map (50 steps over the period, the benchmark's fast path) gives
+    # the adaptive velocity to 1e-14 km/s (measured 4e-16; Dopri8 at h = T/50 ≈ 2 min is far
+    # inside the adaptive rtol 1e-12). Bad step counts are refused.
+    fast = leo.optics(CHIEF, pos, velocity_guess=guess, integrator=Integrator(steps=50))
     np.testing.assert_allclose(fast.state0, mn.state0, rtol=0, atol=1e-14)
-    with pytest.raises(JaxffInputError, match="steps"):
-        leo.optics(CHIEF, pos, steps=3)
+    with pytest.raises(JaxffInputError, match="fixed steps over the period must be >= 8"):
+        leo.optics(CHIEF, pos, integrator=Integrator(steps=3))
+
+
+def test_optics_failures_are_statuses_or_convergence_errors():
+    pos = jnp.array([-0.5, 0.0, 1.0])
+    # MAX_ITERATIONS: no step allowed (max_iter = 0) from the CW guess, whose return error
+    # (19.6 m along-track with J2) is far above tol.
+    d = leo.optics(CHIEF, pos, max_iter=0, throw=False)
+    assert int(d.status) == Status.MAX_ITERATIONS and not bool(d.converged) and int(d.iterations) == 0
+    assert float(d.controllable_residual) > 1e-3
+    with pytest.raises(ConvergenceError, match=r"leo.optics did not converge: MAX_ITERATIONS.*after 0 of 0 iterations"):
+        leo.optics(CHIEF, pos, max_iter=0)
+    # NONFINITE: the adaptive solve of the period cannot finish in 5 steps; the failed
+    # integration is a status, never an exception, with throw=False.
+    short = Integrator(rtol=1e-12, atol=1e-13, max_steps=5)
+    d = leo.optics(CHIEF, pos, integrator=short, throw=False)
+    assert int(d.status) == Status.NONFINITE and not bool(d.converged) and np.isinf(float(d.residual))
+    with pytest.raises(ConvergenceError, match="NONFINITE"):
+        leo.optics(CHIEF, pos, integrator=short)
+    # ILL_CONDITIONED: without J2, sigma_2 and sigma_3 of Phi_rv are ~1e-12 of sigma_1 (the CW
+    # rank problem); the full Newton step (rcond = 0) solves along them anyway.
+    d = leo.optics(CHIEF, pos, j2=False, rcond=0.0, throw=False)
+    assert int(d.rank) == 3 and float(d.condition) > 1e12
+    assert int(d.status) == Status.ILL_CONDITIONED and not bool(d.converged)
+    # A batch reports per deputy; throw=True names the first failing one.
+    b = leo.optics(
+        CHIEF,
+        jnp.stack([pos, pos]),
+        velocity_guess=jnp.array([[0.0, 1.0567e-3, 0.0], [0.0, 0.5, 0.0]]),
+        max_iter=2,
+        throw=False,
+    )
+    assert np.asarray(b.status).tolist()[0] == Status.CONVERGED and np.asarray(b.status).tolist()[1] != Status.CONVERGED
 
 
 def test_drift_over_90_orbits_optics_xz_beats_pco_at_30_deg():
@@ -431,12 +469,17 @@ def test_optics_batch_equals_one_at_a_time():
 
 def test_fixed_step_propagation_matches_adaptive():
     # 50 fixed Dopri8 steps per orbit vs the adaptive 1e-12 solve: 1e-8 km over 90 orbits
-    # (benchmarks); over 10 orbits we require 1e-7 km (0.1 mm).
+    # (benchmarks); over 10 orbits we require 1e-7 km (0.1 mm). Integrator(steps=N) counts
+    # the steps over the whole span, as everywhere in jaxff: 500 for 10 orbits.
     rel0 = leo.pco_initial_conditions(CHIEF, 1.0, math.radians(30))
     ref = leo.propagate_relative(CHIEF, rel0, 10, ts=jnp.linspace(0, 10 * T, 501))
-    fx = leo.propagate_relative(CHIEF, rel0, 10, steps_per_orbit=50)
+    fx = leo.propagate_relative(CHIEF, rel0, 10, integrator=Integrator(steps=500))
     assert fx.states.shape == (501, 6)
     np.testing.assert_allclose(fx.ts, ref.ts, rtol=1e-14)
     np.testing.assert_allclose(fx.states, ref.states, atol=1e-7)
-    with pytest.raises(JaxffInputError, match="steps_per_orbit"):
-        leo.propagate_relative(CHIEF, rel0, 10, steps_per_orbit=50, ts=jnp.linspace(0, T, 3))
+    with pytest.raises(JaxffInputError, match="need ts=None"):
+        leo.propagate_relative(CHIEF, rel0, 10, integrator=Integrator(steps=500), ts=jnp.linspace(0, T, 3))
+    with pytest.raises(JaxffInputError, match="below 8 steps per orbit"):
+        leo.propagate_relative(CHIEF, rel0, 10, integrator=Integrator(steps=50))
+    with pytest.raises(JaxffInputError, match="adaptive"):
+        leo.formation_keeping(CHIEF, rel0, 2, integrator=Integrator(steps=50))

@@ -33,9 +33,19 @@ SAMPLES = {
     "AlphaOptimisation": lambda: AlphaOptimisation(
         1.8534, 0.0, 0.051, -1e-9, np.asarray(RNG.standard_normal((6, 3))), 6, True
     ),
-    "LEODesign": lambda: leo.LEODesign(_r(6), jnp.asarray(True), jnp.asarray(2), _r(), _r(), _r(3), jnp.asarray(1)),
+    "LEODesign": lambda: leo.LEODesign(
+        state0=_r(6),
+        converged=jnp.asarray(True),
+        iterations=jnp.asarray(2),
+        residual=_r(),
+        status=jnp.asarray(0, jnp.int32),
+        condition=_r(),
+        controllable_residual=_r(),
+        singular_values=_r(3),
+        rank=jnp.asarray(1),
+    ),
     "RelativeTrajectory": lambda: leo.RelativeTrajectory(_r(9), _r(9, 6), _r(9, 6), "thesis"),
-    "KeepingResult": lambda: leo.KeepingResult(_r(12), _r(12, 6), _r(3, 3), _r(3), _r()),
+    "LEOKeepingResult": lambda: leo.LEOKeepingResult(_r(12), _r(12, 6), _r(3, 3), _r(3), _r()),
 }
 
 

@@ -5,8 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from conftest import MU
+from scipy.integrate import solve_ivp
 
 import jaxff
+from jaxff import ConvergenceError, Status
 from jaxff.ephemeris import DE421, julian_date
 from jaxff.perturbations import (
     SRP,
@@ -45,6 +47,28 @@ def test_srp_pressure_and_the_thesis_cr():
 def l1_state():
     guess = jnp.array([X_3_7, 0, -0.001885431277, 0, -0.01097102715, 0])
     return jaxff.correct_halo(MU, guess, 1.53)
+
+
+THESIS_L1 = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1), printed_sign=True)
+
+
+@pytest.fixture(scope="module")
+def disturbed_l1(l1_state):
+    # Table 3.7's disturbed design: the symmetric correction in the thesis's model. It is not
+    # a periodic orbit (test_table_3_7_disturbed_needs_the_printed_sign), so throw=False.
+    o = l1_state
+    return jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=THESIS_L1, throw=False)
+
+
+def _scipy_flow(model, x0, t0, t1):
+    """Independent propagation of the disturbed model: scipy's DOP853 at rtol 1e-12 on the
+    (jitted) vector field; only disturbed_rhs is shared with jaxff."""
+    f = jax.jit(lambda t, y: disturbed_rhs(t, y, model))
+    sol = solve_ivp(
+        lambda t, y: np.asarray(f(t, y)), (t0, t1), np.asarray(x0, float), method="DOP853", rtol=1e-12, atol=1e-13
+    )
+    assert sol.success
+    return sol.y[:, -1]
 
 
 def test_planet_acceleration_orders_at_l1():
@@ -93,14 +117,12 @@ def test_table_3_7_undisturbed(l1_state):
     assert abs(float(l1_state.state0[4]) + 0.01097102715) < 1e-10
 
 
-def test_table_3_7_disturbed_needs_the_printed_sign(l1_state):
+def test_table_3_7_disturbed_needs_the_printed_sign(l1_state, disturbed_l1):
     # Table 3.7, disturbed: z = −0.001782835456, ẏ = −0.01106286967, Δz = 15 348 km,
     # Δẏ = −2.73 m/s, T 3 h shorter. With eq. 3-33's printed (repulsive) planet sign,
     # the thesis's ephemeris and P_L1, jaxff lands 5 km and 2 mm/s from it; with the
     # physical sign the orbit moves the other way (erratum E10).
-    o = l1_state
-    printed = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1), printed_sign=True)
-    d = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=printed)
+    o, d = l1_state, disturbed_l1
     assert abs(float(d.state0[2]) + 0.001782835456) < 1e-7  # 15 km: undocumented details
     assert abs(float(d.state0[4]) + 0.01106286967) < 2e-7  # 6 mm/s
     dz_km = float(d.state0[2] - o.state0[2]) * SYS.length_km
@@ -108,9 +130,35 @@ def test_table_3_7_disturbed_needs_the_printed_sign(l1_state):
     assert abs(float(d.state0[4] - o.state0[4]) * VEL + 2.73) < 0.05
     dt_h = float(d.period - o.period) * SYS.time_s / 3600
     assert -3.5 < dt_h < -2.5
+    # ... but it is not an orbit. The symmetric conditions (y, ẋ, ż)(T/2) = 0 make an orbit
+    # periodic only in a field that is time-invariant (the mirror image t → −t, y → −y of
+    # the first half is then the second half). The planets move with the Julian date, so
+    # the residual is met (1.6e-13) while the full period misses its start by 4.5e-4 (the
+    # position alone by 24 800 km): correct_halo reports NOT_CLOSED (and raises with throw=True), with the
+    # closure an independent scipy DOP853 propagation confirms to 1e-6 relative (the
+    # integrators' 1e-12 tolerances grown by the orbit's ~1.5e3 multiplier).
+    assert float(d.residual) < 1e-12 and int(d.status) == Status.NOT_CLOSED and not bool(d.converged)
+    miss = np.max(np.abs(_scipy_flow(THESIS_L1, d.state0, 0.0, float(d.period)) - np.asarray(d.state0)))
+    np.testing.assert_allclose(float(d.closure), miss, rtol=1e-6)
+    assert 1e-4 < float(d.closure) < 1e-3
+    with pytest.raises(ConvergenceError, match="NOT_CLOSED"):
+        jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=THESIS_L1)
     physical = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1))
-    p = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=physical)
+    p = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=physical, throw=False)
     assert float(p.state0[2] - o.state0[2]) * SYS.length_km < -10000  # opposite shift
+    assert int(p.status) == Status.NOT_CLOSED and float(p.closure) > 1e-4  # measured 4.4e-4
+
+
+def test_srp_only_model_is_autonomous_and_its_halo_closes(l1_state):
+    # The control for the test above: with SRP alone (along the Sun-spacecraft line, a
+    # function of position only, mirror-symmetric in y) the disturbed field is autonomous,
+    # so the same symmetric correction gives a periodic orbit: CONVERGED, closing to 1e-12
+    # (measured 1.3e-12; CLOSURE_TOL is 1e-7), 320 km from the CR3BP halo in z.
+    o = l1_state
+    srp = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1), planet_form="none")
+    d = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=srp)
+    assert int(d.status) == Status.CONVERGED and float(d.closure) < 1e-10
+    assert 10 < abs(float(d.state0[2] - o.state0[2])) * SYS.length_km < 1000
 
 
 def test_jacobi_band_exit_closed_form():
@@ -120,33 +168,58 @@ def test_jacobi_band_exit_closed_form():
     assert abs(t_exit - 1.01) < 1e-12 and abs(up - 3.000001) < 1e-12 and abs(lo - 2.999999) < 1e-12
 
 
+def _return_miss_km(model, state, t0, t1, dv):
+    # Position miss after the arc [t0, t1] from the manoeuvre state with velocity change dv
+    # (independent scipy propagation).
+    s = np.asarray(state).copy()
+    s[3:] += np.asarray(dv)
+    return np.linalg.norm(_scipy_flow(model, s, t0, t1)[:3] - s[:3]) * SYS.length_km
+
+
 @pytest.mark.slow  # ~30 s of compilation; the "thesis" scheme below runs in CI
-def test_keep_halo_velocity_scheme(l1_state):
-    # After each minimum-norm ΔV the next x–z crossing is perpendicular; ΔVs are m/s-level
-    # (thesis Table 3.9: 8.31 and 5.22 m/s with its own, different, retargeting).
-    o = l1_state
-    m = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1), printed_sign=True)
-    d = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=m)
-    r = keep_halo(m, d.state0, float(d.period), n_manoeuvres=2, n_samples=50)
-    assert r.dv.shape == (2, 3) and np.all((r.dv_ms > 0.1) & (r.dv_ms < 30))
-    # After the first manoeuvre the targeted crossing is perpendicular: y = ẋ = ż = 0.
-    s = jnp.asarray(r.states[0]).at[3:].add(r.dv[0])
-    xf = jaxff.flow(disturbed_rhs, s, float(r.times[0]), float(r.crossing_times[0]), m)
-    assert float(jnp.max(jnp.abs(xf[jnp.array([1, 3, 5])]))) < 1e-10
-    assert 0.4 < (r.crossing_times[0] - r.times[0]) / float(d.period) < 0.6
+def test_keep_halo_velocity_scheme(disturbed_l1):
+    # After each minimum-norm ΔV the next x–z crossing is perpendicular, y = ẋ = ż = 0.
+    d = disturbed_l1
+    r = keep_halo(THESIS_L1, d.state0, float(d.period), n_manoeuvres=2, n_samples=50)
+    assert r.dv.shape == (2, 3) and bool(np.all(r.converged)) and np.all(np.asarray(r.status) == Status.CONVERGED)
+    for k in range(2):
+        s = np.asarray(r.states[k]).copy()
+        s[3:] += np.asarray(r.dv[k])
+        xf = _scipy_flow(THESIS_L1, s, float(r.times[k]), float(r.crossing_times[k]))
+        # Independent scipy propagation: perpendicular to 1e-9 (jaxff's tol 1e-11 plus the two
+        # integrators' 1e-12 tolerances over half a period).
+        assert np.max(np.abs(xf[[1, 3, 5]])) < 1e-9, k
+        assert 0.4 < (r.crossing_times[k] - r.times[k]) / float(d.period) < 0.6
+    # |ΔV| = 1.301 and 7.443 m/s (the thesis's Table 3.9, 8.31 and 5.22 m/s, comes from another,
+    # unspecified, retargeting). Each is pinned to 1 % by the independent check: the ΔV scaled
+    # by 0.99 or 1.01 leaves y, ẋ, ż of ~4e-6 at the crossing (measured 4.4e-6 and 5.5e-5),
+    # three orders above the converged 5e-12.
+    for k in range(2):
+        for scale in (0.99, 1.01):
+            s = np.asarray(r.states[k]).copy()
+            s[3:] += scale * np.asarray(r.dv[k])
+            xf = _scipy_flow(THESIS_L1, s, float(r.times[k]), float(r.crossing_times[k]))
+            assert np.max(np.abs(xf[[1, 3, 5]])) > 1e-6, (k, scale)
 
 
-def test_keep_halo_thesis_scheme_returns_after_one_period(l1_state):
+def test_keep_halo_thesis_scheme_returns_after_one_period(disturbed_l1):
     # Scheme "thesis" (Table 4.1's chief before/after Newton): same position, new
-    # velocity, and r(t + T) = r(t). ΔV is m/s-level (thesis Table 3.9: 8.31, 5.22 m/s).
-    o = l1_state
-    m = DisturbedModel(EPOCH_3_7, srp=SRP(pressure_n_m2=THESIS_P_L1), printed_sign=True)
-    d = jaxff.correct_halo(MU, o.state0, o.period / 2, vector_field=disturbed_rhs, args=m)
-    r = keep_halo(m, d.state0, float(d.period), n_manoeuvres=1, scheme="thesis", n_samples=50)
-    s = jnp.asarray(r.states[0]).at[3:].add(r.dv[0])
-    xf = jaxff.flow(disturbed_rhs, s, float(r.times[0]), float(r.times[0]) + float(d.period), m)
-    assert float(jnp.max(jnp.abs(xf[:3] - s[:3]))) * SYS.length_km < 1e-3  # km
-    assert 1.0 < float(r.dv_ms[0]) < 30.0
+    # velocity, and r(t + T) = r(t).
+    d = disturbed_l1
+    r = keep_halo(THESIS_L1, d.state0, float(d.period), n_manoeuvres=1, scheme="thesis", n_samples=50)
+    assert bool(r.converged[0]) and int(r.status[0]) == Status.CONVERGED and float(r.residual[0]) <= 1e-11
+    t0, t1 = float(r.times[0]), float(r.times[0]) + float(d.period)
+    # Independent scipy propagation: back at the manoeuvre position to 2 m (jaxff's tol 1e-11
+    # is 1.5 m; measured 1.27 m; the thesis's own chief returns to 0.21 m, Table 4.1).
+    miss = _return_miss_km(THESIS_L1, r.states[0], t0, t1, r.dv[0])
+    assert miss < 2e-3, miss
+    # |ΔV| = 13.845 m/s, pinned by the return condition: the fixed-T return is ill-conditioned
+    # (an unstable multiplier of ~1.5e3), so a ΔV off by 0.1 % misses by 1 100 km (measured).
+    for scale in (0.999, 1.001):
+        assert _return_miss_km(THESIS_L1, r.states[0], t0, t1, scale * np.asarray(r.dv[0])) > 500
+    # Table 3.9's ΔV1 = 8.31 m/s: same order (our disturbed design is not the thesis's orbit:
+    # its manoeuvre state, below, is ~40 km from the thesis's, and the return amplifies that).
+    assert 8.31 / 2 < float(r.dv_ms[0]) < 8.31 * 2
     # The manoeuvre state is the thesis's chief "before" column to ~40 km, 5 mm/s.
     before = np.array(
         [
@@ -160,6 +233,23 @@ def test_keep_halo_thesis_scheme_returns_after_one_period(l1_state):
     )
     assert np.max(np.abs(r.states[0][:3] - before[:3])) * SYS.length_km < 60
     assert np.max(np.abs(r.states[0][3:] - before[3:])) * VEL < 0.02
+
+
+def test_keep_halo_failure_is_a_status_or_a_convergence_error(disturbed_l1):
+    # No Newton step allowed: the return error of the uncorrected velocity (~1e-3, thousands
+    # of km) is far above tol. throw=False reports MAX_ITERATIONS and stops the schedule at
+    # that manoeuvre; throw=True raises a ConvergenceError naming it (it was JaxffInputError).
+    d = disturbed_l1
+    r = keep_halo(
+        THESIS_L1, d.state0, float(d.period), n_manoeuvres=2, scheme="thesis", n_samples=20, max_iter=0, throw=False
+    )
+    assert r.status.shape == (1,) and int(r.status[0]) == Status.MAX_ITERATIONS and not bool(r.converged[0])
+    assert int(r.iterations[0]) == 0 and float(r.residual[0]) > 1e-6
+    assert float(r.ts[-1]) == pytest.approx(float(r.times[0]))  # the schedule stopped at the failed manoeuvre
+    with pytest.raises(
+        ConvergenceError, match=r"keep_halo \(manoeuvre 1 of 2, at t = .*MAX_ITERATIONS.*0 of 0 iterations"
+    ):
+        keep_halo(THESIS_L1, d.state0, float(d.period), n_manoeuvres=2, scheme="thesis", n_samples=20, max_iter=0)
 
 
 def test_disturbed_flow_stm_vmap_and_epoch_derivative(l1_state):

@@ -3,8 +3,8 @@
     python tools/invalid_inputs_table.py          # rewrite docs/invalid_inputs.md
     python tools/invalid_inputs_table.py --check  # exit 1 if the file is stale
 
-tests/test_invalid_inputs.py runs every case (each must raise a jaxff error, never return a
-NaN result) and the --check.
+tests/test_invalid_inputs.py runs every case (each must raise exactly the exception type
+listed with a message matching its pattern, never return a NaN result) and the --check.
 """
 
 from __future__ import annotations
@@ -50,58 +50,200 @@ def _foreign_file():
     return jaxff.load(path)
 
 
-# (area, input tried, call)
+# (area, input tried, call, the exception type it must raise, a regex its message must match)
+E = jaxff.JaxffInputError
+C = jaxff.ConvergenceError
 CASES = [
-    ("CR3BP", "μ = 0", lambda: jaxff.correct_halo(0.0, HALO_GUESS, 1.53)),
-    ("CR3BP", "μ = 0.7 (> 0.5)", lambda: jaxff.libration_points(0.7)),
-    ("CR3BP", "libration point 6", lambda: jaxff.libration_eigenvalues(MU, 6)),
-    ("CR3BP", "libration point 1.5", lambda: jaxff.libration_eigenvalues(MU, 1.5)),
+    (
+        "CR3BP",
+        "μ = 0",
+        lambda: jaxff.correct_halo(0.0, HALO_GUESS, 1.53),
+        E,
+        r"invalid mass ratio mu=0\.0: .* \(0, 0\.5\]",
+    ),
+    ("CR3BP", "μ = 0.7 (> 0.5)", lambda: jaxff.libration_points(0.7), E, r"invalid mass ratio mu=0\.7"),
+    (
+        "CR3BP",
+        "libration point 6",
+        lambda: jaxff.libration_eigenvalues(MU, 6),
+        E,
+        r"unknown libration point 6: use an integer 1\.\.5",
+    ),
+    ("CR3BP", "libration point 1.5", lambda: jaxff.libration_eigenvalues(MU, 1.5), E, r"unknown libration point 1\.5"),
     (
         "propagation",
         "state with a NaN",
         lambda: jaxff.propagate(jaxff.cr3bp_rhs, jnp.array([np.nan, 0, 0, 0, 0, 0.0]), 0.0, 1.0, MU),
+        E,
+        r"state0 contains non-finite values",
     ),
-    ("propagation", "state of shape (5,)", lambda: jaxff.correct_halo(MU, jnp.ones(5), 1.53)),
-    ("propagation", "float32 state", lambda: jaxff.propagate(jaxff.cr3bp_rhs, np.ones(6, np.float32), 0.0, 1.0, MU)),
-    ("propagation", "x64 disabled", _x64_disabled),
-    ("propagation", "method 'rk45'", lambda: jaxff.propagate(jaxff.cr3bp_rhs, HALO_GUESS, 0.0, 1.0, MU, method="rk45")),
+    (
+        "propagation",
+        "state of shape (5,)",
+        lambda: jaxff.correct_halo(MU, jnp.ones(5), 1.53),
+        E,
+        r"must have shape \(\.\.\., 6\).*got shape \(5,\)",
+    ),
+    (
+        "propagation",
+        "float32 state",
+        lambda: jaxff.propagate(jaxff.cr3bp_rhs, np.ones(6, np.float32), 0.0, 1.0, MU),
+        E,
+        r"state0 was given as float32; jaxff works in float64",
+    ),
+    ("propagation", "x64 disabled", _x64_disabled, RuntimeError, r"jaxff needs 64-bit floats"),
+    (
+        "propagation",
+        "method 'rk45'",
+        lambda: jaxff.propagate(jaxff.cr3bp_rhs, HALO_GUESS, 0.0, 1.0, MU, method="rk45"),
+        E,
+        r"unknown method 'rk45'",
+    ),
     (
         "propagation",
         "method 'rk4' without dt",
         lambda: jaxff.propagate(jaxff.cr3bp_rhs, HALO_GUESS, 0.0, 1.0, MU, method="rk4"),
+        E,
+        r"method='rk4' needs a fixed step dt > 0",
     ),
-    ("propagation", "t1 = inf", lambda: jaxff.propagate(jaxff.cr3bp_rhs, HALO_GUESS, 0.0, np.inf, MU)),
-    ("periodic orbits", "tol = 0", lambda: jaxff.correct_halo(MU, HALO_GUESS, 1.53, tol=0.0)),
+    (
+        "propagation",
+        "t1 = inf",
+        lambda: jaxff.propagate(jaxff.cr3bp_rhs, HALO_GUESS, 0.0, np.inf, MU),
+        E,
+        r"t1 must be finite",
+    ),
+    ("periodic orbits", "tol = 0", lambda: jaxff.correct_halo(MU, HALO_GUESS, 1.53, tol=0.0), E, r"tol must be > 0"),
     (
         "periodic orbits",
         "Newton not converging (max_iter = 1)",
         lambda: jaxff.correct_halo(MU, HALO_GUESS, 1.53, max_iter=1),
+        C,
+        r"correct_halo did not converge: MAX_ITERATIONS.*residual = .* after 1 of 1 iterations",
     ),
-    ("formation", "ρ = 0 in formation_offset", lambda: jaxff.formation_offset(0.0, 0.1, 0.2)),
-    ("formation", "ρ < 0 in a Formation", lambda: jaxff.Formation([-1.0], [0.0], [0.0])),
-    ("formation", "scan statistic 'mean'", lambda: _scan_stub().best_alpha("mean")),
+    ("formation", "ρ = 0 in formation_offset", lambda: jaxff.formation_offset(0.0, 0.1, 0.2), E, r"rho must be > 0"),
+    (
+        "formation",
+        "ρ < 0 in a Formation",
+        lambda: jaxff.Formation([-1.0], [0.0], [0.0]),
+        E,
+        r"every deputy needs rho > 0",
+    ),
+    ("formation", "scan statistic 'mean'", lambda: _scan_stub().best_alpha("mean"), E, r"statistic must be one of"),
     (
         "ephemeris",
         "epoch JD 2 600 000 (year 2406) with DE421",
         lambda: jaxff.perturbations.DisturbedModel(2.6e6, ephemeris=jaxff.ephemeris.DE421()),
+        E,
+        r"epoch JD 2600000\.0 is outside the span of DE421",
     ),
-    ("ephemeris", "epoch JD 2 000 000 with the mean elements", lambda: jaxff.perturbations.DisturbedModel(2.0e6)),
+    (
+        "ephemeris",
+        "epoch JD 2 000 000 with the mean elements",
+        lambda: jaxff.perturbations.DisturbedModel(2.0e6),
+        E,
+        r"epoch JD 2000000\.0 is outside the span of the thesis's mean elements",
+    ),
     (
         "ephemeris",
         "planet_form 'indirect'",
         lambda: jaxff.perturbations.DisturbedModel(2458271.0, planet_form="indirect"),
+        E,
+        r"planet_form must be one of",
     ),
-    ("LEO", "inclination 70 (degrees given as radians)", lambda: leo.ChiefOrbit(7092, 0, 70, 0.7, 0, 0)),
-    ("LEO", "eccentricity 1", lambda: leo.ChiefOrbit(7092, 1.0, 1.2, 0, 0, 0)),
-    ("LEO", "a = 6000 km (below the surface)", lambda: leo.ChiefOrbit(6000, 0, 1.2, 0, 0, 0)),
-    ("LEO", "a = 7.092 (Earth radii or Mm, not km)", lambda: leo.ChiefOrbit(7.092, 0, 1.2, 0, 0, 0)),
-    ("LEO", "PCO ρ = 0", lambda: leo.pco_initial_conditions(CHIEF, 0.0, 0.3)),
-    ("LEO", "OPTICs at the chief (ρ = 0)", lambda: leo.optics(CHIEF, jnp.zeros(3))),
-    ("LEO", "OPTICs model 'cw'", lambda: leo.optics(CHIEF, jnp.array([0.1, 0, 0]), model="cw")),
-    ("LEO", "energy matching for 'w'", lambda: leo.energy_matching(CHIEF, jnp.zeros(6), "w")),
-    ("LEO", "propagate_relative for −1 orbits", lambda: leo.propagate_relative(CHIEF, jnp.zeros(6).at[0].set(0.1), -1)),
-    ("persistence", "load a non-jaxff .npz", _foreign_file),
-    ("persistence", "save a CR3BP system", lambda: jaxff.save(jaxff.SUN_EARTH_THESIS, "/tmp/x.npz")),
+    (
+        "LEO",
+        "inclination 70 (degrees given as radians)",
+        lambda: leo.ChiefOrbit(7092, 0, 70, 0.7, 0, 0),
+        E,
+        r"inclination i=70 is outside \[0, pi\] rad: angles are radians",
+    ),
+    (
+        "LEO",
+        "eccentricity 1",
+        lambda: leo.ChiefOrbit(7092, 1.0, 1.2, 0, 0, 0),
+        E,
+        r"eccentricity must satisfy 0 <= e < 1",
+    ),
+    (
+        "LEO",
+        "a = 6000 km (below the surface)",
+        lambda: leo.ChiefOrbit(6000, 0, 1.2, 0, 0, 0),
+        E,
+        r"a\(1-e\) = 6000 km is inside the Earth",
+    ),
+    (
+        "LEO",
+        "a = 7.092 (Earth radii or Mm, not km)",
+        lambda: leo.ChiefOrbit(7.092, 0, 1.2, 0, 0, 0),
+        E,
+        r"a is in km, not in Earth radii or metres",
+    ),
+    ("LEO", "PCO ρ = 0", lambda: leo.pco_initial_conditions(CHIEF, 0.0, 0.3), E, r"rho must be finite and > 0 \(km\)"),
+    (
+        "LEO",
+        "OPTICs at the chief (ρ = 0)",
+        lambda: leo.optics(CHIEF, jnp.zeros(3)),
+        E,
+        r"position must not be the chief itself",
+    ),
+    (
+        "LEO",
+        "OPTICs model 'cw'",
+        lambda: leo.optics(CHIEF, jnp.array([0.1, 0, 0]), model="cw"),
+        E,
+        r"unknown model 'cw'",
+    ),
+    (
+        "LEO",
+        "OPTICs with 3 fixed steps over the period",
+        lambda: leo.optics(CHIEF, jnp.array([0.1, 0, 0]), integrator=jaxff.Integrator(steps=3)),
+        E,
+        r"fixed steps over the period must be >= 8",
+    ),
+    (
+        "LEO",
+        "OPTICs rcond = 1",
+        lambda: leo.optics(CHIEF, jnp.array([0.1, 0, 0]), rcond=1.0),
+        E,
+        r"rcond must satisfy 0 <= rcond < 1",
+    ),
+    (
+        "LEO",
+        "energy matching for 'w'",
+        lambda: leo.energy_matching(CHIEF, jnp.zeros(6), "w"),
+        E,
+        r"solve_for must be one of",
+    ),
+    (
+        "LEO",
+        "propagate_relative for −1 orbits",
+        lambda: leo.propagate_relative(CHIEF, jnp.zeros(6).at[0].set(0.1), -1),
+        E,
+        r"n_orbits must be a finite number > 0",
+    ),
+    (
+        "LEO",
+        "propagate_relative, 10 fixed steps for 2 orbits",
+        lambda: leo.propagate_relative(CHIEF, jnp.zeros(6).at[0].set(0.1), 2, integrator=jaxff.Integrator(steps=10)),
+        E,
+        r"below 8 steps per orbit",
+    ),
+    (
+        "disturbed model",
+        "keep_halo scheme 'position'",
+        lambda: jaxff.perturbations.keep_halo(None, HALO_GUESS, 3.06, scheme="position"),
+        E,
+        r"scheme must be 'velocity' or 'thesis'",
+    ),
+    ("persistence", "load a non-jaxff .npz", _foreign_file, E, r"is not a jaxff result file"),
+    (
+        "persistence",
+        "save a CR3BP system",
+        lambda: jaxff.save(jaxff.SUN_EARTH_THESIS, "/tmp/x.npz"),
+        E,
+        r"cannot save a CR3BP",
+    ),
 ]
 
 
@@ -131,7 +273,7 @@ def render():
         "| area | input | error | message |",
         "|---|---|---|---|",
     ]
-    for area, what, call in CASES:
+    for area, what, call, _, _ in CASES:
         kind, msg = run_case(call)
         msg = msg.replace("|", "\\|")
         lines.append(f"| {area} | {what} | `{kind}` | {msg} |")

@@ -114,22 +114,32 @@ for a, lab in zip(ax, ["y", "z"]):
 ax[0].set_title("Fig. 3-37/3-38: undisturbed ICs, undisturbed (cyan/magenta) and disturbed (blue/red) runs, 2 periods")
 plt.tight_layout()""")
 
-md("""## 3.3.3.1 Halos designed in the disturbed model (Fig. 3-39, 3-40; Tables 3.7, 3.8)""")
-code("""def report(name, u, d, i_free):
+md("""## 3.3.3.1 Halos designed in the disturbed model (Fig. 3-39, 3-40; Tables 3.7, 3.8)
+
+The thesis designs these with the symmetric half-period correction, (y, ẋ, ż)(T/2) = 0. That condition makes an orbit
+periodic only in a time-invariant field (the mirror image of the first half is then the second half). The disturbed model
+is not time-invariant — the planets move with the Julian date — so the residual is met to 1e-13 while one full period
+misses its start by thousands of km. `correct_halo` therefore reports `status = NOT_CLOSED` with the measured `closure`
+(max |X(T) − X₀| of an independent full-period propagation) and would raise with `throw=True`; it is called with
+`throw=False` to reproduce the thesis's printed numbers. (With SRP alone the field is autonomous and the same correction closes.)""")
+code("""def report(name, u, d, model):
     dx = np.asarray(d.state0 - u.state0)
     print(f"{name}: undisturbed x={float(u.state0[0]):.13f} z={float(u.state0[2]):.12f} ydot={float(u.state0[4]):.11f} T={float(u.period)/(2*np.pi):.13f} yr")
     print(f"{' ' * len(name)}  disturbed   x={float(d.state0[0]):.13f} z={float(d.state0[2]):.12f} ydot={float(d.state0[4]):.11f} T={float(d.period)/(2*np.pi):.13f} yr")
     print(f"{' ' * len(name)}  differences dx={dx[0]*KM:.1f} km dz={dx[2]*KM:.1f} km dydot={dx[4]*VEL:.2f} m/s dT={float(d.period-u.period)*HOUR:.2f} h")
+    miss_km = float(jnp.linalg.norm(jaxff.flow(disturbed_rhs, d.state0, 0.0, d.period, model)[:3] - d.state0[:3])) * KM
+    print(f"{' ' * len(name)}  status {jaxff.Status(int(d.status)).name} (residual {float(d.residual):.1e}); closure max|X(T) - X0| = "
+          f"{float(d.closure):.2e} (nondimensional), the position misses its start by {miss_km:.0f} km after one period")
 
-d1 = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=thesis_l1)
-d2 = jaxff.correct_halo(mu, halo2.state0, halo2.period / 2, fix="z", vector_field=disturbed_rhs, args=thesis_l2)
-report("L1 (thesis model)", halo1, d1, 2)
+d1 = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=thesis_l1, throw=False)
+d2 = jaxff.correct_halo(mu, halo2.state0, halo2.period / 2, fix="z", vector_field=disturbed_rhs, args=thesis_l2, throw=False)
+report("L1 (thesis model)", halo1, d1, thesis_l1)
 print("   Table 3.7:  undisturbed z=-0.001885431277 ydot=-0.01097102715 T=0.4863107460643; disturbed z=-0.001782835456 ydot=-0.01106286967 T=0.4859685147159; dz=15348.1 km, dydot=-2.73 m/s, -3 h")
-report("L2 (thesis model)", halo2, d2, 0)
+report("L2 (thesis model)", halo2, d2, thesis_l2)
 print("   Table 3.8:  disturbed x=1.008007907715 ydot=0.01104182302 T=0.4932694501483 (undisturbed T=0.4926990645676); +6850 km, +5 h")
 if not FAST:   # the physical-sign design (a third compiled model; tests/test_perturbations.py checks it)
-    p1 = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=physical)
-    report("L1 (physical sign)", halo1, p1, 2)
+    p1 = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=physical, throw=False)
+    report("L1 (physical sign)", halo1, p1, physical)
 fig, ax = plt.subplots(1, 2, figsize=(14, 5))
 for u, d, cu, cd in [(halo1, d1, "c", "b"), (halo2, d2, "m", "r")]:
     _, yu = states(jaxff.cr3bp_rhs, u.state0, u.period, mu)
@@ -173,7 +183,8 @@ fig = plt.figure(figsize=(15, 4.5))
 a3 = fig.add_subplot(131, projection="3d"); a2 = fig.add_subplot(132); a1 = fig.add_subplot(133)
 for scheme in schemes:
     r = keep_halo(thesis_l1, d1.state0, float(d1.period), n_manoeuvres=n_man, scheme=scheme, n_samples=N_S // 2)
-    print(f"scheme {scheme!r}: |ΔV| = {np.round(r.dv_ms, 3)} m/s at t/T = {np.round(r.times / float(d1.period), 2)}")
+    print(f"scheme {scheme!r}: |ΔV| = {np.round(np.asarray(r.dv_ms), 3)} m/s at t/T = {np.round(np.asarray(r.times) / float(d1.period), 2)}, "
+          f"retargeting {[jaxff.Status(int(c)).name for c in r.status]}")
     a3.plot(r.ys[:, 0] * KM, r.ys[:, 1] * KM, r.ys[:, 2] * KM, lw=0.6, label=scheme)
     a2.plot(r.ts / float(d1.period), (np.asarray(jax.vmap(lambda y: jaxff.jacobi_constant(y, mu))(jnp.asarray(r.ys))) - 3) * 1e6, label=scheme)
     a1.bar(np.arange(n_man) + (-0.2 if scheme == "thesis" else 0.2), r.dv_ms, width=0.4, label=scheme)
@@ -185,15 +196,20 @@ md("""The same keeping with the physically complete model (attraction sign, plan
 subtracted, P(r), C_R = 1): the halo is re-designed in that model first.""")
 code("""if not FAST:   # (compiles two more models: skipped at reduced size)
     complete = DisturbedModel(epoch, planet_form="complete")
-    dc = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=complete)
+    dc = jaxff.correct_halo(mu, halo1.state0, halo1.period / 2, vector_field=disturbed_rhs, args=complete, throw=False)
     rc = keep_halo(complete, dc.state0, float(dc.period), n_manoeuvres=4, n_samples=N_S // 2)
-    print("complete model: designed z0 = %.12f (undisturbed %.12f), |ΔV| = %s m/s" % (dc.state0[2], halo1.state0[2], np.round(rc.dv_ms, 3)))""")
+    print("complete model: designed z0 = %.12f (undisturbed %.12f), %s with closure %.1e; |ΔV| = %s m/s, manoeuvres %s"
+          % (dc.state0[2], halo1.state0[2], jaxff.Status(int(dc.status)).name, float(dc.closure), np.round(np.asarray(rc.dv_ms), 3),
+             [jaxff.Status(int(c)).name for c in rc.status]))""")
 
 md("""## Summary
 
 * DE421 is evaluated in JAX (jplephem's series, < 2e-6 km from jplephem; d/dJD by autodiff = the ephemeris velocity).
 * Table 3.7 and the withheld Table 3.8 column are computed above. Both match the thesis only with eq. 3-33's printed
   (repulsive) planet sign — erratum E10; the physical model moves the L1 orbit by about −15 500 km in z instead of +15 350 km.
+* None of these disturbed "halos" is periodic: the symmetric correction the thesis uses meets its residual, but in the
+  time-dependent field one period misses the start (the L1 design's position by ~25 000 km; `status = NOT_CLOSED`, `closure` above). A chief
+  that closes in such a model needs a full-period or position-return condition (thesis Table 4.1; `jaxff.optics` on the chief).
 * The manoeuvre ΔVs are of the thesis's m/s order; the thesis's own retargeting is not fully specified, so Table 3.9 is matched
   in magnitude only (see `docs/perturbations.md`).""")
 

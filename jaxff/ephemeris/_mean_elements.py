@@ -16,12 +16,12 @@ barycentre.
 from __future__ import annotations
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import JaxffInputError
+from .._kepler import kepler_eccentric_anomaly
 from .._systems import G_THESIS
 from ._time import julian_centuries_1900
 
@@ -96,26 +96,6 @@ _TABLE_A1 = {
 }
 
 _AU_KM = 149597870.66  # thesis 2.3.1
-
-
-def kepler_eccentric_anomaly(mean_anomaly: ArrayLike, e: ArrayLike, iterations: int = 12) -> Array:
-    """Solve Kepler's equation E − e sin E = M by a fixed number of Newton steps.
-
-    A fixed count (no data-dependent loop) keeps it differentiable and `vmap`-able;
-    from E₀ = M + e sin M, 12 steps reach float64 round-off for e ≤ 0.3 (quadratic
-    convergence; tested against scipy's brentq).
-
-    **Arguments:** `mean_anomaly` M [rad], `e` eccentricity (< 1).
-
-    **Returns:** E [rad].
-    """
-    m = jnp.asarray(mean_anomaly, dtype=float)
-    e = jnp.asarray(e, dtype=float)
-
-    def step(_, ea):
-        return ea - (ea - e * jnp.sin(ea) - m) / (1.0 - e * jnp.cos(ea))
-
-    return jax.lax.fori_loop(0, iterations, step, m + e * jnp.sin(m))
 
 
 class MeanElementEphemeris(eqx.Module):

@@ -19,6 +19,7 @@ from ._design import optics as optics
 from ._design import pco_elements as pco_elements
 from ._design import pco_initial_conditions as pco_initial_conditions
 from ._design import relative_state_from_elements as relative_state_from_elements
+from ._dynamics import LEO_INTEGRATOR as LEO_INTEGRATOR
 from ._dynamics import RelativeTrajectory as RelativeTrajectory
 from ._dynamics import eci_rhs as eci_rhs
 from ._dynamics import j2_acceleration as j2_acceleration
@@ -46,6 +47,6 @@ from ._elements import lvlh_rate as lvlh_rate
 from ._elements import lvlh_to_eci as lvlh_to_eci
 from ._elements import perifocal_to_eci as perifocal_to_eci
 from ._elements import state_to_elements as state_to_elements
-from ._keeping import KeepingResult as KeepingResult
+from ._keeping import LEOKeepingResult as LEOKeepingResult
 from ._keeping import energy_matching_dv as energy_matching_dv
 from ._keeping import formation_keeping as formation_keeping

@@ -7,12 +7,16 @@ Clohessy–Wiltshire solution returns x and z to their initial values whatever t
 velocity, and y(T) − y₀ = −(6n x₀ + 3ẏ₀)T (eq. 7-11): Φ_rv(T) has rank one
 (∂y/∂ẏ₀ = −3T, everything else 0). Nonlinearity and J2 lift the two zero singular values
 only slightly (σ₂/σ₁ ≈ 1e-4 to 1e-3), so the plain Newton step of eq. 7-24 would spend
-large velocity changes on a tiny return error. `optics` therefore takes Gauss–Newton
-steps with a truncated-SVD pseudo-inverse (the minimum-norm step, eq. 3-24 with Q = I):
-directions whose singular value is below `rcond`·σ₁ are left at the first guess, the
-well-determined ones are solved. The solution returned is the velocity nearest the guess
-(in the 2-norm) that cancels the controllable part of the return error; the singular
-values and the residual left in the uncontrollable directions are reported.
+large velocity changes on a tiny return error. `optics` therefore takes minimum-norm
+(Gauss–)Newton steps with a truncated-SVD pseudo-inverse (eq. 3-24 with Q = I), through
+jaxff's one root finder (`jaxff._root.Newton` with `lineax.SVD(rcond)`): directions whose
+singular value is at most `rcond`·σ₁ are left at the first guess, the well-determined ones
+are solved. The residual the solver sees is the return error projected on the kept
+left-singular vectors (`_controllable`), so its merit is the controllable return error
+and the step is the truncated-SVD step of the full system. The solution returned is the
+velocity nearest the guess (in the 2-norm) that cancels the controllable part of the
+return error; the singular values and the residual left in the uncontrollable directions
+are reported.
 """
 
 from __future__ import annotations
@@ -20,14 +24,17 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
-from .._errors import ConvergenceError, JaxffInputError, check_state, check_x64, is_concrete
-from .._propagate import _rk8_fixed, flow
-from .._status import solver_status
-from ..periodic._correct import _value_and_jacfwd
+from .._errors import JaxffInputError, check_state, check_x64, is_concrete
+from .._propagate import Integrator
+from .._root import Newton, newton_solve
+from .._solution import SolverResult
+from .._status import ILL_CONDITIONED_ABOVE, Status, combine_status, raise_if_failed
 from ._dynamics import (
+    LEO_INTEGRATOR,
     _earth_args,
     _to_lvlh_many,
     eci_rhs,
@@ -323,52 +330,49 @@ def energy_matching(
 # OPTICs for LEO (7.3)
 
 
-class LEODesign(eqx.Module):
-    """Result of the LEO `optics`.
+class LEODesign(SolverResult):
+    """Result of the LEO `optics` (a `SolverResult`).
 
-    **Fields:**
+    **Fields** (one entry per deputy; arrays carry the batch shape of `position`):
 
     - `state0`: `(6,)` LVLH relative state (km, km/s): the given position and the
       solved velocity.
-    - `converged`: the controllable part of the return error is below `tol` and the
-      last step was negligible.
-    - `iterations`: Gauss–Newton steps taken.
-    - `residual`: |ρ(T) − ρ(0)| after one chief period (km), all three components.
-    - `controllable_residual`: the part of it in the directions the velocity controls
-      (km) — what the solve drives to zero.
+    - `converged`: `status == Status.CONVERGED`: the controllable return error is
+      ≤ `tol`, everything finite, and the solved part of Φ_rv well-conditioned.
+    - `iterations`: minimum-norm (Gauss–)Newton steps taken.
+    - `residual`: |ρ(T) − ρ(0)| after one chief period (km, 2-norm of all three
+      components): the whole return miss, most of it in the directions the velocity
+      does not control (so it is not what `tol` bounds).
+    - `status`: the `jaxff.Status` code set by the solver. The rank deficiency the
+      minimum-norm step handles is not an error.
+    - `condition`: σ₁/σ_rank, the condition number of the solved part of Φ_rv (the
+      accuracy of the step); the full σ₁/σ₃ is `singular_values[..., 0] /
+      singular_values[..., 2]` (∞ in CW). Above 1e12 (possible with `rcond=0`) the
+      status is ILL_CONDITIONED.
+    - `controllable_residual`: the return error in the directions the velocity controls
+      (km): max |uᵢᵀ(ρ(T) − ρ(0))| over the kept left-singular vectors uᵢ of Φ_rv — what
+      the solve drives below `tol` (for rank 1 the 2-norm of that part).
     - `singular_values`: `(3,)` of Φ_rv(T) = ∂ρ(T)/∂ρ̇(0) at the solution (s).
-    - `rank`: how many directions were solved (singular values ≥ rcond·σ₁).
+    - `rank`: how many directions were solved (singular values > rcond·σ₁).
     """
 
-    state0: Array
-    converged: Array
-    iterations: Array
-    residual: Array
-    controllable_residual: Array
-    singular_values: Array
-    rank: Array
-
-    @property
-    def status(self) -> Array:
-        """`jaxff.Status` codes (as data). The rank deficiency the minimum-norm step handles
-        is not an error; with `rcond=0` a condition above 1e12 reports ILL_CONDITIONED."""
-        s = self.singular_values
-        solved = jnp.take_along_axis(s, jnp.clip(self.rank - 1, 0, 2)[..., None].astype(int), axis=-1)[..., 0]
-        return solver_status(self.converged, self.residual, s[..., 0] / solved)
-
-    @property
-    def condition(self) -> Array:
-        """σ₁/σ₃ of Φ_rv(T) (∞ when singular, as in CW)."""
-        return self.singular_values[..., 0] / self.singular_values[..., -1]
+    state0: Float[Array, "*batch 6"]
+    converged: Bool[Array, "*batch"]
+    iterations: Int[Array, "*batch"]
+    residual: Float[Array, "*batch"]
+    status: Int[Array, "*batch"]
+    condition: Float[Array, "*batch"]
+    controllable_residual: Float[Array, "*batch"]
+    singular_values: Float[Array, "*batch 3"]
+    rank: Int[Array, "*batch"]
 
 
-def _return_map(chief, position, model, j2, rtol, atol, steps=None):
+def _return_map(chief, position, model, j2, integrator):
+    # v ↦ ρ(T) − ρ(0): the position return error after one Keplerian chief period (km).
     t1 = chief.period
 
-    def solve(field, y0, args):  # adaptive Dopri8, or `steps` fixed Dopri8 steps (lax.scan)
-        if steps is None:
-            return flow(field, y0, 0.0, t1, args, rtol=rtol, atol=atol)
-        return _rk8_fixed(field, y0, 0.0, t1 / steps, steps, args)
+    def solve(field, y0, args):  # adaptive Dopri8, or `integrator.steps` fixed Dopri8 steps over [0, T]
+        return integrator.flow(field, y0, 0.0, t1, args)
 
     if model == "thesis":
 
@@ -377,7 +381,7 @@ def _return_map(chief, position, model, j2, rtol, atol, steps=None):
 
         return f
     args = _earth_args(chief, j2)
-    if steps is not None:
+    if integrator.steps is not None:
         # Fixed steps: chief and deputy on the same step grid, the chief once (it does not
         # depend on v), the deputy alone with the Jacobian's tangents: half the work and
         # half the compiled graph of the joint 12-state solve. Differencing the two absolute
@@ -400,77 +404,76 @@ def _return_map(chief, position, model, j2, rtol, atol, steps=None):
     return f
 
 
-def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, rtol, atol, steps=None):
-    residual = _return_map(chief, position, model, j2, rtol, atol, steps)
+def _controllable(return_map, rcond):
+    """The residual `newton_solve` drives to zero, with its Jacobian supplied (`jacobian="aux"`).
 
-    value_and_jac = _value_and_jacfwd(residual)
+    One forward-mode pass gives f = ρ(T) − ρ(0) and Φ_rv = ∂f/∂v; with Φ_rv = U S Vᵀ and
+    K the kept directions (σᵢ > rcond·σ₁), the solve sees c = diag(K) Uᵀ f (the return error
+    along the kept left-singular vectors, zero in the others) and its Jacobian
+    diag(K) Uᵀ Φ_rv = diag(K) S Vᵀ. Its pseudo-inverse step −V S⁺ diag(K) Uᵀ f is the
+    truncated-SVD minimum-norm step of the full system, so the iteration is unchanged by
+    the projection, and the merit max|c| is the controllable return error (km).
+    aux: (f, σ, rank).
+    """
 
-    def step(f, jac):
+    def fn(v, _):
+        def twice(u):
+            r = return_map(u)
+            return r, r
+
+        jac, f = jax.jacfwd(twice, has_aux=True)(v)
         u, s, vt = jnp.linalg.svd(jac)
-        keep = s >= rcond * s[0]
-        inv = jnp.where(keep, 1.0 / jnp.where(keep, s, 1.0), 0.0)
-        proj = jnp.where(keep, u.T @ f, 0.0)
-        return -(vt.T @ (inv * proj)), jnp.linalg.norm(proj), s, jnp.sum(keep)
+        keep = s > rcond * s[0]  # lineax's SVD(rcond) truncation, so the step sees the same rank
+        # A failed integration (f = inf, J = 0) must not look solved after the projection.
+        finite = jnp.all(jnp.isfinite(f)) & jnp.all(jnp.isfinite(jac))
+        c = jnp.where(finite, jnp.where(keep, u.T @ f, 0.0), jnp.inf)
+        jc = jnp.where(keep[:, None], s[:, None] * vt, 0.0)
+        return c, (jc, (f, s, jnp.sum(keep)))
 
-    def cond(c):
-        k, ctrl, dv, first = c[4], c[5], c[6], c[-1]
-        return first | ((k < max_iter) & ((ctrl > tol) | (dv > tol * 1e-3)) & jnp.isfinite(ctrl))
+    return fn
 
-    def body(c):
-        # One evaluation and one SVD per pass (the first guess, then each step's point): the
-        # solve and the SVD appear once each in the compiled graph. The SVD at the new point
-        # gives its controllable error and the next step.
-        v, _, _, step_next, k, _, _, _, _, first = c
-        dv = jnp.where(first, 0.0, step_next)
-        vn = v + dv
-        fn, jn = value_and_jac(vn)
-        step_n, ctrl, s, rank = step(fn, jn)
-        return (
-            vn,
-            fn,
-            jn,
-            step_n,
-            jnp.where(first, k, k + 1),
-            ctrl,
-            jnp.where(first, jnp.inf, jnp.linalg.norm(dv)),
-            s,
-            rank,
-            jnp.asarray(False),
-        )
 
-    z3, inf = jnp.zeros_like(position), jnp.asarray(jnp.inf)
-    init = (v0, z3, jnp.zeros((3, 3)), z3, jnp.asarray(0), inf, inf, z3, jnp.asarray(0), jnp.asarray(True))
-    v, f, jac, _, k, ctrl, dv, s, rank, _ = jax.lax.while_loop(cond, body, init)
-    converged = (ctrl <= tol) & jnp.isfinite(jnp.linalg.norm(f))
-    return v, k, jnp.linalg.norm(f), ctrl, s, rank, converged
+def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, integrator):
+    fn = _controllable(_return_map(chief, position, model, j2, integrator), rcond)
+    solver = Newton(tol=tol, max_iter=max_iter, backtrack=0, linear_solver=lx.SVD(rcond=rcond), jacobian="aux")
+    sol = newton_solve(fn, v0, solver=solver, condition=False)
+    f, s, rank = sol.aux
+    # The condition of the solved directions, σ₁/σ_rank: the rank deficiency itself is
+    # handled (those directions are left at the guess), not an error.
+    solved = s[jnp.clip(rank - 1, 0, 2)]
+    cond = jnp.where(solved > 0, s[0] / solved, jnp.inf)
+    status = combine_status(sol.status, ~(cond <= ILL_CONDITIONED_ABOVE), Status.ILL_CONDITIONED)
+    res = jnp.where(jnp.all(jnp.isfinite(f)), jnp.linalg.norm(f), jnp.inf)
+    return sol.value, sol.iterations, res, sol.residual, s, rank, status, cond
 
 
 @eqx.filter_jit
-def _optics_batch(chief, positions, v0s, tol, max_iter, rcond, *, model, j2, rtol, atol, steps):
+def _optics_batch(chief, positions, v0s, tol, max_iter, rcond, *, model, j2, integrator):
     return jax.vmap(
-        lambda p, v: _optics_solve(
-            chief, p, v, tol, max_iter, rcond, model=model, j2=j2, rtol=rtol, atol=atol, steps=steps
-        )
+        lambda p, v: _optics_solve(chief, p, v, tol, max_iter, rcond, model=model, j2=j2, integrator=integrator)
     )(positions, v0s)
 
 
 def optics(
     chief: ChiefOrbit,
-    position: Float[Array, "3"],
+    position: Float[ArrayLike, "*batch 3"],
     *,
     j2: bool = True,
-    velocity_guess: Float[Array, "3"] | None = None,
+    velocity_guess: Float[ArrayLike, "*batch 3"] | None = None,
     model: str = "nonlinear",
     rcond: float = 1e-2,
     tol: float = 1e-9,
     max_iter: int = 20,
-    rtol: float = 1e-12,
-    atol: float = 1e-13,
-    steps: int | None = None,
+    integrator: Integrator = LEO_INTEGRATOR,
     throw: bool = True,
 ) -> LEODesign:
     """LEO OPTICs (thesis 7.3): the deputy velocity whose position returns after one
     chief period, ρ(T) = ρ(0) (eq. 7-22 to 7-25), with Φ_rv from `jax.jacfwd`.
+
+    Solved by `jaxff`'s one root finder (`Newton` through `optimistix.root_find`) with
+    minimum-norm steps from a truncated SVD (`lineax.SVD(rcond)`, eq. 3-24 with Q = I):
+    the directions of Φ_rv whose singular value is at most rcond·σ₁ are left at the
+    guess (the rank problem, module docstring), the others solved; no backtracking.
 
     **Arguments:**
 
@@ -484,14 +487,19 @@ def optics(
       "thesis" (eq. A-62 + A-66).
     - `velocity_guess`: first guess (km/s); default `cw_velocity_guess(..., "yz")`
       (no-drift ẏ₀ = −2n x₀, ẋ₀ = ż₀ = 0).
-    - `rcond`: singular values of Φ_rv below rcond·σ₁ are not solved for (see the
+    - `rcond`: singular values of Φ_rv at most rcond·σ₁ are not solved for (see the
       module notes on the rank problem); `rcond=0` is the thesis's full Newton step.
-    - `tol`: on the controllable return error (km; 1e-9 km = 1 µm).
-    - `max_iter`, `rtol`, `atol`: iteration limit and Dopri8 tolerances.
-    - `steps`: instead of the adaptive solve, this many fixed Dopri8 steps over the period
-      (`lax.scan`; 50 give the adaptive velocity to 1e-15 km/s for the Table 8.1 chief,
-      tests/test_leo.py, and ~3× the speed).
-    - `throw`: raise `ConvergenceError` (residual and iterations named) on failure.
+    - `tol`: on the controllable return error (km; 1e-9 km = 1 µm): converged when
+      max |uᵢᵀ(ρ(T) − ρ(0))| over the solved directions is ≤ tol.
+    - `max_iter`: iteration limit (0 evaluates the guess).
+    - `integrator`: the `Integrator` of the return map over one period. Default
+      `LEO_INTEGRATOR` (adaptive Dopri8, rtol 1e-12, atol 1e-13). `Integrator(steps=50)`
+      takes 50 fixed Dopri8 steps over the period (`lax.scan`; the adaptive velocity to
+      1e-14 km/s for the Table 8.1 chief, tests/test_leo.py, at ~3× the speed); at
+      least 8 steps.
+    - `throw`: raise `ConvergenceError` (inside `jit`, an `EquinoxRuntimeError`) unless
+      every deputy converged; `throw=False` never raises for a numerical failure and
+      reports it in `status` (MAX_ITERATIONS, NONFINITE, ILL_CONDITIONED).
 
     **Returns:** a `LEODesign`.
     """
@@ -499,8 +507,18 @@ def optics(
     check_state(position, 3, "position")
     if model not in ("nonlinear", "thesis"):
         raise JaxffInputError(f"unknown model {model!r}; choose 'nonlinear' or 'thesis'")
-    if steps is not None and (int(steps) != steps or int(steps) < 8):
-        raise JaxffInputError(f"steps must be an integer >= 8; got {steps!r}")
+    if not isinstance(integrator, Integrator):
+        raise JaxffInputError(f"integrator must be a jaxff Integrator; got {type(integrator).__name__}")
+    if integrator.steps is not None and integrator.steps < 8:
+        raise JaxffInputError(f"fixed steps over the period must be >= 8; got Integrator(steps={integrator.steps})")
+    if not (tol > 0):
+        raise JaxffInputError(f"tol must be > 0 (km); got {tol!r}")
+    if isinstance(max_iter, bool) or int(max_iter) != max_iter or int(max_iter) < 0:
+        raise JaxffInputError(f"max_iter must be an integer >= 0 (0 evaluates the guess); got {max_iter!r}")
+    if not (0 <= rcond < 1):
+        raise JaxffInputError(
+            f"rcond must satisfy 0 <= rcond < 1 (a fraction of the largest singular value); got {rcond!r}"
+        )
     position = jnp.asarray(position, dtype=float)
     if is_concrete(position) and np.any(np.all(np.asarray(position) == 0, axis=-1)):
         raise JaxffInputError("position must not be the chief itself (rho = 0)")
@@ -511,34 +529,38 @@ def optics(
     else:
         check_state(velocity_guess, 3, "velocity_guess")
         v0 = jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
-    v, k, res, ctrl, s, rank, conv = _optics_batch(
+    v, k, res, ctrl, s, rank, status, cond = _optics_batch(
         chief,
         flat,
         v0,
-        jnp.asarray(tol),
+        jnp.asarray(tol, dtype=float),
         jnp.asarray(max_iter),
-        jnp.asarray(rcond),
+        jnp.asarray(rcond, dtype=float),
         model=model,
         j2=bool(j2),
-        rtol=rtol,
-        atol=atol,
-        steps=None if steps is None else int(steps),
+        integrator=integrator,
     )
     shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
     design = LEODesign(
         state0=shape(jnp.concatenate([flat, v], axis=-1)),
-        converged=shape(conv),
+        converged=shape(status == int(Status.CONVERGED)),
         iterations=shape(k),
         residual=shape(res),
+        status=shape(status),
+        condition=shape(cond),
         controllable_residual=shape(ctrl),
         singular_values=shape(s),
         rank=shape(rank),
     )
-    conv, ctrl, k, res, s = jnp.all(conv), jnp.max(ctrl), jnp.max(k), jnp.max(res), jnp.max(s)  # worst deputy
-    if throw and is_concrete(conv) and not bool(conv):
-        raise ConvergenceError(
-            f"leo.optics did not converge: worst controllable return error {float(ctrl):.3e} km > tol {tol:.1e} "
-            f"after up to {int(k)} of {max_iter} iterations (total |rho(T) - rho0| = {float(res):.3e} km, "
-            f"largest singular value of Phi_rv {float(s):.4g} s)"
-        )
-    return design
+    return raise_if_failed(design, throw, "leo.optics", _detail(design, tol), max_iter)
+
+
+def _detail(design, tol):
+    what = "residual is the whole return miss |rho(T) - rho0| (km); tol bounds its controllable part"
+    if not is_concrete(design.controllable_residual):
+        return f"{what} (tol = {tol:.1e} km)"
+    ctrl, s = np.asarray(design.controllable_residual), np.asarray(design.singular_values)
+    return (
+        f"{what}: worst controllable return error {float(np.max(ctrl)):.3e} km (tol = {tol:.1e} km), "
+        f"largest singular value of Phi_rv {float(np.max(s)):.4g} s"
+    )

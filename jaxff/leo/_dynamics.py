@@ -27,10 +27,11 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
-from .._propagate import propagate
+from .._propagate import Integrator, _rk8_fixed, _solve, propagate
 from ._elements import ChiefOrbit, eci_to_lvlh, elements_to_state, kepler_eccentric_anomaly, lvlh_to_eci
 
 __all__ = [
+    "LEO_INTEGRATOR",
     "j2_acceleration",
     "eci_rhs",
     "relative_eci_rhs",
@@ -43,6 +44,22 @@ __all__ = [
     "propagate_chief",
     "propagate_relative",
 ]
+
+
+#: The default `Integrator` of `jaxff.leo` (`optics`, `propagate_relative`,
+#: `formation_keeping`): adaptive Dopri8 at rtol 1e-12, atol 1e-13 (km and km/s on the
+#: deputy's ECI offset from the chief, or on the LVLH state of the thesis's EOM).
+LEO_INTEGRATOR = Integrator(rtol=1e-12, atol=1e-13)
+
+
+def _adaptive_only(integrator, name):
+    if not isinstance(integrator, Integrator):
+        raise JaxffInputError(f"{name}: integrator must be a jaxff Integrator; got {type(integrator).__name__}")
+    if integrator.steps is not None:
+        raise JaxffInputError(
+            f"{name} samples its trajectory with the adaptive solver's dense output; "
+            f"use an adaptive Integrator (steps=None), got steps={integrator.steps}"
+        )
 
 
 def j2_acceleration(r: Float[Array, "3"], mu, r_earth, j2) -> Float[Array, "3"]:
@@ -258,16 +275,34 @@ def _times(chief, n_orbits, ts, per_orbit=100):
 
 
 def propagate_chief(
-    chief: ChiefOrbit, ts, *, j2: bool = True, numerical: bool = True, rtol=1e-12, atol=1e-12
+    chief: ChiefOrbit,
+    ts,
+    *,
+    j2: bool = True,
+    numerical: bool = True,
+    integrator: Integrator = Integrator(rtol=1e-12, atol=1e-12),
 ) -> Float[Array, "n 6"]:
     """The chief's ECI states at times `ts` (s): numerical two-body + J2 (`eci_rhs`,
     osculating elements at t = 0) or, with `numerical=False`, the analytic mean-element
-    propagator (`mean_state`)."""
+    propagator (`mean_state`). `integrator`: the adaptive `Integrator` of the numerical
+    solve (default rtol = atol = 1e-12; km, km/s)."""
     check_x64()
+    _adaptive_only(integrator, "propagate_chief")
     ts = jnp.asarray(ts, dtype=float)
     if not numerical:
         return jax.vmap(lambda t: mean_state(chief, t, j2=j2))(ts)
-    traj = propagate(eci_rhs, chief.state(), ts[0], ts[-1], _earth_args(chief, j2), ts=ts, rtol=rtol, atol=atol)
+    traj = propagate(
+        eci_rhs,
+        chief.state(),
+        ts[0],
+        ts[-1],
+        _earth_args(chief, j2),
+        ts=ts,
+        method=integrator.method,
+        rtol=integrator.rtol,
+        atol=integrator.atol,
+        max_steps=integrator.max_steps,
+    )
     return traj.ys
 
 
@@ -282,10 +317,7 @@ def propagate_relative(
     j2: bool = True,
     ts: Float[Array, " n"] | None = None,
     model: str = "nonlinear",
-    rtol: float = 1e-12,
-    atol: float = 1e-13,
-    max_steps: int | None = None,
-    steps_per_orbit: int | None = None,
+    integrator: Integrator = LEO_INTEGRATOR,
 ) -> RelativeTrajectory:
     """Propagate a deputy's LVLH relative state for `n_orbits` chief periods.
 
@@ -301,11 +333,15 @@ def propagate_relative(
       LVLH — the reference), `"thesis"` (eq. 6-9 / A-62 with the mean-element chief +
       the linearised J2 of A-66), or `"linear_j2"` (eq. 6-9 with a Keplerian chief +
       A-66; bounded where "thesis" is not).
-    - `rtol`, `atol`: Dopri8 tolerances (atol in km, km/s on the relative offset).
-    - `steps_per_orbit`: instead of the adaptive solve, fixed steps of the 8th-order
-      Dormand–Prince tableau (no error control) in a compiled `lax.scan`, sampled at every
-      step (`ts` must then be None; "nonlinear" model only). 50 steps per orbit agree with
-      the adaptive 1e-12 solve to 1e-8 km over 90 orbits and run ~3× faster (benchmarks).
+    - `integrator`: an `Integrator`. Default `LEO_INTEGRATOR`: adaptive Dopri8 at
+      rtol 1e-12, atol 1e-13 (km, km/s on the relative offset), sampled at `ts`.
+      `Integrator(steps=N)` takes N fixed steps of the 8th-order Dormand–Prince tableau
+      (no error control) in a compiled `lax.scan` over the *whole* span [0, n_orbits·T]
+      — as everywhere in jaxff, `steps` counts the steps over the interval integrated,
+      not per orbit — and samples the trajectory at every step (`ts` must then be None;
+      "nonlinear" model only; at least 8 steps per orbit). 50 steps per orbit, i.e.
+      `Integrator(steps=50 * n_orbits)`, agree with the adaptive 1e-12 solve to 1e-8 km
+      over 90 orbits and run ~3× faster (benchmarks).
 
     **Returns:** a `RelativeTrajectory`.
     """
@@ -315,17 +351,21 @@ def propagate_relative(
         raise JaxffInputError(f"unknown model {model!r}; choose one of {_MODELS}")
     if is_concrete(n_orbits) and not (np.isfinite(n_orbits) and float(n_orbits) > 0):
         raise JaxffInputError(f"n_orbits must be a finite number > 0; got {n_orbits!r}")
+    if not isinstance(integrator, Integrator):
+        raise JaxffInputError(f"integrator must be a jaxff Integrator; got {type(integrator).__name__}")
     rel_state0 = jnp.asarray(rel_state0, dtype=float)
-    if steps_per_orbit is not None:
+    if integrator.steps is not None:
         if ts is not None or model != "nonlinear":
-            raise JaxffInputError("steps_per_orbit needs ts=None and model='nonlinear' (samples are the fixed steps)")
-        spo = int(steps_per_orbit)
-        n_steps = int(round(float(n_orbits) * spo))
-        if spo < 8 or n_steps < 1:
             raise JaxffInputError(
-                f"steps_per_orbit must be >= 8 (and n_orbits * steps_per_orbit >= 1); got {steps_per_orbit!r}"
+                "fixed steps (Integrator(steps=...)) need ts=None and model='nonlinear' (samples are the fixed steps)"
             )
-        h = chief.period / spo
+        n_steps = int(integrator.steps)
+        if n_steps < 8 * float(n_orbits):
+            raise JaxffInputError(
+                f"Integrator(steps={n_steps}) over {n_orbits} orbits is below 8 steps per orbit; steps counts the "
+                f"fixed steps over the whole span (e.g. Integrator(steps=50 * n_orbits) for 50 per orbit)"
+            )
+        h = float(n_orbits) * chief.period / n_steps
         states, chief_states = _reference_fixed(chief, rel_state0, h, n_steps, bool(j2))
         return RelativeTrajectory(ts=jnp.arange(n_steps + 1) * h, states=states, chief=chief_states, model=model)
     ts = _times(chief, n_orbits, ts)
@@ -337,28 +377,25 @@ def propagate_relative(
             ts[-1],
             (chief, bool(j2), model == "thesis"),
             ts=ts,
-            rtol=rtol,
-            atol=atol,
-            max_steps=max_steps,
+            method=integrator.method,
+            rtol=integrator.rtol,
+            atol=integrator.atol,
+            max_steps=integrator.max_steps,
         )
         chief_states = jax.vmap(lambda t: mean_state(chief, t, j2=j2))(ts)
         return RelativeTrajectory(ts=ts, states=traj.ys, chief=chief_states, model=model)
     check_state(ts, None, "ts")
-    states, chief_states, ok = _reference(
-        chief, rel_state0, ts, bool(j2), rtol, atol, 200_000 if max_steps is None else int(max_steps)
-    )
+    states, chief_states, ok = _reference(chief, rel_state0, ts, bool(j2), integrator)
     if is_concrete(ok) and not bool(ok):
         raise JaxffInputError(
             "propagate_relative: the integration stopped early (max_steps reached or step collapse); "
-            "raise max_steps or check the initial state"
+            "raise the Integrator's max_steps or check the initial state"
         )
     return RelativeTrajectory(ts=ts, states=states, chief=chief_states, model=model)
 
 
 @eqx.filter_jit
 def _reference_fixed(chief, rel_state0, h, n_steps, j2):
-    from .._propagate import _rk8_fixed
-
     # Chief and deputy as a batch of two absolute J2 orbits on the same step grid (one
     # 6-state field in the compiled graph, half the compile time of the 12-state offset
     # form); differencing the absolute states costs ~1e-16 × 7 000 km ≈ 1e-12 km.
@@ -369,11 +406,9 @@ def _reference_fixed(chief, rel_state0, h, n_steps, j2):
 
 
 @eqx.filter_jit
-def _reference(chief, rel_state0, ts, j2, rtol, atol, max_steps):
+def _reference(chief, rel_state0, ts, j2, integrator):
     # One compiled function: LVLH -> ECI, the 12-state solve, ECI -> LVLH at every sample
     # (op-by-op dispatch of the conversions cost more than the integration itself).
-    from .._propagate import _solve
-
     y0, args = initial_joint_state(chief, rel_state0, j2)
     sol = _solve(
         relative_eci_rhs,
@@ -382,11 +417,11 @@ def _reference(chief, rel_state0, ts, j2, rtol, atol, max_steps):
         ts[-1],
         args,
         ts,
-        method="dopri8",
-        rtol=rtol,
-        atol=atol,
+        method=integrator.method,
+        rtol=integrator.rtol,
+        atol=integrator.atol,
         dt=None,
-        max_steps=max_steps,
+        max_steps=integrator.max_steps,
         dense=False,
         adjoint=diffrax.RecursiveCheckpointAdjoint(),
         throw=False,

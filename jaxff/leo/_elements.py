@@ -1,4 +1,5 @@
-"""Orbital elements, Kepler's equation and the Earth-orbit frames (thesis App A, B, D; ch 6).
+"""Orbital elements and the Earth-orbit frames (thesis App A, B, D; ch 6). Kepler's equation
+is `jaxff._kepler.kepler_eccentric_anomaly` (re-exported here and in `jaxff.ephemeris`).
 
 Units: km, km/s, s, radians. Frames:
 
@@ -17,12 +18,12 @@ from __future__ import annotations
 import math
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
+from .._kepler import kepler_eccentric_anomaly
 
 __all__ = [
     "MU_EARTH",
@@ -131,42 +132,6 @@ def _check_chief(a, e, i, raan, argp, mean_anomaly, mu, r_earth, j2):
             f"inclination i={i.tolist()!r} is outside [0, pi] rad: angles are radians "
             "(use ChiefOrbit.from_degrees or np.radians)."
         )
-
-
-# ---------------------------------------------------------------------------------------
-# Kepler's equation
-
-
-def _kepler_newton(mean_anomaly, e):
-    # Newton's method on E − e sin E − M = 0 (App D eq. A-50), started at E₀ = M + e sin M
-    # (Vallado Alg. 2 uses E₀ = M ± e); 12 iterations reach machine precision for e < 0.99.
-    m = jnp.mod(mean_anomaly + jnp.pi, 2 * jnp.pi) - jnp.pi
-    e0 = jnp.where(e > 0.8, jnp.pi * jnp.sign(m), m + e * jnp.sin(m))
-
-    def body(_, E):
-        return E - (E - e * jnp.sin(E) - m) / (1 - e * jnp.cos(E))
-
-    E = jax.lax.fori_loop(0, 12, body, e0)
-    return E + (mean_anomaly - m)
-
-
-@jax.custom_jvp
-def kepler_eccentric_anomaly(mean_anomaly: ArrayLike, e: ArrayLike) -> Array:
-    """Solve Kepler's equation M = E − e sin E for the eccentric anomaly E (rad).
-
-    Newton's iteration of thesis App D (eq. A-50), at machine precision for e < 0.99.
-    Differentiable by the implicit function theorem (not through the iterations):
-    dE = (dM + sin E de) / (1 − e cos E). Elementwise; jit/vmap-able.
-    """
-    return _kepler_newton(jnp.asarray(mean_anomaly, dtype=float), jnp.asarray(e, dtype=float))
-
-
-@kepler_eccentric_anomaly.defjvp
-def _kepler_jvp(primals, tangents):
-    m, e = (jnp.asarray(p, dtype=float) for p in primals)
-    dm, de = (jnp.asarray(t, dtype=float) for t in tangents)
-    E = _kepler_newton(m, e)
-    return E, (dm + jnp.sin(E) * de) / (1 - e * jnp.cos(E))
 
 
 # ---------------------------------------------------------------------------------------

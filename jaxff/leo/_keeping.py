@@ -18,11 +18,11 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
-from .._propagate import propagate
-from ._dynamics import _to_lvlh_many, initial_joint_state, relative_eci_rhs
+from .._propagate import Integrator, propagate
+from ._dynamics import LEO_INTEGRATOR, _adaptive_only, _to_lvlh_many, initial_joint_state, relative_eci_rhs
 from ._elements import ChiefOrbit, lvlh_frame
 
-__all__ = ["energy_matching_dv", "KeepingResult", "formation_keeping"]
+__all__ = ["energy_matching_dv", "LEOKeepingResult", "formation_keeping"]
 
 
 def energy_matching_dv(
@@ -37,8 +37,10 @@ def energy_matching_dv(
     return (-1.0 + root * target / vn) * v_deputy
 
 
-class KeepingResult(eqx.Module):
-    """Relative motion with (or without) a correction at the end of every chief orbit.
+class LEOKeepingResult(eqx.Module):
+    """Relative motion of a LEO deputy with (or without) App F's energy-matching impulse
+    at the end of every chief orbit (`formation_keeping`). The impulses are closed-form
+    (eq. A-71), not a solve, so this is not a `SolverResult`.
 
     **Fields:** `ts` `(m,)` s; `states` `(m, 6)` LVLH (km, km/s), sampled before each
     firing; `dv` `(n_orbits, 3)` impulses in LVLH axes (km/s), at t = T, 2T, …;
@@ -57,13 +59,24 @@ class KeepingResult(eqx.Module):
 
 
 @eqx.filter_jit
-def _keep(y0, args, period, n_orbits, per_orbit, correct, rtol, atol):
+def _keep(y0, args, period, n_orbits, per_orbit, correct, integrator):
     mu = args[0]
     ts_orbit = jnp.linspace(0.0, period, per_orbit + 1)
 
     def one(y, k):
         t0 = k * period
-        traj = propagate(relative_eci_rhs, y, t0, t0 + period, args, ts=t0 + ts_orbit, rtol=rtol, atol=atol)
+        traj = propagate(
+            relative_eci_rhs,
+            y,
+            t0,
+            t0 + period,
+            args,
+            ts=t0 + ts_orbit,
+            method=integrator.method,
+            rtol=integrator.rtol,
+            atol=integrator.atol,
+            max_steps=integrator.max_steps,
+        )
         ys = traj.ys
         yf = ys[-1]
         rc, vc = yf[:3], yf[3:6]
@@ -84,24 +97,28 @@ def formation_keeping(
     j2: bool = True,
     correct: bool = True,
     samples_per_orbit: int = 100,
-    rtol: float = 1e-12,
-    atol: float = 1e-13,
-) -> KeepingResult:
+    integrator: Integrator = LEO_INTEGRATOR,
+) -> LEOKeepingResult:
     """Fly a deputy for `n_orbits` chief periods, firing App F's energy-matching impulse
     at the end of every orbit (thesis 8.6; `correct=False` flies it uncorrected).
 
     Dynamics: the reference model (two-body + J2 in ECI, `propagate_relative`'s
-    "nonlinear"). Thesis values at 30° phase over 30 orbits: total 0.0402 m/s (PCO),
+    "nonlinear"), integrated orbit by orbit with the adaptive `integrator` (default
+    `LEO_INTEGRATOR`, rtol 1e-12, atol 1e-13) and sampled `samples_per_orbit` times per
+    orbit. Thesis values at 30° phase over 30 orbits: total 0.0402 m/s (PCO),
     0.02465 m/s (OPTICs XZ).
+
+    **Returns:** a `LEOKeepingResult`.
     """
     check_x64()
+    _adaptive_only(integrator, "formation_keeping")
     check_state(rel_state0, 6, "rel_state0")
     if is_concrete(n_orbits) and (int(n_orbits) != n_orbits or int(n_orbits) < 1):
         raise JaxffInputError(f"n_orbits must be a positive integer; got {n_orbits!r}")
     y0, args = initial_joint_state(chief, jnp.asarray(rel_state0, dtype=float), j2)
-    ys, dvs = _keep(y0, args, chief.period, int(n_orbits), int(samples_per_orbit), bool(correct), rtol, atol)
+    ys, dvs = _keep(y0, args, chief.period, int(n_orbits), int(samples_per_orbit), bool(correct), integrator)
     m = ys.shape[0]
     ts = jnp.arange(m) * (chief.period / samples_per_orbit)
     states = _to_lvlh_many(ys[:, :6], ys[:, 6:], args)
     norms = jnp.linalg.norm(dvs, axis=-1)
-    return KeepingResult(ts=ts, states=states, dv=dvs, dv_norm=norms, total_dv=jnp.sum(norms))
+    return LEOKeepingResult(ts=ts, states=states, dv=dvs, dv_norm=norms, total_dv=jnp.sum(norms))

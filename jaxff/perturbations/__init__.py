@@ -6,7 +6,8 @@ from ._disturbed import DisturbedModel as DisturbedModel
 from ._disturbed import disturbance_accelerations as disturbance_accelerations
 from ._disturbed import disturbed_rhs as disturbed_rhs
 from ._disturbed import planet_accelerations as planet_accelerations
-from ._keeping import KeepingResult as KeepingResult
+from ._keeping import KEEPING_INTEGRATOR as KEEPING_INTEGRATOR
+from ._keeping import HaloKeepingResult as HaloKeepingResult
 from ._keeping import jacobi_band_exit as jacobi_band_exit
 from ._keeping import jacobi_history as jacobi_history
 from ._keeping import keep_halo as keep_halo
