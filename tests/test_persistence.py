@@ -123,8 +123,23 @@ SAMPLES = {
     "RelativeTrajectory": lambda: _make(
         leo.RelativeTrajectory, ts=_r(9), states=_r(9, 6), chief=_r(9, 6), model="thesis"
     ),
-    "KeepingResult": lambda: _make(
-        leo.KeepingResult, ts=_r(12), states=_r(12, 6), dv=_r(3, 3), dv_norm=_r(3), total_dv=_r()
+    "LEOKeepingResult": lambda: _make(
+        leo.LEOKeepingResult, ts=_r(12), states=_r(12, 6), dv=_r(3, 3), dv_norm=_r(3), total_dv=_r()
+    ),
+    "HaloKeepingResult": lambda: _make(
+        jaxff.perturbations.HaloKeepingResult,
+        times=_r(3),
+        dv=_r(3, 3),
+        dv_ms=_r(3),
+        states=_r(3, 6),
+        crossing_times=_r(3),
+        ts=_r(20),
+        ys=_r(20, 6),
+        converged=jnp.ones(3, bool),
+        iterations=_i(3),
+        residual=_r(3),
+        status=_i(3),
+        condition=_r(3),
     ),
 }
 
