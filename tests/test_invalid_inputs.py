@@ -18,7 +18,7 @@ spec.loader.exec_module(TABLE)
 # Cases whose arguments violate the annotations themselves (a float libration point, a
 # (5,) state where (6,) is annotated): jaxff's own error is tested with the jaxtyping
 # checks off, as a user without them meets it; every other case runs checked.
-ILL_TYPED = {"libration point 1.5", "state of shape (5,)"}
+ILL_TYPED = {"libration point 1.5", "state of shape (5,)", "keep_halo scheme 'position'"}
 CASES = [
     pytest.param(a, w, c, k, m, id=f"{a}: {w}", marks=[pytest.mark.ill_typed] if w in ILL_TYPED else [])
     for a, w, c, k, m in TABLE.CASES

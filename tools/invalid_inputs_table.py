@@ -39,8 +39,15 @@ def _scan_stub():
     from jaxff.formation import FormationScan
 
     z = jnp.zeros((1, 1))
+    stats = {k: z for k in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max", "residual")}
     return FormationScan(
-        jnp.zeros(1), jnp.zeros(1), jnp.asarray(1.0), z, z, z, z, z, jnp.ones((1, 1), bool), z, jnp.zeros((1, 1, 6))
+        alphas=jnp.zeros(1),
+        betas=jnp.zeros(1),
+        rho=jnp.asarray(1.0),
+        converged=jnp.ones((1, 1), bool),
+        status=jnp.zeros((1, 1), jnp.int32),
+        state0=jnp.zeros((1, 1, 6)),
+        **stats,
     )
 
 
