@@ -178,7 +178,10 @@ def case_halo(repeats):
     g = jnp.asarray(GUESS)
     am, _, ao = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
     # The fast path: 40 fixed Dopri8 steps per half period (same orbit as 120 steps to 1e-15).
-    med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", steps=40)), repeats)
+    fast = jaxff.Integrator(steps=40)
+    med, first, o = _timeit(
+        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", integrator=fast)), repeats
+    )
     row = dict(
         case="halo correction, Table 3.3 guess -> residual <= 1e-12 (40 fixed steps)",
         jaxff_s=med,
@@ -448,7 +451,8 @@ def case_family(repeats):
     med, first, _ = _timeit(run, max(1, repeats // 3))
     fam = jaxff.halo_family_richardson(MU, 1, azs)
     # The same family with 30 fixed Dopri8 steps per half period.
-    fixed = lambda: jax.block_until_ready(jaxff.halo_family_richardson(MU, 1, azs, steps=30).state0)  # noqa: E731
+    steps30 = jaxff.Integrator(steps=30)
+    fixed = lambda: jax.block_until_ready(jaxff.halo_family_richardson(MU, 1, azs, integrator=steps30).state0)  # noqa: E731
     fm, ff, fs = _timeit(fixed, max(1, repeats // 3))
     return dict(
         case="L1 halo family, 400 members (Richardson guesses, one vmap)",

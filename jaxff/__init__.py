@@ -54,6 +54,7 @@ from ._persist import load as load
 from ._persist import load_metadata as load_metadata
 from ._persist import save as save
 from ._propagate import RK4 as RK4
+from ._propagate import Integrator as Integrator
 from ._propagate import Trajectory as Trajectory
 from ._propagate import flow as flow
 from ._propagate import flow_stm as flow_stm

@@ -83,7 +83,7 @@ def test_correction_input_errors():
 
 
 def _reference_newton(f, df, u, tol, max_iter, backtrack=4):
-    # The damped Newton rule of periodic._correct._newton, written out in NumPy: a full
+    # The damped Newton rule of jaxff._root.Newton, written out in NumPy: a full
     # step, halved up to `backtrack` times while it does not reduce |f|.
     fu, k = f(u), 0
     while abs(fu) > tol and k < max_iter:
@@ -106,14 +106,18 @@ def test_newton_loop_against_a_plain_reference(u0):
     # written-out rule: same iteration count, same root.
     import jax
 
-    from jaxff.periodic._correct import _newton
+    from jaxff._root import Newton, newton_solve
 
-    u, k, res = _newton(lambda u: jnp.arctan(u), jnp.array([u0]), 1e-14, 50)
+    def solve(v, max_iter):
+        sol = newton_solve(lambda u, _: jnp.arctan(u), v, solver=Newton(tol=1e-14, max_iter=max_iter))
+        return sol.value, sol.iterations, sol.residual
+
+    u, k, res = solve(jnp.array([u0]), 50)
     ru, rk, rres = _reference_newton(np.arctan, lambda u: 1.0 / (1.0 + u * u), u0, 1e-14, 50)
     assert int(k) == rk and abs(float(u[0]) - ru) < 1e-15 and float(res) <= 1e-14
     # Under vmap every lane advances on its own: the batch equals the single solves.
-    ub, kb, _ = jax.vmap(lambda v: _newton(lambda u: jnp.arctan(u), v, 1e-14, 50))(jnp.array([[u0], [0.2]]))
+    ub, kb, _ = jax.vmap(lambda v: solve(v, 50))(jnp.array([[u0], [0.2]]))
     assert int(kb[0]) == rk and abs(float(ub[0, 0]) - ru) < 1e-15
     # max_iter = 0 reports the guess's residual without a step.
-    u, k, res = _newton(lambda u: jnp.arctan(u), jnp.array([u0]), 1e-14, 0)
+    u, k, res = solve(jnp.array([u0]), 0)
     assert int(k) == 0 and float(u[0]) == u0 and float(res) == pytest.approx(np.arctan(u0), rel=1e-15)

@@ -25,7 +25,10 @@ def l1_family(halo_l1):
 
 def test_l1_family_trend_of_fig_3_9_to_3_11(l1_family):
     fam, pr = l1_family
-    assert bool(jnp.all(fam.converged))
+    assert bool(jnp.all(fam.converged)) and np.all(np.asarray(fam.status) == jaxff.Status.CONVERGED)
+    # Every member was checked as correct_halo checks: a full-period closure well below
+    # CLOSURE_TOL (measured ~1e-11: the residual 1e-12 grown by λ_u ≈ 1.6e3).
+    assert np.all(np.asarray(fam.closure) < 1e-9) and np.all(np.asarray(fam.condition) < 1e6)
     np.testing.assert_allclose(np.diff(np.asarray(fam.state0[:, 0])), 2e-5, rtol=1e-9)
     # Fig. 3-9: the unstable eigenvalue falls towards the Earth (1593.6 at the Table 3.3 orbit).
     lam_u = pr.moduli[:, 0]
@@ -40,11 +43,35 @@ def test_l1_family_trend_of_fig_3_9_to_3_11(l1_family):
     assert pr.bifurcations.shape == (0, 2)
 
 
-def test_natural_family_members_equal_direct_corrections(l1_family):
+def test_natural_family_members_equal_direct_corrections(l1_family, halo_l1):
     fam, _ = l1_family
     o = jaxff.correct_halo(MU, fam.state0[5], fam.period[5] / 2, fix="x")
     np.testing.assert_allclose(o.state0, fam.state0[5], atol=1e-11)
     assert isinstance(fam[5], jaxff.PeriodicOrbit) and len(fam) == 12
+    # A member is a PeriodicOrbit with every solver field of the family's row.
+    m = fam[5]
+    for f in ("converged", "iterations", "residual", "status", "condition", "closure"):
+        assert np.asarray(getattr(m, f)) == np.asarray(getattr(fam, f))[5], f
+    # The starting member keeps the solver fields of the orbit it was given.
+    for f in ("iterations", "residual", "status", "condition", "closure"):
+        assert np.asarray(getattr(fam, f))[0] == np.asarray(getattr(halo_l1, f)), f
+
+
+def test_a_failed_member_is_reported_not_kept(halo_l1):
+    # One Newton step from each predictor leaves the residual above tol: every member but
+    # the start is MAX_ITERATIONS, and converged says so (the old loop flagged by residual
+    # alone; a member now needs its status, non-degeneracy and closure too).
+    fam = jaxff.continue_natural(halo_l1, parameter="x", step=2e-5, n_members=12, max_iter=1, throw=False)
+    assert fam.status.tolist() == [jaxff.Status.CONVERGED] + [jaxff.Status.MAX_ITERATIONS] * 11
+    assert fam.converged.tolist() == [True] + [False] * 11 and np.all(np.asarray(fam.residual[1:]) > 1e-12)
+    with pytest.raises(
+        jaxff.ConvergenceError, match=r"continue_natural did not converge \(11 of 12 failed.*MAX_ITERATIONS"
+    ):
+        jaxff.continue_natural(halo_l1, parameter="x", step=2e-5, n_members=12, max_iter=1)
+    arc = jaxff.continue_arclength(halo_l1, step=2e-4, n_members=6, direction="+x", max_iter=1, throw=False)
+    assert arc.status.tolist() == [jaxff.Status.CONVERGED] + [jaxff.Status.MAX_ITERATIONS] * 5
+    with pytest.raises(jaxff.ConvergenceError, match="continue_arclength"):
+        jaxff.continue_arclength(halo_l1, step=2e-4, n_members=6, direction="+x", max_iter=1)
 
 
 def test_step_1e_4_keeps_the_halo_family(halo_l1):
@@ -110,7 +137,13 @@ def test_manifold_seeds_grow_by_the_unstable_eigenvalue(halo_l1):
     lam, eps = 1593.639, 1e-9
     for kind in ("unstable", "stable"):
         m = jaxff.manifold(
-            halo_l1, kind=kind, n_points=4, eps=eps, t_final=float(halo_l1.period), n_samples=2, rtol=1e-13, atol=1e-13
+            halo_l1,
+            kind=kind,
+            n_points=4,
+            eps=eps,
+            t_final=float(halo_l1.period),
+            n_samples=2,
+            integrator=jaxff.Integrator(rtol=1e-13, atol=1e-13),
         )
         assert m.ys.shape == (8, 2, 6) and m.kind == kind
         base = jaxff.propagate(

@@ -91,14 +91,20 @@ def test_bad_input():
 
 
 def test_fixed_step_correction_is_the_same_orbit(halo_l1):
-    # correct_halo(steps=n): fixed Dopri8 steps over the half period (the benchmark's fast
+    # Integrator(steps=n): fixed Dopri8 steps over the half period (the benchmark's fast
     # path). 60 and 120 steps agree to 1e-14 in z0 (converged in n), and with the adaptive
     # 1e-13 solve to 1e-13 (measured 5e-14: the adaptive solve's own tolerance).
-    a = jaxff.correct_halo(MU, GUESS_L1, 1.53, fix="x", steps=60)
-    b = jaxff.correct_halo(MU, GUESS_L1, 1.53, fix="x", steps=120)
+    a = jaxff.correct_halo(MU, GUESS_L1, 1.53, fix="x", integrator=jaxff.Integrator(steps=60))
+    b = jaxff.correct_halo(MU, GUESS_L1, 1.53, fix="x", integrator=jaxff.Integrator(steps=120))
     assert bool(a.converged) and float(a.residual) <= 1e-12
     np.testing.assert_allclose(a.state0, b.state0, atol=1e-14)
     np.testing.assert_allclose(a.state0, halo_l1.state0, atol=1e-13)
     np.testing.assert_allclose(a.period, halo_l1.period, atol=2e-12)
+    # Three fixed steps over T/2 ≈ 1.53 do not resolve the orbit: Newton converges on the
+    # discrete map (residual < tol), but the independent adaptive full-period propagation
+    # misses its start by ~3e-6 > CLOSURE_TOL = 1e-7, so the answer is NOT_CLOSED.
+    c = jaxff.correct_halo(MU, GUESS_L1, 1.53, fix="x", integrator=jaxff.Integrator(steps=3), throw=False)
+    assert float(c.residual) <= 1e-12 and int(c.status) == jaxff.Status.NOT_CLOSED
+    assert float(c.closure) > 1e-6 and not bool(c.converged)
     with pytest.raises(jaxff.JaxffInputError, match="steps"):
-        jaxff.correct_halo(MU, GUESS_L1, 1.53, steps=3)
+        jaxff.Integrator(steps=0)

@@ -109,3 +109,66 @@ def test_determinism_bit_identical_across_runs():
     assert run.returncode == 0, run.stderr[-2000:]
     # Another process (fresh JIT compilation) gives the same bits as this one.
     assert run.stdout.split() == [np.asarray(HALO.state0).tobytes().hex(), float(HALO.period).hex()]
+
+
+EM_MU = 1.215058560962404e-02
+_EM_S0, _EM_T = jaxff.richardson_halo(EM_MU, 2, 0.05)
+#: The references of tools/basins.py: Sun–Earth L1 (Table 3.3) and Earth–Moon L2 halos.
+_REFERENCES = {
+    "sun-earth": (MU, HALO, L1),
+    "earth-moon": (
+        EM_MU,
+        jaxff.correct_halo(EM_MU, _EM_S0, _EM_T / 2, fix="x"),
+        float(np.asarray(jaxff.libration_points(EM_MU))[1, 0]),
+    ),
+}
+_FREE = {"x": (2, 4), "z": (0, 4)}
+
+
+def _cr3bp_numpy(t, y, mu):
+    # Thesis eq. 2-62 (synodic CR3BP), written out independently of jaxff.cr3bp_rhs.
+    x, yy, z, vx, vy, vz = y
+    r1 = np.sqrt((x + mu) ** 2 + yy**2 + z**2) ** 3
+    r2 = np.sqrt((x - 1 + mu) ** 2 + yy**2 + z**2) ** 3
+    ax = 2 * vy + x - (1 - mu) * (x + mu) / r1 - mu * (x - 1 + mu) / r2
+    ay = -2 * vx + yy - (1 - mu) * yy / r1 - mu * yy / r2
+    az = -(1 - mu) * z / r1 - mu * z / r2
+    return [vx, vy, vz, ax, ay, az]
+
+
+@settings(max_examples=16, deadline=None)
+@given(
+    system=st.sampled_from(sorted(_REFERENCES)),
+    fix=st.sampled_from(["x", "z"]),
+    errors=st.tuples(*[st.floats(-0.05, 0.05)] * 3),
+)
+def test_converged_means_an_independent_propagation_closes(system, fix, errors):
+    # Random guesses: a reference halo with relative errors up to 5 % on the free unknowns
+    # and on τ (as tools/basins.py: x's error relative to its distance from the libration
+    # point). Whatever orbit correct_halo returns, if it says
+    # converged then scipy's DOP853 (rtol = atol = 1e-12, a different integrator and an
+    # independently written field) over the returned period must close to CLOSURE_TOL =
+    # 1e-7, the tolerance `converged` promises: scipy's own error, ~1e-12 per unit time
+    # grown by the unstable multiplier (≤ 1.6e3 for these orbits), is ≤ ~1e-8, so a closed
+    # orbit passes with a margin and one that misses by more than the promise fails. The
+    # trajectory must also go round an orbit (leave its start by > 1e-4; every orbit near
+    # these references is larger), which the τ → 0 root of issue 16 would not.
+    from scipy.integrate import solve_ivp
+
+    from jaxff.periodic._correct import CLOSURE_TOL
+
+    mu, ref, x_l = _REFERENCES[system]
+    guess = np.asarray(ref.state0).copy()
+    for i, e in zip(_FREE[fix], errors[:2]):
+        guess[i] += e * (abs(guess[i] - x_l) if i == 0 else abs(guess[i]))
+    tau = 0.5 * float(ref.period) * (1.0 + errors[2])
+    o = jaxff.correct_halo(mu, jnp.asarray(guess), tau, fix=fix, throw=False)
+    assert int(o.status) in {int(s) for s in jaxff.Status}
+    assert bool(o.converged) == (int(o.status) == jaxff.Status.CONVERGED)
+    if not bool(o.converged):
+        return
+    s0, period = np.asarray(o.state0), float(o.period)
+    sol = solve_ivp(_cr3bp_numpy, (0.0, period), s0, method="DOP853", rtol=1e-12, atol=1e-12, args=(mu,))
+    assert sol.success
+    assert np.max(np.abs(sol.y[:, -1] - s0)) < CLOSURE_TOL
+    assert np.max(np.linalg.norm(sol.y[:3] - s0[:3, None], axis=0)) > 1e-4

@@ -10,6 +10,14 @@
   tangent formula has a sign error, see `docs/errata.md`.)
 - A family from Richardson guesses: every member corrected at once under `vmap`.
 
+Every member is solved by the library's one root finder (`jaxff._root.newton_solve`)
+and checked as `correct_halo` checks its answer: a member is `converged` only when its
+residual meets `tol`, its period is not degenerate (above `DEGENERATE_FRACTION` of the
+predicted one, not an equilibrium) and an independent adaptive full-period propagation
+closes to `closure_tol`. A member that fails keeps its status (MAX_ITERATIONS, NONFINITE,
+ILL_CONDITIONED, DEGENERATE, NOT_CLOSED); the continuation goes on from the last member
+that converged.
+
 Members are stacked in an `OrbitFamily`; `family_properties` gives period, A_x,
 A_y, A_z, Jacobi constant, monodromy eigenvalues (moduli in reciprocal pairs),
 stability indices and bifurcation flags, batched over the members.
@@ -21,15 +29,28 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Bool, Complex, Float
+from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import JaxffInputError, check_mu, check_x64, is_concrete
-from .._propagate import _sampled, flow_stm
-from .._status import solver_status
-from ._correct import _KINDS, PeriodicOrbit, _dyn, _newton, _symmetric_residual, correct_halo
+from .._propagate import Integrator, _sampled
+from .._root import Newton, newton_solve
+from .._solution import SolverResult
+from .._status import Status, raise_if_failed
+from ._correct import (
+    _KINDS,
+    CLOSURE_TOL,
+    DEGENERATE_FRACTION,
+    PeriodicOrbit,
+    _correct,
+    _dyn,
+    _make_orbit,
+    _orbit_checks,
+    _orbit_status,
+    _symmetric_residual,
+)
 from ._richardson import _coefficients, _point_index, _state_and_period
-from ._stability import _pair
+from ._stability import _monodromy, _pair
 
 __all__ = [
     "OrbitFamily",
@@ -41,29 +62,33 @@ __all__ = [
 ]
 
 
-class OrbitFamily(eqx.Module):
+class OrbitFamily(SolverResult):
     """Members of one family of symmetric periodic orbits, stacked.
 
-    **Fields:** `state0` `(n, 6)`, `period` `(n,)`, `mu`, `converged` `(n,)`,
-    `iterations` `(n,)`, `residual` `(n,)`, `method` (static label).
-    `family[i]` is the i-th member as a `PeriodicOrbit`.
+    **Fields** (one row per member, as the fields of `PeriodicOrbit`):
+
+    - `state0` `(n, 6)`, `period` `(n,)` (full period), nondimensional; `mu`.
+    - `converged` `(n,)`: `status == Status.CONVERGED` (residual ≤ tol, a non-degenerate
+      period, and the full-period closure ≤ the closure tolerance).
+    - `iterations` `(n,)`, `residual` `(n,)`, `status` `(n,)`, `condition` `(n,)`,
+      `closure` `(n,)`: as `PeriodicOrbit`. The starting member of a continuation keeps
+      the values of the orbit it was given.
+
+    `family[i]` is the i-th member as a `PeriodicOrbit`; `len(family)` the number of members.
     """
 
     state0: Float[Array, "n 6"]
     period: Float[Array, " n"]
     mu: Array
     converged: Bool[Array, " n"]
-    iterations: Array
-    residual: Array
-    method: str = eqx.field(static=True, default="")
+    iterations: Int[Array, " n"]
+    residual: Float[Array, " n"]
+    status: Int[Array, " n"]
+    condition: Float[Array, " n"]
+    closure: Float[Array, " n"]
 
     def __len__(self) -> int:
         return int(self.state0.shape[0])
-
-    @property
-    def status(self) -> Array:
-        """`jaxff.Status` code of every member (as data)."""
-        return solver_status(self.converged, self.residual)
 
     def __getitem__(self, i) -> PeriodicOrbit:
         return PeriodicOrbit(
@@ -73,7 +98,9 @@ class OrbitFamily(eqx.Module):
             converged=self.converged[i],
             iterations=self.iterations[i],
             residual=self.residual[i],
-            method=self.method,
+            status=self.status[i],
+            condition=self.condition[i],
+            closure=self.closure[i],
         )
 
 
@@ -81,8 +108,55 @@ def _check_orbit(orbit):
     check_x64()
     if not isinstance(orbit, PeriodicOrbit):
         raise JaxffInputError(f"expected a PeriodicOrbit; got {type(orbit).__name__}")
+    if np.ndim(orbit.state0) != 1:
+        raise JaxffInputError("continuation starts from one orbit (state0 of shape (6,)), not a batch")
     if is_concrete(orbit.converged) and not bool(orbit.converged):
-        raise JaxffInputError("the starting orbit is not converged; correct it first")
+        raise JaxffInputError(
+            f"the starting orbit is not converged (status {Status(int(orbit.status)).name}); correct it first"
+        )
+
+
+def _check_solver_args(tol, max_iter, closure_tol):
+    if not (tol > 0):
+        raise JaxffInputError(f"tol must be > 0; got {tol!r}")
+    if isinstance(max_iter, bool) or int(max_iter) != max_iter or int(max_iter) < 0:
+        raise JaxffInputError(f"max_iter must be an integer >= 0; got {max_iter!r}")
+    if not (closure_tol > 0):
+        raise JaxffInputError(f"closure_tol must be > 0; got {closure_tol!r}")
+
+
+def _member(field, sol, state0, period, period_guess, closure_tol):
+    """The checks of `correct_halo` on one member: (fields of the member, its status)."""
+    degenerate, closure, not_closed = _orbit_checks(field, state0, period, period_guess, closure_tol, True)
+    status = _orbit_status(sol, degenerate, not_closed)
+    return status, (state0, period, sol.iterations, sol.residual, status, sol.condition, closure)
+
+
+def _family(orbit, members):
+    # Prepend the starting orbit (its own solver fields) to the scanned members.
+    first = (orbit.state0, orbit.period, orbit.iterations, orbit.residual, orbit.status, orbit.condition, orbit.closure)
+    state0, period, iters, res, status, cond, closure = (
+        jnp.concatenate([jnp.asarray(a)[None], b.astype(jnp.asarray(a).dtype)]) for a, b in zip(first, members)
+    )
+    return OrbitFamily(
+        state0=state0,
+        period=period,
+        mu=jnp.asarray(orbit.mu),
+        converged=status == int(Status.CONVERGED),
+        iterations=iters,
+        residual=res,
+        status=status,
+        condition=cond,
+        closure=closure,
+    )
+
+
+def _raise(family, throw, name, tol, max_iter):
+    if throw and is_concrete(family.status):
+        bad = np.flatnonzero(np.asarray(family.status) != int(Status.CONVERGED))
+        detail = f"tol = {tol:.1e}; failed members {bad.tolist()}" if bad.size else ""
+        return raise_if_failed(family, throw, name, detail, max_iter)
+    return raise_if_failed(family, throw, name, "", max_iter)
 
 
 def continue_natural(
@@ -95,14 +169,17 @@ def continue_natural(
     planar: bool | None = None,
     tol: float = 1e-12,
     max_iter: int = 30,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
+    closure_tol: float = CLOSURE_TOL,
+    throw: bool = True,
 ) -> OrbitFamily:
     """Natural-parameter continuation of a symmetric orbit (thesis 3.2.3.3, 3.2.4.2).
 
     Member k has x₀ (or z₀) = that of `orbit` + k·`step` and is corrected with the
-    other coordinate, ẏ and τ free (`correct_halo`, or `correct_lyapunov` for planar
-    orbits). The members are solved in one compiled `lax.scan`.
+    other coordinate, ẏ and τ free (the residual of `correct_halo`, or of
+    `correct_lyapunov` for planar orbits), and checked as they check their answers
+    (non-degenerate period, full-period closure). The members are solved in one
+    compiled `lax.scan`.
 
     **Arguments:**
 
@@ -114,12 +191,16 @@ def continue_natural(
     - `predictor`: `"constant"` (the thesis: the previous member with the parameter
       stepped) or `"secant"` (extrapolate from the last two members; larger steps).
     - `planar`: continue as planar Lyapunov orbits; default: when z₀ = 0.
-    - `tol`, `max_iter`, `rtol`, `atol`: as `correct_halo`.
+    - `tol`, `max_iter`, `integrator`, `closure_tol`: as `correct_halo`.
+    - `throw`: raise `ConvergenceError` (under `jit`: `EquinoxRuntimeError`) if any
+      member fails; `throw=False` returns the family with every member's `status`.
 
-    **Returns:** an `OrbitFamily`. A member that fails is flagged `converged=False`;
-    continuation goes on from the last converged member.
+    **Returns:** an `OrbitFamily`. A member that fails keeps its failure status
+    (`converged=False`); its parameter value is kept and the next member is predicted
+    from the last converged one.
     """
     _check_orbit(orbit)
+    _check_solver_args(tol, max_iter, closure_tol)
     if parameter not in ("x", "z"):
         raise JaxffInputError(f"parameter must be 'x' or 'z'; got {parameter!r}")
     if predictor not in ("constant", "secant"):
@@ -133,34 +214,28 @@ def continue_natural(
     if planar and parameter != "x":
         raise JaxffInputError("planar (Lyapunov) families are continued in x")
     kind = "lyapunov-x" if planar else f"halo-{parameter}"
-    states, taus, conv, iters, res = _natural(
+    members = _natural(
         orbit.mu,
         orbit.state0,
         0.5 * orbit.period,
+        _dyn(step),
+        _dyn(tol),
+        _dyn(max_iter, int),
+        _dyn(closure_tol),
         kind=kind,
-        step=_dyn(step),
         n=int(n_members),
         secant=predictor == "secant",
-        tol=_dyn(tol),
-        max_iter=_dyn(max_iter, int),
-        rtol=rtol,
-        atol=atol,
+        integrator=integrator,
     )
-    return OrbitFamily(
-        state0=states,
-        period=2.0 * taus,
-        mu=orbit.mu,
-        converged=conv,
-        iterations=iters,
-        residual=res,
-        method=f"natural-parameter continuation in {parameter}, step {step:g} ({kind})",
-    )
+    return _raise(_family(orbit, members), throw, "continue_natural", tol, max_iter)
 
 
 @eqx.filter_jit
-def _natural(mu, state0, tau, *, kind, step, n, secant, tol, max_iter, rtol, atol):
+def _natural(mu, state0, tau, step, tol, max_iter, closure_tol, *, kind, n, secant, integrator):
     free = jnp.array(_KINDS[kind][0])
     p = 0 if kind in ("halo-x", "lyapunov-x") else 2  # the stepped coordinate
+    field = (cr3bp_rhs, mu, mu)
+    solver = Newton(tol=tol, max_iter=max_iter)
 
     def body(carry, _):
         s, t, ds, dt = carry
@@ -169,29 +244,22 @@ def _natural(mu, state0, tau, *, kind, step, n, secant, tol, max_iter, rtol, ato
         if secant:
             guess = (s + ds).at[p].set(s[p] + step)
             tg = t + dt
-        residual = _symmetric_residual((cr3bp_rhs, mu), guess, kind, rtol, atol)
-        u0 = jnp.concatenate([guess[free], tg[None]])
-        u, k, r = _newton(residual, u0, tol, max_iter)
-        new_s = guess.at[free].set(u[:-1])
-        ok = r <= tol
+        residual = _symmetric_residual(field, guess, kind, integrator, DEGENERATE_FRACTION * tg)
+        sol = newton_solve(residual, jnp.concatenate([guess[free], tg[None]]), solver=solver)
+        new_s, new_t = guess.at[free].set(sol.value[:-1]), sol.value[-1]
+        status, member = _member(field, sol, new_s, 2.0 * new_t, 2.0 * tg, closure_tol)
+        ok = status == int(Status.CONVERGED)
         # Keep stepping the parameter from a failed member's guess, but predict
         # from the last good pair.
         s_next = jnp.where(ok, new_s, guess)
-        t_next = jnp.where(ok, u[-1], tg)
+        t_next = jnp.where(ok, new_t, tg)
         ds_n = jnp.where(ok, new_s - s, ds)
-        dt_n = jnp.where(ok, u[-1] - t, dt)
-        return (s_next, t_next, ds_n, dt_n), (new_s, u[-1], ok, k, r)
+        dt_n = jnp.where(ok, new_t - t, dt)
+        return (s_next, t_next, ds_n, dt_n), member
 
     init = (state0, tau, jnp.zeros(6).at[p].set(step), jnp.zeros(()))
-    _, (ss, ts, ok, ks, rs) = jax.lax.scan(body, init, None, length=n - 1)
-    return _with_start(state0, tau, ss, ts, ok, ks, rs)
-
-
-def _with_start(state0, tau, states, taus, ok, iters, res):
-    # Prepend the starting member (converged, 0 iterations) to the scanned ones.
-    first = (state0, tau, jnp.asarray(True), jnp.asarray(0), jnp.asarray(0.0))
-    rest = (states, taus, ok, iters, res)
-    return tuple(jnp.concatenate([a[None], b.astype(jnp.asarray(a).dtype)]) for a, b in zip(first, rest))
+    _, members = jax.lax.scan(body, init, None, length=n - 1)
+    return members
 
 
 def continue_arclength(
@@ -202,15 +270,18 @@ def continue_arclength(
     direction: str = "+x",
     tol: float = 1e-12,
     max_iter: int = 30,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
+    integrator: Integrator = Integrator(),
+    closure_tol: float = CLOSURE_TOL,
+    throw: bool = True,
 ) -> OrbitFamily:
     """Pseudo-arclength continuation of a symmetric halo family (Keller 1977).
 
     Unknowns u = (x, z, ẏ, τ); equations (ẋ, ż, y)(τ) = 0 and the arclength
     condition (u − u_k)·t_k = Δs, where t_k is the unit null vector of the 3×4
     Jacobian at member k (oriented to keep going the same way). Unlike natural
-    continuation this passes folds, where x or z turns back.
+    continuation this passes folds, where x or z turns back. Each member is checked
+    as `correct_halo` checks its answer (τ above `DEGENERATE_FRACTION` of the previous
+    member's, full-period closure).
 
     **Arguments:**
 
@@ -219,39 +290,37 @@ def continue_arclength(
       τ changes slowly along halo families, so Δs ≈ the change in (x, z, ẏ).
     - `n_members`: members returned, the start included.
     - `direction`: initial sense of the tangent: `"+x"`, `"-x"`, `"+z"`, `"-z"`.
-    - `tol`, `max_iter`, `rtol`, `atol`: as `correct_halo`.
+    - `tol`, `max_iter`, `integrator`, `closure_tol`: as `correct_halo`.
+    - `throw`: as `continue_natural`.
 
-    **Returns:** an `OrbitFamily`.
+    **Returns:** an `OrbitFamily`. After a failed member the next one is predicted
+    from the last converged member again (the same step: the failure then repeats, so
+    the rest of the family reports it too).
     """
     _check_orbit(orbit)
+    _check_solver_args(tol, max_iter, closure_tol)
     if direction not in ("+x", "-x", "+z", "-z"):
         raise JaxffInputError(f"direction must be '+x', '-x', '+z' or '-z'; got {direction!r}")
     if not (np.isfinite(step) and step > 0):
         raise JaxffInputError(f"step must be > 0; got {step!r}")
+    if int(n_members) < 1:
+        raise JaxffInputError(f"n_members must be >= 1; got {n_members!r}")
     axis = 0 if direction[1] == "x" else 1
     sign = 1.0 if direction[0] == "+" else -1.0
-    states, taus, conv, iters, res = _arclength(
+    members = _arclength(
         orbit.mu,
         orbit.state0,
         0.5 * orbit.period,
-        step=_dyn(step),
+        _dyn(step),
+        _dyn(tol),
+        _dyn(max_iter, int),
+        _dyn(closure_tol),
         n=int(n_members),
         axis=axis,
         sign=sign,
-        tol=_dyn(tol),
-        max_iter=_dyn(max_iter, int),
-        rtol=rtol,
-        atol=atol,
+        integrator=integrator,
     )
-    return OrbitFamily(
-        state0=states,
-        period=2.0 * taus,
-        mu=orbit.mu,
-        converged=conv,
-        iterations=iters,
-        residual=res,
-        method=f"pseudo-arclength continuation, step {step:g}",
-    )
+    return _raise(_family(orbit, members), throw, "continue_arclength", tol, max_iter)
 
 
 _U = jnp.array(_KINDS["halo-free"][0])  # (x, z, ẏ) in the state
@@ -264,39 +333,57 @@ def _tangent(jac, prev):
 
 
 @eqx.filter_jit
-def _arclength(mu, state0, tau, *, step, n, axis, sign, tol, max_iter, rtol, atol):
-    residual = _symmetric_residual((cr3bp_rhs, mu), jnp.zeros(6), "halo-free", rtol, atol)
+def _arclength(mu, state0, tau, step, tol, max_iter, closure_tol, *, n, axis, sign, integrator):
+    field = (cr3bp_rhs, mu, mu)
+    solver = Newton(tol=tol, max_iter=max_iter)
+    base = jnp.zeros(6)
     u_start = jnp.concatenate([state0[_U], tau[None]])
-    t_start = _tangent(jax.jacfwd(residual)(u_start), jnp.zeros(4).at[axis].set(sign))
+    start = _symmetric_residual(field, base, "halo-free", integrator, DEGENERATE_FRACTION * tau)
+    t_start = _tangent(jax.jacfwd(start)(u_start), jnp.zeros(4).at[axis].set(sign))
 
     def body(carry, _):
         u, t = carry
-        pred = u + step * t
+        residual = _symmetric_residual(field, base, "halo-free", integrator, DEGENERATE_FRACTION * u[3])
 
-        def augmented(v):
+        def augmented(v, _=None):
             return jnp.concatenate([residual(v), jnp.dot(v - u, t)[None] - step])
 
-        v, k, r = _newton(augmented, pred, tol, max_iter)
-        ok = r <= tol
-        t_new = _tangent(jax.jacfwd(residual)(v), t)
-        return (jnp.where(ok, v, u), jnp.where(ok, t_new, t)), (v, ok, k, r)
+        sol = newton_solve(augmented, u + step * t, solver=solver)
+        v = sol.value
+        status, member = _member(field, sol, base.at[_U].set(v[:3]), 2.0 * v[3], 2.0 * u[3], closure_tol)
+        ok = status == int(Status.CONVERGED)
+        # The first three rows of the augmented Jacobian at v are the family's 3×4 one
+        # (no extra integration for the next tangent).
+        t_new = _tangent(sol.jacobian[:3], t)
+        return (jnp.where(ok, v, u), jnp.where(ok, t_new, t)), member
 
-    _, (us, ok, ks, rs) = jax.lax.scan(body, (u_start, t_start), None, length=n - 1)
-    return _with_start(state0, tau, jnp.zeros((n - 1, 6)).at[:, _U].set(us[:, :3]), us[:, 3], ok, ks, rs)
+    _, members = jax.lax.scan(body, (u_start, t_start), None, length=n - 1)
+    return members
 
 
 @eqx.filter_jit
-def _richardson_batch(mu, point_index, azs, *, northern, fix, tol, max_iter, rtol, atol, steps):
+def _richardson_batch(mu, point_index, azs, tol, max_iter, closure_tol, *, northern, fix, integrator):
     # One compiled program for the guesses and all corrections (run eagerly under vmap,
     # the Richardson coefficients alone cost ~80 small compilations).
     co = _coefficients(mu, point_index)
 
+    field = (cr3bp_rhs, mu, mu)
+
     def one(az):
         s0, period = _state_and_period(co, az, None, northern)
-        o = correct_halo(
-            mu, s0, 0.5 * period, fix=fix, tol=tol, max_iter=max_iter, rtol=rtol, atol=atol, throw=False, steps=steps
+        base = s0.at[jnp.array([1, 3, 5])].set(0.0)
+        state0, period, sol, status, closure = _correct(
+            field,
+            base,
+            0.5 * period,
+            tol,
+            max_iter,
+            closure_tol,
+            kind=f"halo-{fix}",
+            integrator=integrator,
+            closure_check=True,
         )
-        return o.state0, o.period, o.converged, o.iterations, o.residual
+        return _make_orbit(mu, state0, period, sol, status, closure)
 
     return jax.vmap(one)(azs)
 
@@ -304,17 +391,23 @@ def _richardson_batch(mu, point_index, azs, *, northern, fix, tol, max_iter, rto
 def halo_family_richardson(
     mu: ArrayLike,
     point: int,
-    azs: Float[Array, " n"],
+    azs: Float[ArrayLike, " n"],
     *,
     northern: bool = True,
     fix: str = "z",
     tol: float = 1e-12,
     max_iter: int = 50,
-    rtol: float = 1e-13,
-    atol: float = 1e-13,
-    steps: int | None = None,
+    integrator: Integrator = Integrator(),
+    closure_tol: float = CLOSURE_TOL,
+    throw: bool = True,
 ) -> OrbitFamily:
     """A halo family from Richardson guesses, every member corrected at once (`vmap`).
+
+    Each member is corrected as `correct_halo` corrects the third-order guess `richardson_halo(mu, point,
+    az)` with its half period, and carries `correct_halo`'s checks and status. Third
+    order is a poor guess for large A_z (it errs by O((A_z/γ)²) relative): there a
+    member may fail, e.g. Earth–Moon L2 at A_z = 0.12 with `fix="z"` ends DEGENERATE
+    (the iterates run to the τ bound), and is reported so.
 
     **Arguments:**
 
@@ -323,37 +416,44 @@ def halo_family_richardson(
     - `northern`: as `richardson_halo`.
     - `fix`: coordinate held at the Richardson value during correction (`"z"`
       default: it stays well-posed towards the bifurcation, where z → 0).
-    - `tol`, `max_iter`, `rtol`, `atol`, `steps`: as `correct_halo` (`steps`: fixed
-      Dopri8 steps per half period instead of the adaptive solve).
+    - `tol`, `max_iter`, `integrator`, `closure_tol`: as `correct_halo`
+      (`Integrator(steps=n)`: fixed Dopri8 steps per half period).
+    - `throw`: as `continue_natural`.
 
     **Returns:** an `OrbitFamily` ordered like `azs`.
     """
     check_x64()
     check_mu(mu)
+    _check_solver_args(tol, max_iter, closure_tol)
+    if fix not in ("x", "z"):
+        raise JaxffInputError(f"fix must be 'x' or 'z'; got {fix!r}")
     azs = jnp.atleast_1d(jnp.asarray(azs, dtype=float))
     if is_concrete(azs) and (not np.all(np.isfinite(azs)) or np.any(np.asarray(azs) < 0)):
         raise JaxffInputError(f"azs must be finite and >= 0; got {np.asarray(azs)}")
-    state0, period, conv, iters, res = _richardson_batch(
-        jnp.asarray(mu, dtype=float),
+    mu_arr = jnp.asarray(mu, dtype=float)
+    o = _richardson_batch(
+        mu_arr,
         _point_index(point),
         azs,
+        _dyn(tol),
+        _dyn(max_iter, int),
+        _dyn(closure_tol),
         northern=northern,
         fix=fix,
-        tol=tol,
-        max_iter=max_iter,
-        rtol=rtol,
-        atol=atol,
-        steps=None if steps is None else int(steps),
+        integrator=integrator,
     )
-    return OrbitFamily(
-        state0=state0,
-        period=period,
-        mu=jnp.asarray(mu, dtype=float),
-        converged=conv,
-        iterations=iters,
-        residual=res,
-        method=f"Richardson guesses corrected under vmap, {fix} fixed",
+    family = OrbitFamily(
+        state0=o.state0,
+        period=o.period,
+        mu=mu_arr,
+        converged=o.converged,
+        iterations=o.iterations,
+        residual=o.residual,
+        status=o.status,
+        condition=o.condition,
+        closure=o.closure,
     )
+    return _raise(family, throw, "halo_family_richardson", tol, max_iter)
 
 
 class FamilyProperties(eqx.Module):
@@ -374,6 +474,8 @@ class FamilyProperties(eqx.Module):
     - `bifurcations`: `(k, 2)` int array of (member i, pair j): ν_j crosses ±1 between
       members i and i+1 (tangent or period-doubling bifurcation, e.g. the
       Lyapunov → halo switch of thesis Fig. 3-12 to 3-14).
+
+    Rows of members that did not converge are NaN.
     """
 
     period: Array
@@ -390,17 +492,26 @@ class FamilyProperties(eqx.Module):
 
 
 @eqx.filter_jit
-def _batch_geometry(mu, states, periods, n_samples, rtol, atol):
+def _batch_geometry(mu, states, periods, *, n_samples, integrator):
     def one(s, period):
         ts = jnp.linspace(0.0, period, n_samples)
-        ys = _sampled(cr3bp_rhs, s, jnp.asarray(0.0), period, mu, ts, rtol=rtol, atol=atol).ys
-        _, stm = flow_stm(cr3bp_rhs, s, 0.0, period, mu, rtol=rtol, atol=atol, throw=False)
+        ys = _sampled(
+            cr3bp_rhs,
+            s,
+            jnp.asarray(0.0),
+            period,
+            mu,
+            ts,
+            rtol=integrator.rtol,
+            atol=integrator.atol,
+            max_steps=integrator.max_steps,
+        ).ys
         return (
             0.5 * (jnp.max(ys[:, 0]) - jnp.min(ys[:, 0])),
             jnp.max(jnp.abs(ys[:, 1])),
             jnp.max(jnp.abs(ys[:, 2])),
             jacobi_constant(s, mu),
-            stm,
+            _monodromy(mu, s, period, integrator),
         )
 
     return jax.vmap(one)(states, periods)
@@ -416,7 +527,7 @@ def _sort_pairs(eigs):
 
 
 def family_properties(
-    family: OrbitFamily, *, n_samples: int = 400, rtol: float = 1e-13, atol: float = 1e-13
+    family: OrbitFamily, *, n_samples: int = 400, integrator: Integrator = Integrator()
 ) -> FamilyProperties:
     """Period, amplitudes, Jacobi constant, monodromy eigenvalues, stability indices
     and bifurcation flags of every member (batched: one `vmap`-ed propagation and
@@ -426,12 +537,17 @@ def family_properties(
 
     - `family`: an `OrbitFamily` (members not converged get NaN rows).
     - `n_samples`: samples per period for the amplitudes.
-    - `rtol`, `atol`: integrator tolerances.
+    - `integrator`: adaptive settings of the sampled orbit (its `rtol`, `atol`,
+      `max_steps`) and of the monodromy (all of it; `steps` allowed there).
 
     **Returns:** a `FamilyProperties`.
     """
     check_x64()
-    ax, ay, az, jac, stm = _batch_geometry(family.mu, family.state0, family.period, int(n_samples), rtol, atol)
+    if not isinstance(family, OrbitFamily):
+        raise JaxffInputError(f"expected an OrbitFamily; got {type(family).__name__}")
+    ax, ay, az, jac, stm = _batch_geometry(
+        family.mu, family.state0, family.period, n_samples=int(n_samples), integrator=integrator
+    )
     stm = np.asarray(stm)
     conv = np.asarray(family.converged)
     n = stm.shape[0]

@@ -21,7 +21,7 @@ from jaxtyping import Array, Float
 
 from .._cr3bp import cr3bp_rhs
 from .._errors import JaxffInputError, check_x64
-from .._propagate import _sampled, flow
+from .._propagate import Integrator, _sampled
 from ._correct import PeriodicOrbit
 from ._stability import monodromy
 
@@ -58,8 +58,7 @@ def manifold(
     t_final: float = 4.0,
     n_samples: int = 400,
     branches: tuple[int, ...] = (1, -1),
-    rtol: float = 1e-11,
-    atol: float = 1e-11,
+    integrator: Integrator = Integrator(rtol=1e-11, atol=1e-11),
 ) -> Manifold:
     """Stable or unstable manifold tube of a periodic orbit.
 
@@ -72,7 +71,10 @@ def manifold(
     - `t_final`: integration time, nondimensional (> 0; 2π ≈ one year Sun–Earth).
     - `n_samples`: samples per trajectory.
     - `branches`: sides to seed, any of +1, −1 (the two halves of the tube).
-    - `rtol`, `atol`: integrator tolerances.
+    - `integrator`: adaptive Dopri8 settings (`rtol`, `atol`, `max_steps`) of the seed
+      and tube integrations (default rtol = atol = 1e-11); fixed `steps` are not
+      accepted: a tube leaves the orbit's neighbourhood, where a fixed step size is
+      not controlled. The monodromy uses `monodromy`'s default.
 
     **Returns:** a `Manifold`.
     """
@@ -85,7 +87,14 @@ def manifold(
         raise JaxffInputError(f"t_final must be > 0; got {t_final!r}")
     if not branches or any(b not in (1, -1) for b in branches):
         raise JaxffInputError(f"branches must be a non-empty tuple of +1/-1; got {branches!r}")
+    if integrator.steps is not None or integrator.method != "dopri8":
+        raise JaxffInputError(
+            "manifold integrates adaptively with Dopri8: pass Integrator(rtol=..., atol=..., max_steps=...) "
+            f"without steps or another method; got {integrator!r}"
+        )
     m = np.asarray(monodromy(orbit))
+    if not np.all(np.isfinite(m)):
+        raise JaxffInputError("the orbit's monodromy matrix is not finite (is the orbit converged? see orbit.status)")
     w, v = np.linalg.eig(m)
     k = int(np.argmax(np.abs(w)))
     if abs(w[k].imag) > 1e-8 * abs(w[k]) or abs(w[k]) <= 1.0 + 1e-6:
@@ -106,17 +115,16 @@ def manifold(
         eps=float(eps),
         t_final=float(t_final) if kind == "unstable" else -float(t_final),
         n_samples=int(n_samples),
-        rtol=rtol,
-        atol=atol,
+        integrator=integrator,
     )
     nb = len(branches)
     return Manifold(seeds=seeds, phases=jnp.repeat(phases, nb), branch=jnp.tile(b, n_points), ts=ts, ys=ys, kind=kind)
 
 
 @eqx.filter_jit
-def _tube(mu, state0, v0, phases, branches, *, eps, t_final, n_samples, rtol, atol):
+def _tube(mu, state0, v0, phases, branches, *, eps, t_final, n_samples, integrator):
     def seed_at(t):
-        f = lambda x: flow(cr3bp_rhs, x, 0.0, t, mu, rtol=rtol, atol=atol)  # noqa: E731
+        f = lambda x: integrator.flow(cr3bp_rhs, x, 0.0, t, mu)  # noqa: E731
         xt, vt = jax.jvp(f, (state0,), (v0,))  # X(tᵢ) and Φ(tᵢ, 0) v in one solve
         return xt, vt / jnp.linalg.norm(vt[:3])
 
@@ -125,7 +133,17 @@ def _tube(mu, state0, v0, phases, branches, *, eps, t_final, n_samples, rtol, at
     ts = jnp.linspace(0.0, t_final, n_samples)
 
     def run(s):
-        sol = _sampled(cr3bp_rhs, s, jnp.asarray(0.0), jnp.asarray(t_final), mu, ts, rtol=rtol, atol=atol)
+        sol = _sampled(
+            cr3bp_rhs,
+            s,
+            jnp.asarray(0.0),
+            jnp.asarray(t_final),
+            mu,
+            ts,
+            rtol=integrator.rtol,
+            atol=integrator.atol,
+            max_steps=integrator.max_steps,
+        )
         # Samples past a failure (diffrax fills them with inf) become NaN.
         return jnp.where(jnp.isfinite(sol.ys), sol.ys, jnp.nan)
 

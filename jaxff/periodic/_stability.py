@@ -3,20 +3,43 @@ stability indices ν = ½(λ + 1/λ) (thesis 3.2.3.2; Howell 1984, Zagouras & Ma
 
 from __future__ import annotations
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Complex, Float
 
 from .._cr3bp import cr3bp_rhs
-from .._propagate import flow_stm
+from .._errors import JaxffInputError
+from .._propagate import Integrator
 
 __all__ = ["monodromy", "monodromy_eigenvalues", "stability_indices"]
 
 
-def monodromy(orbit, *, rtol: float = 1e-13, atol: float = 1e-13) -> Float[Array, "6 6"]:
-    """Monodromy matrix M = Φ(T, 0) of a `PeriodicOrbit` (jacfwd through diffrax)."""
-    _, phi = flow_stm(cr3bp_rhs, orbit.state0, 0.0, orbit.period, orbit.mu, rtol=rtol, atol=atol)
-    return phi
+@eqx.filter_jit
+def _monodromy(mu, state0, period, integrator):
+    # Φ(T, 0) = ∂X(T)/∂X(0): jacfwd through one integration (the 6 tangents ride on it).
+    return jax.jacfwd(lambda s: integrator.flow(cr3bp_rhs, s, 0.0, period, mu))(state0)
+
+
+def monodromy(orbit, *, integrator: Integrator = Integrator()) -> Float[Array, "6 6"]:
+    """Monodromy matrix M = Φ(T, 0) of a `PeriodicOrbit` (thesis 3.2.3.2): `jax.jacfwd` of
+    the full-period flow through diffrax (forward mode).
+
+    **Arguments:**
+
+    - `orbit`: a `PeriodicOrbit` (`state0`, `period`, `mu`; CR3BP, nondimensional).
+    - `integrator`: the `Integrator` (default adaptive Dopri8 at rtol = atol = 1e-13).
+
+    **Returns:** `(6, 6)` M; non-finite where the integration failed (never raises, also
+    under `jit`/`vmap`).
+    """
+    return _monodromy(
+        jnp.asarray(orbit.mu, dtype=float),
+        jnp.asarray(orbit.state0, dtype=float),
+        jnp.asarray(orbit.period, dtype=float),
+        integrator,
+    )
 
 
 def _pair(eigs: np.ndarray) -> np.ndarray:
@@ -37,8 +60,14 @@ def monodromy_eigenvalues(orbit, **kwargs) -> Complex[Array, "6"]:
 
     Pairs are ordered by decreasing |λ|: for an unstable halo the (λ_u, 1/λ_u)
     pair first, then the trivial unit pair and the center pair (in order of modulus).
+    Keyword arguments (`integrator`) go to `monodromy`.
     """
     m = np.asarray(monodromy(orbit, **kwargs))
+    if not np.all(np.isfinite(m)):
+        raise JaxffInputError(
+            "the monodromy matrix is not finite: the full-period integration of the orbit failed "
+            "(is it a converged orbit? see orbit.status)"
+        )
     return jnp.asarray(_pair(np.linalg.eigvals(m)))
 
 
