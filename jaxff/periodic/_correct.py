@@ -15,7 +15,6 @@ from collections.abc import Callable
 from typing import Any
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
@@ -176,102 +175,6 @@ def _make_orbit(mu, state0, period, sol, status, closure):
         condition=sol.condition,
         closure=closure,
     )
-
-
-def _step(jac, f, weight):
-    # TRANSITION: used only by the old `_newton` below, removed once every caller uses `_root.newton_solve`.
-    m, n = jac.shape
-    if m == n:
-        return -jnp.linalg.solve(jac, f)
-    if m < n:
-        wjt = weight[:, None] * jac.T
-        return -wjt @ jnp.linalg.solve(jac @ wjt, f)
-    return -jnp.linalg.lstsq(jac, f)[0]
-
-
-def _value_and_jacfwd(residual):
-    """u ↦ (residual(u), ∂residual/∂u) from one forward-mode pass: the primal is also the
-    aux output of `jacfwd`, so the solve inside `residual` is traced once."""
-
-    def value_and_jac(u):
-        def twice(v):
-            r = residual(v)
-            return r, r
-
-        jac, f = jax.jacfwd(twice, has_aux=True)(u)
-        return f, jac
-
-    return value_and_jac
-
-
-def _newton(residual, u0, tol, max_iter, weight=None, backtrack=4, with_condition=False, value_and_jac=None):
-    """Newton's method in a `lax.while_loop`, with Jacobians from `jax.jacfwd`.
-
-    One forward-mode solve per trial point yields both the residual (the primal)
-    and its Jacobian (the tangents). A step that does not reduce max|f| is halved
-    up to `backtrack` times (only then are extra solves spent); a plain Newton step
-    is taken whenever it reduces the residual, so quadratic convergence is kept.
-
-    The loop runs over trial points, not Newton steps: each pass evaluates one trial
-    and either accepts it (a new Newton step starts from it) or halves the step. So the
-    solve inside `residual` appears once in the compiled graph (the first guess, the
-    full step and the backtracking share it), which cuts the compile time about
-    threefold; under `vmap` every lane advances independently.
-
-    `value_and_jac` (optional) replaces the `jacfwd` of `residual`: u ↦ (f, ∂f/∂u, aux),
-    where aux (e.g. ∂f/∂p for the parameters p, riding on the same solve) is returned,
-    taken at the solution, as a fourth output.
-    """
-    u0 = jnp.asarray(u0, dtype=float)
-    weight = jnp.ones_like(u0) if weight is None else jnp.asarray(weight, dtype=float)
-    with_aux = value_and_jac is not None
-    if with_aux:
-        f_shape, j_shape, aux_shape = jax.eval_shape(value_and_jac, u0)
-    else:  # shapes from the residual alone: tracing its Jacobian only for shapes costs trace time
-        plain = _value_and_jacfwd(residual)
-        value_and_jac = lambda u: (*plain(u), None)  # noqa: E731
-        f_shape = jax.eval_shape(residual, u0)
-        j_shape, aux_shape = jax.ShapeDtypeStruct(f_shape.shape + u0.shape, f_shape.dtype), None
-
-    def norm(f):
-        return jnp.where(jnp.all(jnp.isfinite(f)), jnp.max(jnp.abs(f)), jnp.inf)
-
-    def cond(c):
-        return c[-1]
-
-    def body(c):
-        u, f, jac, aux, du, ut, h, n_bt, k, first, _ = c
-        ft, jt, at = value_and_jac(ut)
-        accept = first | (norm(ft) < norm(f)) | (n_bt >= backtrack)
-        u, f, jac = (jnp.where(accept, new, old) for new, old in ((ut, u), (ft, f), (jt, jac)))
-        aux = jax.tree_util.tree_map(lambda new, old: jnp.where(accept, new, old), at, aux)
-        k = jnp.where(accept & ~first, k + 1, k)
-        du = jnp.where(accept, _step(jt, ft, weight), du)
-        h = jnp.where(accept, 1.0, 0.5 * h)
-        n_bt = jnp.where(accept, 0, n_bt + 1)
-        res = norm(f)
-        pending = ~accept | ((res > tol) & (k < max_iter) & jnp.isfinite(res))
-        return u, f, jac, aux, du, u + h * du, h, n_bt, k, jnp.asarray(False), pending
-
-    zeros = lambda sd: jnp.zeros(sd.shape, sd.dtype)  # noqa: E731
-    init = (
-        u0,
-        zeros(f_shape),
-        zeros(j_shape),
-        jax.tree_util.tree_map(zeros, aux_shape),
-        jnp.zeros_like(u0),
-        u0,
-        jnp.asarray(1.0),
-        jnp.asarray(0),
-        jnp.asarray(0),
-        jnp.asarray(True),
-        jnp.asarray(True),
-    )
-    u, f, jac, aux, *_, k, _, _ = jax.lax.while_loop(cond, body, init)
-    out = (u, k, norm(f))
-    if with_condition:  # 2-norm condition number of the last Jacobian (ill-conditioning report)
-        out += (jnp.linalg.cond(jac),)
-    return out + (aux,) if with_aux else out
 
 
 def _dyn(value, dtype=float):
