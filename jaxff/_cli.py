@@ -16,6 +16,7 @@ import math
 import os
 import sys
 import time
+from typing import Any
 
 __all__ = ["main"]
 
@@ -258,7 +259,7 @@ def _chief(opts, log):
             f"thesis Table {'4.1' if point == 1 else '4.14'} (same z)",
         )
     model = str(opts["model"])
-    meta = dict(point=f"L{point}", mu=sysm.mu, chief_source=source, model=model)
+    meta: dict[str, Any] = dict(point=f"L{point}", mu=sysm.mu, chief_source=source, model=model)
     if model not in ("cr3bp", "disturbed"):
         raise CLIError(f"model must be cr3bp or disturbed; got {model!r}")
     # The CR3BP halo through the guess (symmetric half-period correction, thesis 3.2.2).
@@ -452,7 +453,7 @@ def _design(opts, log):
         figures["formation_planes.png"] = ax.figure
 
     stats = {k: v.tolist() for k, v in m.statistics(km).items()}
-    results = dict(
+    results: dict[str, Any] = dict(
         command="design",
         options=opts,
         **meta,

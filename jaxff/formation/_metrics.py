@@ -26,7 +26,7 @@ from equinox import AbstractVar
 from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import JaxffInputError, check_state
-from .._propagate import Integrator, _solve
+from .._propagate import Integrator, _solve, _ys
 from ._optics import Chief, _monodromy
 
 __all__ = [
@@ -111,7 +111,7 @@ def _trajectory(chief, state0, ts, integrator, forward=False):
     # `forward`: diffrax's ForwardMode adjoint, so that jax.jvp/jacfwd go through the
     # sampled solve (the differentiable objective); otherwise the default adjoint. Never
     # raises: samples a failed solve did not reach are inf.
-    return _solve(
+    sol = _solve(
         chief.vector_field,
         state0,
         ts[0],
@@ -126,7 +126,8 @@ def _trajectory(chief, state0, ts, integrator, forward=False):
         dense=False,
         adjoint=diffrax.ForwardMode() if forward else diffrax.RecursiveCheckpointAdjoint(),
         throw=False,
-    ).ys
+    )
+    return _ys(sol)
 
 
 def _stats(rho, rho_req):
@@ -305,7 +306,7 @@ def formation_drift(
     ts = _samples(chief, n_periods * int(samples_per_period) + 1, n_periods)
     rel = np.asarray(_batch_relative(chief, states, ts, integrator))
     rho = np.linalg.norm(rel, axis=-1)
-    req = float(rho_req)
+    req = float(np.asarray(rho_req))
     out = np.abs(rho - req) > band * req
     t = np.asarray(ts) - float(chief.t0)
     exit_time = np.where(out.any(axis=1), t[np.argmax(out, axis=1)], np.inf)
@@ -315,11 +316,11 @@ def formation_drift(
     lam = float(np.max(np.abs(np.linalg.eigvals(np.asarray(stm)))))
     return FormationDrift(
         ts=ts,
-        rho=rho,
-        exit_time=exit_time,
-        exit_period=exit_time / float(chief.period),
-        return_error=err,
-        growth=err[:, -1] / err[:, -2],
-        lambda_max=lam,
+        rho=jnp.asarray(rho),
+        exit_time=jnp.asarray(exit_time),
+        exit_period=jnp.asarray(exit_time / float(chief.period)),
+        return_error=jnp.asarray(err),
+        growth=jnp.asarray(err[:, -1] / err[:, -2]),
+        lambda_max=jnp.asarray(lam),
         band=float(band),
     )

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import warnings
+from collections.abc import Callable
 
 import equinox as eqx
 import jax
@@ -102,7 +103,7 @@ class Chief(eqx.Module):
     period: Array
     t0: Array
     args: object
-    vector_field: object = eqx.field(static=True, default=cr3bp_rhs)
+    vector_field: Callable = eqx.field(static=True, default=cr3bp_rhs)
     stm: Array | None = None
     integrator: Integrator = Integrator()
 
@@ -111,7 +112,7 @@ class Chief(eqx.Module):
         state0,
         period,
         *,
-        t0=0.0,
+        t0: ArrayLike = 0.0,
         args=None,
         vector_field=cr3bp_rhs,
         stm=None,

@@ -16,6 +16,8 @@ supported: diffrax's forward-mode solve cannot be transposed.
 
 from __future__ import annotations
 
+from typing import Any
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -175,7 +177,7 @@ def optimise_alpha(
     **Returns:** an `AlphaOptimisation`.
     """
     chief = _as_chief(chief)
-    kw = dict(statistic=statistic, n_samples=int(n_samples))
+    kw: dict[str, Any] = dict(statistic=statistic, n_samples=int(n_samples))
     kw.update(tolerances)
     solver = optax.chain(optax.scale_by_lbfgs(), optax.scale(-1.0))
     params = jnp.asarray(float(alpha0))
@@ -188,7 +190,7 @@ def optimise_alpha(
         if not np.isfinite(float(val)):
             break
         updates, state = solver.update(g, state, params)
-        step = float(jnp.clip(updates, -max_step, max_step))
+        step = float(jnp.clip(jnp.asarray(updates), -max_step, max_step))  # updates: a scalar array (params is)
         if step * float(g) >= 0 and float(g) != 0:
             # Not a descent direction: the secant pair had negative curvature (J concave
             # there). Restart L-BFGS with a capped steepest-descent step.

@@ -34,7 +34,7 @@ from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError
 from .._io import atomic_savez, atomic_write
-from .._propagate import Integrator, _rk8_dense, _sampled, variational_rhs
+from .._propagate import Integrator, _rk8_dense, _sampled, _ys, variational_rhs
 from .._status import Status, combine_status, solver_status
 from ._metrics import (
     N_SAMPLES,
@@ -176,7 +176,7 @@ def _chief_stm_samples(chief, ts):
         atol=chief.integrator.atol,
         max_steps=chief.integrator.max_steps,
     )
-    return sol.ys[:, 6:].reshape(-1, 6, 6)
+    return _ys(sol)[:, 6:].reshape(-1, 6, 6)
 
 
 @jax.jit

@@ -27,7 +27,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
-from .._propagate import Integrator, _rk8_fixed, _solve, propagate
+from .._propagate import Integrator, _rk8_fixed, _solve, _ys, propagate
 from .._typing import RealScalarLike
 from ._elements import ChiefOrbit, eci_to_lvlh, elements_to_state, kepler_eccentric_anomaly, lvlh_to_eci
 
@@ -427,5 +427,5 @@ def _reference(chief, rel_state0, ts, j2, integrator):
         adjoint=diffrax.RecursiveCheckpointAdjoint(),
         throw=False,
     )
-    ys = sol.ys
+    ys = _ys(sol)
     return _to_lvlh_many(ys[:, :6], ys[:, 6:], args), ys[:, :6], sol.result == diffrax.RESULTS.successful

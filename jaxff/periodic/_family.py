@@ -33,7 +33,7 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import JaxffInputError, check_mu, check_x64, is_concrete
-from .._propagate import Integrator, _sampled
+from .._propagate import Integrator, _sampled, _ys
 from .._root import Newton, newton_solve
 from .._solution import SolverResult
 from .._status import Status, raise_if_failed
@@ -495,17 +495,19 @@ class FamilyProperties(eqx.Module):
 def _batch_geometry(mu, states, periods, *, n_samples, integrator):
     def one(s, period):
         ts = jnp.linspace(0.0, period, n_samples)
-        ys = _sampled(
-            cr3bp_rhs,
-            s,
-            jnp.asarray(0.0),
-            period,
-            mu,
-            ts,
-            rtol=integrator.rtol,
-            atol=integrator.atol,
-            max_steps=integrator.max_steps,
-        ).ys
+        ys = _ys(
+            _sampled(
+                cr3bp_rhs,
+                s,
+                jnp.asarray(0.0),
+                period,
+                mu,
+                ts,
+                rtol=integrator.rtol,
+                atol=integrator.atol,
+                max_steps=integrator.max_steps,
+            )
+        )
         return (
             0.5 * (jnp.max(ys[:, 0]) - jnp.min(ys[:, 0])),
             jnp.max(jnp.abs(ys[:, 1])),
@@ -573,15 +575,15 @@ def family_properties(
     det_err = np.abs(np.linalg.det(stm) - 1.0)
     nanif = lambda a: np.where(conv, np.asarray(a), np.nan)  # noqa: E731
     return FamilyProperties(
-        period=nanif(family.period),
-        ax=nanif(ax),
-        ay=nanif(ay),
-        az=nanif(az),
-        jacobi=nanif(jac),
-        eigenvalues=eig,
-        moduli=np.abs(eig),
-        stability_indices=nu,
-        stable=stable,
-        det_error=nanif(det_err),
-        bifurcations=np.array(flags, dtype=int).reshape(-1, 2),
+        period=jnp.asarray(nanif(family.period)),
+        ax=jnp.asarray(nanif(ax)),
+        ay=jnp.asarray(nanif(ay)),
+        az=jnp.asarray(nanif(az)),
+        jacobi=jnp.asarray(nanif(jac)),
+        eigenvalues=jnp.asarray(eig),
+        moduli=jnp.asarray(np.abs(eig)),
+        stability_indices=jnp.asarray(nu),
+        stable=jnp.asarray(stable),
+        det_error=jnp.asarray(nanif(det_err)),
+        bifurcations=jnp.asarray(np.array(flags, dtype=int).reshape(-1, 2)),
     )

@@ -21,7 +21,7 @@ from jaxtyping import Array, Float
 
 from .._cr3bp import cr3bp_rhs
 from .._errors import JaxffInputError, check_x64
-from .._propagate import Integrator, _sampled
+from .._propagate import Integrator, _sampled, _ys
 from ._correct import PeriodicOrbit
 from ._stability import monodromy
 
@@ -145,7 +145,8 @@ def _tube(mu, state0, v0, phases, branches, *, eps, t_final, n_samples, integrat
             max_steps=integrator.max_steps,
         )
         # Samples past a failure (diffrax fills them with inf) become NaN.
-        return jnp.where(jnp.isfinite(sol.ys), sol.ys, jnp.nan)
+        ys = _ys(sol)
+        return jnp.where(jnp.isfinite(ys), ys, jnp.nan)
 
     ys = jax.vmap(run)(seeds)
     return seeds, jnp.broadcast_to(ts, (seeds.shape[0], n_samples)), ys

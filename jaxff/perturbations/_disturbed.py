@@ -32,6 +32,7 @@ from jaxtyping import Array, ArrayLike, Float
 from .._cr3bp import cr3bp_rhs
 from .._errors import JaxffInputError, is_concrete
 from .._systems import CR3BP, SUN_EARTH_THESIS
+from ..ephemeris._de421 import DE421
 from ..ephemeris._mean_elements import MeanElementEphemeris
 from ..ephemeris._synodic import synodic_axes
 from ._srp import SRP, srp_acceleration
@@ -61,7 +62,7 @@ class DisturbedModel(eqx.Module):
 
     system: CR3BP
     epoch_jd: Array
-    ephemeris: eqx.Module
+    ephemeris: MeanElementEphemeris | DE421
     srp: SRP | None
     gm_km3_s2: Array
     planets: tuple = eqx.field(static=True, default=THESIS_PLANETS)

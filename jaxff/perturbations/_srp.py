@@ -12,6 +12,8 @@ C_R = 1 (a black body, the thesis's own definition of 1) gives 7.721e-8 m/s².
 
 from __future__ import annotations
 
+from typing import overload
+
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
@@ -35,6 +37,10 @@ THESIS_P_L1 = 4.63267e-6  # N/m², thesis 3.3.1.1
 THESIS_P_L2 = 4.45054e-6
 
 
+@overload
+def _as_array(v: None) -> None: ...
+@overload
+def _as_array(v: ArrayLike) -> Array: ...
 def _as_array(v):
     return None if v is None else jnp.asarray(v, dtype=float)
 
