@@ -132,7 +132,7 @@ def test_plausibility_warnings_name_the_likely_intent(chief):
     with pytest.warns(JaxffWarning, match=r"did you pass km\? Use rho_km / system.length_km"):
         jaxff.formation_offset(1.0, 0.3, 0.0)  # ρ = 1 km passed as 1: 1 AU
     with pytest.warns(JaxffWarning, match=r"alpha.*did you pass degrees\? Use np.radians"):
-        jaxff.formation_offset(1.0 / KM, [0.0, 30.0, 90.0], 0.0)  # zeros are ambiguous, the rest beyond 2π
+        jaxff.formation_offset(1.0 / KM, np.array([0.0, 30.0, 90.0]), 0.0)  # zeros are ambiguous, the rest beyond 2π
     with pytest.warns(JaxffWarning, match=r"beta.*degrees"):
         jaxff.formation_offset(1.0 / KM, 0.3, -90.0)
     with pytest.warns(JaxffWarning, match=r"\|offset\|.*did you pass km"):
@@ -142,7 +142,7 @@ def test_plausibility_warnings_name_the_likely_intent(chief):
             jaxff.formation_scan(chief, 1.0, rad, rad, chunk=0, progress=False)
     with pytest.warns(JaxffWarning, match=r"alphas.*degrees"):
         with pytest.raises(jaxff.JaxffInputError, match="chunk"):
-            jaxff.formation_scan(chief, 1.0 / KM, [0.0, 90.0, 180.0], rad, chunk=0, progress=False)
+            jaxff.formation_scan(chief, 1.0 / KM, np.array([0.0, 90.0, 180.0]), rad, chunk=0, progress=False)
     # Plausible inputs stay silent: radians (up to 2π, and negative), a 1 000 km deputy (6.7e-6).
     import warnings
 
