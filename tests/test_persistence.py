@@ -185,10 +185,18 @@ class _Nested(eqx.Module):
     label: str = eqx.field(static=True, default="n")
 
 
-register_result(_Nested)
+@pytest.fixture
+def nested_registered():
+    # Registered for the tests that need it only: the registry is process-wide, and the
+    # savable-types list in jaxff's messages (docs/invalid_inputs.md) must not see it.
+    import jaxff._io as io
+
+    register_result(_Nested)
+    yield
+    io._REGISTRY.pop(io.result_name(_Nested))
 
 
-def test_nested_results_round_trip_and_stack(tmp_path):
+def test_nested_results_round_trip_and_stack(tmp_path, nested_registered):
     # A result holding registered results (e.g. a design holding its chief orbit), and a
     # stacked (vmapped) result with int32 status arrays: both come back bit for bit.
     nested = _Nested(SAMPLES["PeriodicOrbit"](), None)
@@ -201,7 +209,7 @@ def test_nested_results_round_trip_and_stack(tmp_path):
     assert back.status.dtype == jnp.int32 and back.status.shape == (3,)
 
 
-def test_unregistered_types_are_refused_with_the_savable_list(tmp_path):
+def test_unregistered_types_are_refused_with_the_savable_list(tmp_path, nested_registered):
     with pytest.raises(JaxffInputError, match=r"_Unregistered: it is not a registered result type.*PeriodicOrbit"):
         jaxff.save(_Unregistered(jnp.zeros(2)), tmp_path / "u.npz")
     with pytest.raises(JaxffInputError, match=r"field 'orbit' holding a _Unregistered"):
