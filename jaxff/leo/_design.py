@@ -448,10 +448,31 @@ def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, integ
 
 
 @eqx.filter_jit
-def _optics_batch(chief, positions, v0s, tol, max_iter, rcond, *, model, j2, integrator):
-    return jax.vmap(
+def _optics_batch(chief, position, velocity_guess, tol, max_iter, rcond, *, model, j2, integrator):
+    # One compiled call from the inputs to the result: the guesses, the vmapped solves and the
+    # assembly (eager reshapes and comparisons outside would each compile a small program on
+    # the first call).
+    batch = position.shape[:-1]
+    flat = position.reshape(-1, 3)
+    if velocity_guess is None:
+        v0 = jax.vmap(lambda p: cw_velocity_guess(chief, p, "yz"))(flat)
+    else:
+        v0 = jnp.broadcast_to(velocity_guess, batch + (3,)).reshape(-1, 3)
+    v, k, res, ctrl, s, rank, status, cond = jax.vmap(
         lambda p, v: _optics_solve(chief, p, v, tol, max_iter, rcond, model=model, j2=j2, integrator=integrator)
-    )(positions, v0s)
+    )(flat, v0)
+    shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
+    return LEODesign(
+        state0=shape(jnp.concatenate([flat, v], axis=-1)),
+        converged=shape(status == int(Status.CONVERGED)),
+        iterations=shape(k),
+        residual=shape(res),
+        status=shape(status),
+        condition=shape(cond),
+        controllable_residual=shape(ctrl),
+        singular_values=shape(s),
+        rank=shape(rank),
+    )
 
 
 def optics(
@@ -522,35 +543,19 @@ def optics(
     position = jnp.asarray(position, dtype=float)
     if is_concrete(position) and np.any(np.all(np.asarray(position) == 0, axis=-1)):
         raise JaxffInputError("position must not be the chief itself (rho = 0)")
-    batch = position.shape[:-1]
-    flat = position.reshape(-1, 3)
-    if velocity_guess is None:
-        v0 = jax.vmap(lambda p: cw_velocity_guess(chief, p, "yz"))(flat)
-    else:
+    if velocity_guess is not None:
         check_state(velocity_guess, 3, "velocity_guess")
-        v0 = jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
-    v, k, res, ctrl, s, rank, status, cond = _optics_batch(
+        velocity_guess = jnp.asarray(velocity_guess, dtype=float)
+    design = _optics_batch(
         chief,
-        flat,
-        v0,
+        position,
+        velocity_guess,
         jnp.asarray(tol, dtype=float),
         jnp.asarray(max_iter),
         jnp.asarray(rcond, dtype=float),
         model=model,
         j2=bool(j2),
         integrator=integrator,
-    )
-    shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
-    design = LEODesign(
-        state0=shape(jnp.concatenate([flat, v], axis=-1)),
-        converged=shape(status == int(Status.CONVERGED)),
-        iterations=shape(k),
-        residual=shape(res),
-        status=shape(status),
-        condition=shape(cond),
-        controllable_residual=shape(ctrl),
-        singular_values=shape(s),
-        rank=shape(rank),
     )
     return raise_if_failed(design, throw, "leo.optics", _detail(design, tol), max_iter)
 
