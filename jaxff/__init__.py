@@ -25,6 +25,7 @@ from ._cr3bp import jacobi_constant as jacobi_constant
 from ._cr3bp import zero_velocity_function as zero_velocity_function
 from ._errors import ConvergenceError as ConvergenceError
 from ._errors import JaxffInputError as JaxffInputError
+from ._errors import JaxffWarning as JaxffWarning
 from ._frames import inertial_to_synodic as inertial_to_synodic
 from ._frames import rotation_z as rotation_z
 from ._frames import synodic_to_inertial as synodic_to_inertial
@@ -61,11 +62,15 @@ from ._propagate import flow_stm as flow_stm
 from ._propagate import flow_stm_variational as flow_stm_variational
 from ._propagate import propagate as propagate
 from ._propagate import variational_rhs as variational_rhs
+from ._root import Newton as Newton
+from ._root import RootSolution as RootSolution
+from ._root import newton_solve as newton_solve
 from ._sections import Crossing as Crossing
 from ._sections import SectionCrossings as SectionCrossings
 from ._sections import first_crossing as first_crossing
 from ._sections import poincare_map as poincare_map
 from ._sections import section_crossings as section_crossings
+from ._solution import SolverResult as SolverResult
 from ._status import Status as Status
 from ._symmetry import mirror_state as mirror_state
 from ._symmetry import symmetric_pair as symmetric_pair

@@ -146,6 +146,12 @@ def _sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, dense=False,
     )
 
 
+def _ys(sol: diffrax.Solution) -> Array:
+    """The saved states of a solve (always saved: `SaveAt(t0, t1)` or `SaveAt(ts)`)."""
+    assert sol.ys is not None
+    return sol.ys  # pyright: ignore[reportReturnType]  (a PyTree of arrays; here one array)
+
+
 def _dopri8_step(vector_field, t, y, h, args, k0):
     """One step of the Dormand–Prince 8(7) tableau with its 8th-order weights, unrolled
     (compiles to straight-line code): the 14 stages k_0 … k_13 (k_0 = f(t, y) is given;
@@ -169,7 +175,10 @@ def _rk8_fixed(vector_field, y0, t0, h, n, args, save=False):
         return (t + h, y), (y if save else None)
 
     (_, y), ys = jax.lax.scan(step, (jnp.asarray(t0, dtype=float), y0), None, length=n)
-    return jnp.concatenate([y0[None], ys]) if save else y
+    if not save:
+        return y
+    assert ys is not None
+    return jnp.concatenate([y0[None], ys])
 
 
 def _rk8_dense(vector_field, y0, t0, h, n, q, args):
@@ -255,7 +264,7 @@ class Integrator(eqx.Module):
                 adjoint=diffrax.ForwardMode(),
                 throw=False,
             )
-            y1 = sol.ys[-1]
+            y1 = _ys(sol)[-1]
             return jnp.where(sol.result == diffrax.RESULTS.successful, y1, jnp.inf)
         t0 = jnp.asarray(t0, dtype=float)
         return _rk8_fixed(vector_field, state0, t0, (jnp.asarray(t1, dtype=float) - t0) / self.steps, self.steps, args)
@@ -318,12 +327,12 @@ def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_
 
 def propagate(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, "*shape"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
     *,
-    ts: Float[Array, " n"] | None = None,
+    ts: Float[ArrayLike, " n"] | None = None,
     rtol: float = 1e-12,
     atol: float = 1e-12,
     method: str = "dopri8",
@@ -331,6 +340,7 @@ def propagate(
     max_steps: int | None = None,
     dense: bool = False,
     throw: bool = True,
+    integrator: Integrator | None = None,
 ) -> Trajectory:
     """Integrate `dy/dt = vector_field(t, y, args)` from `t0` to `t1` with diffrax.
 
@@ -351,9 +361,18 @@ def propagate(
     - `dense`: keep the dense interpolant (`Trajectory.evaluate`).
     - `throw`: raise if the solver fails (max steps reached, step-size collapse);
       with `throw=False` the failure is reported in `Trajectory.successful`.
+    - `integrator`: an adaptive `Integrator`; when given, its `method`, `rtol`, `atol`
+      and `max_steps` replace the four arguments of those names.
 
     **Returns:** a `Trajectory`.
     """
+    if integrator is not None:
+        if integrator.steps is not None:
+            raise JaxffInputError(
+                "propagate samples an adaptive solution; Integrator(steps=...) is for end states "
+                "(Integrator.flow or flow(..., integrator=...))"
+            )
+        method, rtol, atol, max_steps = integrator.method, integrator.rtol, integrator.atol, integrator.max_steps
     sol = _run(
         vector_field,
         state0,
@@ -370,9 +389,10 @@ def propagate(
         adjoint=diffrax.RecursiveCheckpointAdjoint(),
         throw=throw,
     )
+    assert sol.ts is not None  # SaveAt(t0, t1) or SaveAt(ts): always saved
     return Trajectory(
         ts=sol.ts,
-        ys=sol.ys,
+        ys=_ys(sol),
         num_steps=sol.stats["num_steps"],
         successful=sol.result == diffrax.RESULTS.successful,
         solution=sol,
@@ -381,7 +401,7 @@ def propagate(
 
 def flow(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, "*shape"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
@@ -392,12 +412,21 @@ def flow(
     dt: float | None = None,
     max_steps: int | None = None,
     throw: bool = True,
-) -> Float[Array, " d"]:
+    integrator: Integrator | None = None,
+) -> Float[Array, "*shape"]:
     """The flow map φ(t₁; t₀, X₀): the state at `t1` (forward-mode differentiable).
 
     Same arguments as `propagate`. Uses diffrax's `ForwardMode` adjoint, so
-    `jax.jacfwd`/`jax.jvp` work through it (in `state0`, `t1` and `args`).
+    `jax.jacfwd`/`jax.jvp` work through it (in `state0`, `t1` and `args`). With
+    `integrator`, its settings replace `method`, `rtol`, `atol`, `max_steps`; an
+    `Integrator(steps=n)` takes n fixed Dopri8 steps over [t0, t1] (no failure is
+    possible there, so `throw` does not apply).
     """
+    if integrator is not None:
+        if integrator.steps is not None:
+            _check_common(state0, t0, t1, "dopri8", None)
+            return integrator.flow(vector_field, jnp.asarray(state0, dtype=float), t0, t1, _as_arrays(args))
+        method, rtol, atol, max_steps = integrator.method, integrator.rtol, integrator.atol, integrator.max_steps
     sol = _run(
         vector_field,
         state0,
@@ -414,12 +443,12 @@ def flow(
         adjoint=diffrax.ForwardMode(),
         throw=throw,
     )
-    return sol.ys[-1]
+    return _ys(sol)[-1]
 
 
 def flow_stm(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,
@@ -457,7 +486,7 @@ def variational_rhs(t, y, args):
 
 def flow_stm_variational(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     t0: ArrayLike,
     t1: ArrayLike,
     args=None,

@@ -18,6 +18,7 @@ from ._formations import uniform_aligned as uniform_aligned
 from ._metrics import FormationDrift as FormationDrift
 from ._metrics import FormationMetrics as FormationMetrics
 from ._metrics import FormationPlane as FormationPlane
+from ._metrics import FormationStatistics as FormationStatistics
 from ._metrics import formation_drift as formation_drift
 from ._metrics import formation_metrics as formation_metrics
 from ._metrics import formation_plane as formation_plane
@@ -37,3 +38,14 @@ from ._relative import relative_rhs as relative_rhs
 from ._relative import to_orbital as to_orbital
 from ._scan import FormationScan as FormationScan
 from ._scan import formation_scan as formation_scan
+
+
+def _register() -> None:
+    # Savable with jaxff.save / jaxff.load (registered here, not at the class definitions).
+    from .._io import register_result
+
+    for t in (FormationDesign, FormationScan, FormationMetrics, AlphaOptimisation):
+        register_result(t)
+
+
+_register()

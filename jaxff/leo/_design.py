@@ -477,7 +477,7 @@ def _optics_batch(chief, position, velocity_guess, tol, max_iter, rcond, *, mode
 
 def optics(
     chief: ChiefOrbit,
-    position: Float[ArrayLike, "*batch 3"],
+    position: Float[ArrayLike, "... 3"],
     *,
     j2: bool = True,
     velocity_guess: Float[ArrayLike, "*batch 3"] | None = None,

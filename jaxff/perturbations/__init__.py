@@ -17,3 +17,13 @@ from ._srp import THESIS_P_L2 as THESIS_P_L2
 from ._srp import srp_acceleration as srp_acceleration
 from ._srp import srp_pressure as srp_pressure
 from ._srp import thesis_cr as thesis_cr
+
+
+def _register() -> None:
+    # Savable with jaxff.save / jaxff.load (registered here, not at the class definition).
+    from .._io import register_result
+
+    register_result(HaloKeepingResult)
+
+
+_register()

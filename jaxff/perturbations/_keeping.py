@@ -22,7 +22,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
 from .._cr3bp import jacobi_constant
 from .._errors import JaxffInputError, check_state, check_x64
@@ -40,7 +40,9 @@ __all__ = ["HaloKeepingResult", "KEEPING_INTEGRATOR", "jacobi_band_exit", "jacob
 KEEPING_INTEGRATOR = Integrator(rtol=1e-12, atol=1e-12)
 
 
-def jacobi_band_exit(ts: Float[Array, " n"], jacobi: Float[Array, " n"], t_ref: float) -> tuple[float, float, float]:
+def jacobi_band_exit(
+    ts: Float[ArrayLike, " n"], jacobi: Float[ArrayLike, " n"], t_ref: float
+) -> tuple[float, float, float]:
     """Critical time of thesis Fig. 3-44.
 
     **Arguments:** `ts`, `jacobi`: C(t) samples; `t_ref`: end of the window that sets
