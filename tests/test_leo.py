@@ -5,6 +5,7 @@ Chief of Table 8.1 throughout: a = 7092 km, e = 0, i = 70°, Ω = 45°, ω = M =
 
 import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -384,15 +385,19 @@ def test_optics_failures_are_statuses_or_convergence_errors():
     d = leo.optics(CHIEF, pos, j2=False, rcond=0.0, throw=False)
     assert int(d.rank) == 3 and float(d.condition) > 1e12
     assert int(d.status) == Status.ILL_CONDITIONED and not bool(d.converged)
-    # A batch reports per deputy; throw=True names the first failing one.
-    b = leo.optics(
-        CHIEF,
-        jnp.stack([pos, pos]),
-        velocity_guess=jnp.array([[0.0, 1.0567e-3, 0.0], [0.0, 0.5, 0.0]]),
-        max_iter=2,
-        throw=False,
-    )
-    assert np.asarray(b.status).tolist()[0] == Status.CONVERGED and np.asarray(b.status).tolist()[1] != Status.CONVERGED
+    # Under jit the values are not known at trace time: throw=True is compiled in
+    # (eqx.error_if) and stops the run with the status message; throw=False returns it.
+    jitted = eqx.filter_jit(lambda p, throw: leo.optics(CHIEF, p, max_iter=0, throw=throw).status)
+    assert int(jitted(pos, False)) == Status.MAX_ITERATIONS
+    with pytest.raises(eqx.EquinoxRuntimeError, match="leo.optics did not converge: MAX_ITERATIONS"):
+        jax.block_until_ready(jitted(pos, True))
+    # A batch reports per deputy; throw=True names the first failing one. The second guess
+    # is 500 m/s off (the deputy 12 000 km away after one period): two steps do not recover it.
+    guesses = jnp.array([[0.0, 1.0567e-3, 0.0], [0.0, 0.5, 0.0]])
+    b = leo.optics(CHIEF, jnp.stack([pos, pos]), velocity_guess=guesses, max_iter=2, throw=False)
+    assert np.asarray(b.status).tolist() == [Status.CONVERGED, Status.MAX_ITERATIONS]
+    with pytest.raises(ConvergenceError, match=r"\(1 of 2 failed; first at flat index 1\): MAX_ITERATIONS"):
+        leo.optics(CHIEF, jnp.stack([pos, pos]), velocity_guess=guesses, max_iter=2)
 
 
 def test_drift_over_90_orbits_optics_xz_beats_pco_at_30_deg():

@@ -532,11 +532,11 @@ def optics(
         raise JaxffInputError(f"integrator must be a jaxff Integrator; got {type(integrator).__name__}")
     if integrator.steps is not None and integrator.steps < 8:
         raise JaxffInputError(f"fixed steps over the period must be >= 8; got Integrator(steps={integrator.steps})")
-    if not (tol > 0):
+    if is_concrete(tol) and not (np.asarray(tol) > 0):
         raise JaxffInputError(f"tol must be > 0 (km); got {tol!r}")
-    if isinstance(max_iter, bool) or int(max_iter) != max_iter or int(max_iter) < 0:
+    if is_concrete(max_iter) and (isinstance(max_iter, bool) or int(max_iter) != max_iter or int(max_iter) < 0):
         raise JaxffInputError(f"max_iter must be an integer >= 0 (0 evaluates the guess); got {max_iter!r}")
-    if not (0 <= rcond < 1):
+    if is_concrete(rcond) and not (0 <= np.asarray(rcond) < 1):
         raise JaxffInputError(
             f"rcond must satisfy 0 <= rcond < 1 (a fraction of the largest singular value); got {rcond!r}"
         )
@@ -562,10 +562,11 @@ def optics(
 
 def _detail(design, tol):
     what = "residual is the whole return miss |rho(T) - rho0| (km); tol bounds its controllable part"
+    tol = f"{float(tol):.1e} km" if is_concrete(tol) else "tol"
     if not is_concrete(design.controllable_residual):
-        return f"{what} (tol = {tol:.1e} km)"
+        return f"{what} (tol = {tol})"
     ctrl, s = np.asarray(design.controllable_residual), np.asarray(design.singular_values)
     return (
-        f"{what}: worst controllable return error {float(np.max(ctrl)):.3e} km (tol = {tol:.1e} km), "
+        f"{what}: worst controllable return error {float(np.max(ctrl)):.3e} km (tol = {tol}), "
         f"largest singular value of Phi_rv {float(np.max(s)):.4g} s"
     )

@@ -30,6 +30,7 @@ from .._propagate import Integrator, propagate
 from .._root import Newton, newton_solve
 from .._solution import SolverResult
 from .._status import Status, raise_if_failed
+from .._typing import RealScalarLike
 from ..periodic._correct import DEGENERATE_FRACTION
 from ._disturbed import DisturbedModel, disturbed_rhs
 
@@ -123,8 +124,8 @@ def _return_velocity(model, state, t, period, tol, max_iter, integrator):
 
 def keep_halo(
     model: DisturbedModel,
-    state0: Float[Array, "6"],
-    period: float,
+    state0: Float[ArrayLike, "6"],
+    period: RealScalarLike,
     *,
     n_manoeuvres: int = 2,
     scheme: str = "velocity",
