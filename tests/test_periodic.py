@@ -101,8 +101,9 @@ def test_fixed_step_correction_is_the_same_orbit(halo_l1):
     np.testing.assert_allclose(a.state0, halo_l1.state0, atol=1e-13)
     np.testing.assert_allclose(a.period, halo_l1.period, atol=2e-12)
     # Three fixed steps over T/2 ≈ 1.53 do not resolve the orbit: Newton converges on the
-    # discrete map (residual < tol), but the independent adaptive full-period propagation
-    # misses its start by ~3e-6 > CLOSURE_TOL = 1e-7, so the answer is NOT_CLOSED.
+    # discrete map (residual < tol), but the independent full-period propagation
+    # misses its start by ~3e-6 > CLOSURE_TOL = 1e-7 with steps half as long (12 over T),
+    # so the answer is NOT_CLOSED.
     c = jaxff.correct_halo(MU, GUESS_L1, 1.53, fix="x", integrator=jaxff.Integrator(steps=3), throw=False)
     assert float(c.residual) <= 1e-12 and int(c.status) == jaxff.Status.NOT_CLOSED
     assert float(c.closure) > 1e-6 and not bool(c.converged)

@@ -68,11 +68,12 @@ CLOSURE_TOL = 1e-7
 
 
 def _closure_integrator(integrator: Integrator) -> Integrator:
-    """The closure check's integrator: over the full period, twice the correction's fixed
-    steps (the correction used `steps` over the half period), else adaptive Dopri8 at the
-    correction's tolerances."""
+    """The closure check's integrator: over the full period, four times the correction's
+    fixed steps (the correction used `steps` over the half period), i.e. steps half as long,
+    so a discretisation that does not resolve the orbit (Newton then converges on the
+    discrete map) shows in the closure; else adaptive Dopri8 at the correction's tolerances."""
     if integrator.steps is not None:
-        return Integrator(steps=2 * integrator.steps)
+        return Integrator(steps=4 * integrator.steps)
     return Integrator(method=integrator.method, rtol=integrator.rtol, atol=integrator.atol)
 
 
