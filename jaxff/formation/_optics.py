@@ -296,9 +296,41 @@ def _solve_one(chief, offset, v0, tol, max_iter, condition=True):
     return jnp.concatenate([chief.state0[:3] + offset, v]), info
 
 
+def _first_guess(chief, offsets):
+    """Newton's first guesses `(n, 3)`: the linearised solution when the chief carries its
+    STM, else the chief's velocity (thesis 4.3). Traced inside `optics` and the scan alike."""
+    if chief.stm is not None:
+        return chief.linear_velocity(offsets)
+    return jnp.broadcast_to(chief.state0[3:], offsets.shape)
+
+
 @eqx.filter_jit
 def _optics_batch(chief, offsets, v0s, tol, max_iter, condition=True):
     return jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter, condition))(offsets, v0s)
+
+
+@eqx.filter_jit
+def _optics_design(chief, offset, velocity_guess, tol, max_iter):
+    # The whole of `optics` after its input checks, as one compiled call: the first guesses,
+    # the batch of solves and the result's fields (eagerly these dozen small operations
+    # cost as much as the solve itself for one deputy).
+    batch = offset.shape[:-1]
+    flat = offset.reshape(-1, 3)
+    if velocity_guess is not None:
+        v0 = jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
+    else:
+        v0 = _first_guess(chief, flat)
+    states, info = _optics_batch(chief, flat, v0, tol, max_iter)
+    status = info[:, 2].astype(jnp.int32).reshape(batch)
+    return FormationDesign(
+        state0=states.reshape(batch + (6,)),
+        offset=offset,
+        converged=status == int(Status.CONVERGED),
+        iterations=info[:, 0].astype(jnp.int32).reshape(batch),
+        residual=info[:, 1].reshape(batch),
+        status=status,
+        condition=info[:, 3].reshape(batch),
+    )
 
 
 def optics(
@@ -339,26 +371,9 @@ def optics(
         raise JaxffInputError(f"offset must be (..., 3); got shape {offset.shape}")
     if is_concrete(offset):
         _warn_rho(np.linalg.norm(np.asarray(offset), axis=-1), "|offset|")
-    batch = offset.shape[:-1]
-    flat = offset.reshape(-1, 3)
-    if velocity_guess is None and chief.stm is not None:
-        velocity_guess = chief.linear_velocity(flat).reshape(batch + (3,))
-    v0 = (
-        jnp.broadcast_to(chief.state0[3:], flat.shape)
-        if velocity_guess is None
-        else jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
-    )
-    states, info = _optics_batch(chief, flat, v0, jnp.asarray(tol, dtype=float), jnp.asarray(max_iter))
-    status = info[:, 2].astype(jnp.int32).reshape(batch)
-    design = FormationDesign(
-        state0=states.reshape(batch + (6,)),
-        offset=offset,
-        converged=status == int(Status.CONVERGED),
-        iterations=info[:, 0].astype(jnp.int32).reshape(batch),
-        residual=info[:, 1].reshape(batch),
-        status=status,
-        condition=info[:, 3].reshape(batch),
-    )
+    # NumPy scalars (not eager jnp.asarray, ~20 µs each) where concrete; they stay dynamic.
+    as_array = lambda x, dtype: np.asarray(x, dtype=dtype) if is_concrete(x) else jnp.asarray(x, dtype=dtype)  # noqa: E731
+    design = _optics_design(chief, offset, velocity_guess, as_array(tol, float), as_array(max_iter, int))
     concrete = is_concrete((tol, max_iter))
     detail = f"residual is max|r(t0 + T) - r(t0)| (nondimensional), tol = {tol:.1e}" if concrete else ""
     return raise_if_failed(design, throw, "optics", detail, int(max_iter) if concrete else None)

@@ -46,7 +46,7 @@ from ._metrics import (
     _samples,
     _stats,
 )
-from ._optics import Chief, _offset, _solve_one, _warn_degrees, _warn_rho
+from ._optics import Chief, _first_guess, _offset, _solve_one, _warn_degrees, _warn_rho
 
 __all__ = ["FormationScan", "formation_scan"]
 
@@ -125,23 +125,25 @@ def _with_stats_status(states, res, status, stats):
     return (states, res, combine_status(status, bad, Status.NONFINITE)) + tuple(stats)
 
 
-def _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, integrator):
+def _chunk_core(chief, offsets, rho_req, ts, tol, max_iter, integrator):
+    # As `optics`: the linearised solution seeds Newton when the chief has its STM.
+    v0 = _first_guess(chief, offsets)
     states, info = jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter))(offsets, v0)
     stats = _batch_stats(chief, states, rho_req, ts, integrator)
     return _with_stats_status(states, info[:, 1], info[:, 2].astype(jnp.int32), stats)
 
 
 @eqx.filter_jit
-def _scan_chunk(chief, offsets, v0, rho_req, ts, tol, max_iter, integrator, mesh):
+def _scan_chunk(chief, offsets, rho_req, ts, tol, max_iter, integrator, mesh):
     if mesh is None:
-        return _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, integrator)
+        return _chunk_core(chief, offsets, rho_req, ts, tol, max_iter, integrator)
     # The deputies are split over the mesh by XLA's SPMD partitioner (the batch axis of
     # every array sharded, the chief replicated). Not `shard_map`: inside it lineax
     # refuses Newton's linear solves (the manual mesh's sharding enters the vector's
     # structure but not the operator's).
     batch = NamedSharding(mesh, PartitionSpec("devices"))
-    offsets, v0 = (jax.lax.with_sharding_constraint(x, batch) for x in (offsets, v0))
-    out = _chunk_core(chief, offsets, v0, rho_req, ts, tol, max_iter, integrator)
+    offsets = jax.lax.with_sharding_constraint(offsets, batch)
+    out = _chunk_core(chief, offsets, rho_req, ts, tol, max_iter, integrator)
     return jax.lax.with_sharding_constraint(out, batch)
 
 
@@ -205,8 +207,10 @@ def _linear_core(phis, chief_state, offsets, rho_req, tol, cond):
     states, res, stats = _linear_chunk(phis, chief_state, offsets, rho_req)
     # The linear "solve" is one 3×3 solve with Φ_rv(T), the same for every deputy: its
     # condition number is the chief's (`cond`, replicated).
+    # A failed adaptive sampling leaves every later sample inf, Φ(T) included, so `res` (not
+    # the statistics, whose finiteness test would cost a third of this chunk) flags it.
     status = solver_status(res <= tol, res, jnp.broadcast_to(cond, res.shape))
-    return _with_stats_status(states, res, status, stats)
+    return (states, res, status) + tuple(stats)
 
 
 @eqx.filter_jit
@@ -291,7 +295,7 @@ def formation_scan(
     n_dev = 1 if mesh is None else mesh.devices.size
     chunk = -(-int(chunk) // n_dev) * n_dev
     bb, aa = np.meshgrid(betas, alphas, indexing="ij")
-    offsets = np.asarray(_offset(jnp.asarray(float(rho)), jnp.asarray(aa), jnp.asarray(bb))).reshape(-1, 3)
+    offsets = np.asarray(_offset(float(rho), aa, bb)).reshape(-1, 3)
     n = offsets.shape[0]
     ts = _samples(chief, int(n_samples))
     if checkpoint is not None:
@@ -309,7 +313,7 @@ def formation_scan(
         atomic_write(key_path, lambda tmp: np.save(tmp, key), ".npy")  # atomic, like the chunks
     outs = []
     t_start = time.time()
-    args = (jnp.asarray(rho, dtype=float), ts, jnp.asarray(tol, dtype=float), jnp.asarray(max_iter))
+    args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))  # NumPy: no eager transfers
     phis = _chief_stm_samples(chief, ts) if method == "linear" else None
     fields = ("state0", "residual", "status") + _STATS
     for i in range(0, n, chunk):
@@ -325,13 +329,7 @@ def formation_scan(
             if phis is not None:
                 res = _linear_sharded(phis, chief.state0, jnp.asarray(off), args[0], args[2], mesh)
             else:
-                # As `optics`: the linearised solution seeds Newton when the chief has its STM.
-                v0 = (
-                    np.broadcast_to(np.asarray(chief.state0[3:]), off.shape)
-                    if chief.stm is None
-                    else chief.linear_velocity(off)
-                )
-                res = _scan_chunk(chief, jnp.asarray(off), jnp.asarray(v0), *args, integrator, mesh)
+                res = _scan_chunk(chief, jnp.asarray(off), *args, integrator, mesh)
             res = [np.asarray(a)[:m] for a in res]
             outs.append(res)
             if path is not None:
@@ -350,13 +348,14 @@ def formation_scan(
     shape = (betas.shape[0], alphas.shape[0])
     converged = status == int(Status.CONVERGED)
     stats = [np.where(converged, s, np.nan).reshape(shape) for s in stats]
-    return FormationScan(
-        alphas=jnp.asarray(alphas),
-        betas=jnp.asarray(betas),
-        rho=jnp.asarray(float(rho)),
-        **{k: jnp.asarray(v) for k, v in zip(_STATS, stats)},
-        converged=jnp.asarray(converged.reshape(shape)),
-        residual=jnp.asarray(res.reshape(shape)),
-        status=jnp.asarray(status.reshape(shape)),
-        state0=jnp.asarray(states.reshape(shape + (6,))),
+    fields = dict(
+        alphas=alphas,
+        betas=betas,
+        rho=np.asarray(float(rho)),
+        **dict(zip(_STATS, stats)),
+        converged=converged.reshape(shape),
+        residual=res.reshape(shape),
+        status=status.reshape(shape),
+        state0=states.reshape(shape + (6,)),
     )
+    return FormationScan(**jax.device_put(fields))  # jnp arrays, in one transfer
