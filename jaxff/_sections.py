@@ -20,6 +20,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._errors import JaxffInputError, check_state, check_x64
 from ._propagate import _as_arrays, _sampled, flow
+from ._typing import RealScalarLike
 
 __all__ = ["Crossing", "SectionCrossings", "first_crossing", "section_crossings", "poincare_map"]
 
@@ -96,13 +97,13 @@ def _check(index, state0, direction):
 
 def first_crossing(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     args=None,
     *,
     t0: ArrayLike = 0.0,
     t_max: ArrayLike = 2.0 * jnp.pi,
     index: int = 1,
-    value: float = 0.0,
+    value: RealScalarLike = 0.0,
     direction: int = 0,
     n_grid: int = 256,
     rtol: float = 1e-13,
@@ -147,6 +148,7 @@ def _first_crossing(vector_field, state0, args, t0, t_max, *, index, value, dire
     x0 = jax.lax.stop_gradient(state0)
     a_args = jax.lax.stop_gradient(args)
     ts, sol = _dense(vector_field, x0, t0, t_max, a_args, n_grid, rtol, atol)
+    assert sol.ys is not None  # saved at the ts grid (diffrax types ys as optional)
     gs = sol.ys[:, index] - value
     change = _brackets(ts, gs, direction)
     found = jnp.any(change)
@@ -163,13 +165,13 @@ def _first_crossing(vector_field, state0, args, t0, t_max, *, index, value, dire
 
 def section_crossings(
     vector_field: Callable,
-    state0: Float[Array, " d"],
+    state0: Float[ArrayLike, " d"],
     args=None,
     *,
     t0: ArrayLike = 0.0,
     t_max: ArrayLike,
     index: int = 1,
-    value: float = 0.0,
+    value: RealScalarLike = 0.0,
     direction: int = 0,
     max_crossings: int = 64,
     n_grid: int = 4096,
@@ -205,6 +207,7 @@ def _section_crossings(
     vector_field, state0, args, t0, t_max, *, index, value, direction, max_crossings, n_grid, rtol, atol
 ):
     ts, sol = _dense(vector_field, state0, t0, t_max, args, n_grid, rtol, atol)
+    assert sol.ys is not None  # saved at the ts grid (diffrax types ys as optional)
     gs = sol.ys[:, index] - value
     change = _brackets(ts, gs, direction)
     (idx,) = jnp.nonzero(change, size=max_crossings, fill_value=0)
@@ -220,12 +223,12 @@ def _section_crossings(
 
 def poincare_map(
     vector_field: Callable,
-    states0: Float[Array, "n d"],
+    states0: Float[ArrayLike, "n d"],
     args=None,
     *,
     t_max: ArrayLike,
     index: int = 1,
-    value: float = 0.0,
+    value: RealScalarLike = 0.0,
     direction: int = 1,
     max_crossings: int = 64,
     n_grid: int = 4096,
@@ -244,7 +247,20 @@ def poincare_map(
     if states0.ndim != 2:
         raise JaxffInputError(f"states0 must be (n, d); got shape {states0.shape}")
     _check(index, states0, direction)
-    kw = dict(t_max=t_max, index=index, value=value, direction=direction, max_crossings=max_crossings)
-    return jax.vmap(lambda s: section_crossings(vector_field, s, args, n_grid=n_grid, rtol=rtol, atol=atol, **kw))(
-        states0
-    )
+
+    def one(s):
+        return section_crossings(
+            vector_field,
+            s,
+            args,
+            t_max=t_max,
+            index=index,
+            value=value,
+            direction=direction,
+            max_crossings=max_crossings,
+            n_grid=n_grid,
+            rtol=rtol,
+            atol=atol,
+        )
+
+    return jax.vmap(one)(states0)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import warnings
+from collections.abc import Callable
 
 import equinox as eqx
 import jax
@@ -102,7 +103,7 @@ class Chief(eqx.Module):
     period: Array
     t0: Array
     args: object
-    vector_field: object = eqx.field(static=True, default=cr3bp_rhs)
+    vector_field: Callable = eqx.field(static=True, default=cr3bp_rhs)
     stm: Array | None = None
     integrator: Integrator = Integrator()
 
@@ -111,7 +112,7 @@ class Chief(eqx.Module):
         state0,
         period,
         *,
-        t0=0.0,
+        t0: ArrayLike = 0.0,
         args=None,
         vector_field=cr3bp_rhs,
         stm=None,
@@ -152,7 +153,7 @@ class Chief(eqx.Module):
             integrator=self.integrator,
         )
 
-    def linear_velocity(self, offset: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
+    def linear_velocity(self, offset: Float[ArrayLike, "... 3"]) -> Float[Array, "... 3"]:
         """Deputy velocities of the OPTICs problem linearised about the chief (needs `stm`):
         Φ_rr δr + Φ_rv δv = δr after one period, δv = Φ_rv⁻¹ (I − Φ_rr) δr."""
         if self.stm is None:
