@@ -206,9 +206,9 @@ def _linear_chunk(phis, chief_state, offsets, rho_req):
 def _linear_core(phis, chief_state, offsets, rho_req, tol, cond):
     states, res, stats = _linear_chunk(phis, chief_state, offsets, rho_req)
     # The linear "solve" is one 3×3 solve with Φ_rv(T), the same for every deputy: its
-    # condition number is the chief's (`cond`, replicated).
-    # A failed adaptive sampling leaves every later sample inf, Φ(T) included, so `res` (not
-    # the statistics, whose finiteness test would cost a third of this chunk) flags it.
+    # condition number is the chief's (`cond`, replicated). A failed adaptive sampling
+    # leaves every later sample inf, Φ(T) included, so `res` flags it (a finiteness test of
+    # the statistics, as the Newton scan's, would cost a third of this chunk).
     status = solver_status(res <= tol, res, jnp.broadcast_to(cond, res.shape))
     return (states, res, status) + tuple(stats)
 
