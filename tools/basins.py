@@ -12,7 +12,9 @@ and corrected again, all guesses of a cell in one `jax.vmap` under `jax.jit` wit
 - **right orbit**: `converged` and max|state0 − reference| ≤ 1e-8 and |T − T_ref| ≤ 1e-8
   (nondimensional; the corrections themselves agree to ~1e-12);
 - **other orbit**: `converged` (residual, non-degenerate period and full-period closure
-  all passed) but another orbit, e.g. a planar Lyapunov orbit or another family member;
+  all passed) but another periodic orbit: split into *planar* (|z₀| < 1e-9, a Lyapunov
+  orbit), *mirror* (the reference reflected in z, the other class of halo) and *else*
+  (another member or family, e.g. one with a period 2–3 times the reference's);
 - **failed**, by status: MAX_ITERATIONS, NONFINITE, ILL_CONDITIONED, DEGENERATE, NOT_CLOSED.
 
 The perturbation: the held coordinate (x or z) stays at the reference's value and the
@@ -20,7 +22,7 @@ free unknowns and the half period τ get independent relative Gaussian errors,
 u ← u + ε·s·g, g ~ N(0, 1), with s = |u| for z, ẏ and τ, and for x its distance from the
 libration point, |x − x_L| (`--x-scale orbit`, default; a relative error of the
 barycentric x, `--x-scale barycentric`, moves a Sun–Earth guess by 1 % of 0.99 ≈ 1.5e6 km,
-about five times the orbit's size, even at ε = 1 %).
+five times the orbit's offset from L1, |x₀ − x_L1| ≈ 2.8e5 km, even at ε = 1 %).
 """
 
 from __future__ import annotations
@@ -73,6 +75,22 @@ def _batch(mu, guesses, taus, *, fix):
     return jax.vmap(lambda g, t: jaxff.correct_halo(mu, g, t, fix=fix, throw=False))(guesses, taus)
 
 
+def correct_all(mu, guesses, taus, fix, chunk):
+    """`_batch` over chunks of `chunk` guesses: under `vmap` every lane waits for the
+    slowest (Newton iterations and adaptive steps run in lockstep), so smaller chunks
+    waste less on a CPU; all chunks share one compilation (the last is padded)."""
+    n = len(taus)
+    pad = -n % chunk
+    guesses = np.concatenate([guesses, np.repeat(guesses[:1], pad, axis=0)])
+    taus = np.concatenate([taus, np.repeat(taus[:1], pad)])
+    outs = [
+        _batch(jnp.asarray(mu), jnp.asarray(guesses[i : i + chunk]), jnp.asarray(taus[i : i + chunk]), fix=fix)
+        for i in range(0, n + pad, chunk)
+    ]
+    out = jax.tree_util.tree_map(lambda *a: np.concatenate(a)[:n], *outs)
+    return jax.block_until_ready(out)
+
+
 def perturbed(ref, x_l, fix, eps, n, rng, x_scale):
     """`n` guesses: the reference with relative Gaussian errors of size `eps` on the free
     unknowns and on τ (see the module docstring)."""
@@ -96,14 +114,24 @@ def classify(ref, out):
     d_state = np.max(np.abs(np.asarray(out.state0) - np.asarray(ref.state0)), axis=1)
     d_period = np.abs(np.asarray(out.period) - float(ref.period))
     right = conv & (d_state <= MATCH_TOL) & (d_period <= MATCH_TOL)
-    counts = {"right": int(right.sum()), "other": int((conv & ~right).sum())}
+    other = conv & ~right
+    planar = other & (np.abs(np.asarray(out.state0)[:, 2]) < 1e-9)
+    mirrored = np.asarray(ref.state0) * np.array([1, 1, -1, 1, 1, 1])
+    mirror = other & (np.max(np.abs(np.asarray(out.state0) - mirrored), axis=1) <= MATCH_TOL) & (d_period <= MATCH_TOL)
+    counts = {
+        "right": int(right.sum()),
+        "other": int(other.sum()),
+        "planar": int(planar.sum()),
+        "mirror": int(mirror.sum()),
+        "else": int((other & ~planar & ~mirror).sum()),
+    }
     for s in FAILURES:
         counts[s.name] = int((status == int(s)).sum())
     counts["iterations"] = float(np.median(np.asarray(out.iterations)[right])) if right.any() else float("nan")
     return counts
 
 
-def measure(n, seed, x_scale, progress=True):
+def measure(n, seed, x_scale, chunk=16, progress=True):
     rows = []
     for name, mu, x_l, ref in references():
         for fix in FIXES:
@@ -111,8 +139,7 @@ def measure(n, seed, x_scale, progress=True):
                 rng = np.random.default_rng([seed, FIXES.index(fix), k])
                 guesses, taus = perturbed(ref, x_l, fix, eps, n, rng, x_scale)
                 t0 = time.perf_counter()
-                out = _batch(jnp.asarray(mu), jnp.asarray(guesses), jnp.asarray(taus), fix=fix)
-                out = jax.block_until_ready(out)
+                out = correct_all(mu, guesses, taus, fix, chunk)
                 dt = time.perf_counter() - t0
                 c = classify(ref, out)
                 rows.append((name, fix, eps, n, c, dt))
@@ -123,7 +150,7 @@ def measure(n, seed, x_scale, progress=True):
 
 def table(rows):
     head = (
-        "| system | fix | error | right orbit | other orbit | "
+        "| system | fix | error | right orbit | other orbit (planar / mirror / else) | "
         + " | ".join(s.name for s in FAILURES)
         + " | median iterations (right) |\n"
     )
@@ -132,8 +159,9 @@ def table(rows):
     for name, fix, eps, n, c, _ in rows:
         pct = lambda k: f"{100.0 * c[k] / n:.0f} %"  # noqa: E731
         it = "—" if np.isnan(c["iterations"]) else f"{c['iterations']:.0f}"
+        other = f"{pct('other')} ({c['planar']} / {c['mirror']} / {c['else']})"
         lines.append(
-            f"| {name} | {fix} | {eps:.0%} | {pct('right')} | {pct('other')} | "
+            f"| {name} | {fix} | {eps:.0%} | {pct('right')} | {other} | "
             + " | ".join(pct(s.name) for s in FAILURES)
             + f" | {it} |"
         )
@@ -145,23 +173,27 @@ def main(argv):
     p.add_argument("--samples", type=int, default=64, help="guesses per cell (default 64)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--x-scale", choices=("orbit", "barycentric"), default="orbit")
+    p.add_argument("--chunk", type=int, default=16, help="guesses per vmap batch (default 16)")
     p.add_argument("--out", default=str(OUT), help="Markdown file to write (default docs/basins.md)")
     a = p.parse_args(argv)
     t0 = time.perf_counter()
-    rows = measure(a.samples, a.seed, a.x_scale)
+    rows = measure(a.samples, a.seed, a.x_scale, a.chunk)
     total = time.perf_counter() - t0
-    cmd = "PYTHONPATH=. python tools/basins.py" + "".join(f" {x}" for x in argv if not x.startswith("--out"))
+    shown = [x for i, x in enumerate(argv) if not (x.startswith("--out") or (i and argv[i - 1] == "--out"))]
+    cmd = " ".join(["PYTHONPATH=. python tools/basins.py", *shown])
     text = (
         "# Basins of convergence of `correct_halo`\n\n"
         f"Generated by `{cmd}` on {datetime.date.today().isoformat()} "
         f"(jaxff {jaxff.__version__}, {total:.0f} s on {jax.devices()[0].platform}); do not edit by hand.\n\n"
         + __doc__.split("\n\n", 2)[2].replace(
-            "The perturbation:", f"Samples per cell: {a.samples}, seed {a.seed}, x scale `{a.x_scale}`.\nThe perturbation:"
+            "The perturbation:",
+            f"Samples per cell: {a.samples}, seed {a.seed}, x scale `{a.x_scale}`.\nThe perturbation:",
         )
         + "\n"
         + table(rows)
-        + "\nPercentages are of the samples of each row. Every guess counted under a failure status was\n"
-        "reported with that status (`throw=False`); none raised.\n"
+        + "\nPercentages are of the samples of each row; the planar / mirror / else split of the other\n"
+        "orbits is in counts. Every guess counted under a failure status was reported with that\n"
+        "status (`throw=False`); none raised.\n"
     )
     pathlib.Path(a.out).write_text(text)
     print(table(rows))

@@ -475,7 +475,7 @@ class FamilyProperties(eqx.Module):
       members i and i+1 (tangent or period-doubling bifurcation, e.g. the
       Lyapunov → halo switch of thesis Fig. 3-12 to 3-14).
 
-    Rows of members that did not converge are NaN.
+    Rows of members that did not converge are NaN. All fields are `jnp` arrays.
     """
 
     period: Array
@@ -506,6 +506,7 @@ def _batch_geometry(mu, states, periods, *, n_samples, integrator):
             atol=integrator.atol,
             max_steps=integrator.max_steps,
         ).ys
+        assert ys is not None  # saved at ts
         return (
             0.5 * (jnp.max(ys[:, 0]) - jnp.min(ys[:, 0])),
             jnp.max(jnp.abs(ys[:, 1])),
@@ -571,17 +572,17 @@ def family_properties(
             if (a - 1) * (b - 1) < 0 or (a + 1) * (b + 1) < 0:
                 flags.append((i, j))
     det_err = np.abs(np.linalg.det(stm) - 1.0)
-    nanif = lambda a: np.where(conv, np.asarray(a), np.nan)  # noqa: E731
+    nanif = lambda a: jnp.asarray(np.where(conv, np.asarray(a), np.nan))  # noqa: E731
     return FamilyProperties(
         period=nanif(family.period),
         ax=nanif(ax),
         ay=nanif(ay),
         az=nanif(az),
         jacobi=nanif(jac),
-        eigenvalues=eig,
-        moduli=np.abs(eig),
-        stability_indices=nu,
-        stable=stable,
+        eigenvalues=jnp.asarray(eig),
+        moduli=jnp.asarray(np.abs(eig)),
+        stability_indices=jnp.asarray(nu),
+        stable=jnp.asarray(stable),
         det_error=nanif(det_err),
-        bifurcations=np.array(flags, dtype=int).reshape(-1, 2),
+        bifurcations=jnp.asarray(np.array(flags, dtype=int).reshape(-1, 2)),
     )

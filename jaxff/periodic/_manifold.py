@@ -144,6 +144,7 @@ def _tube(mu, state0, v0, phases, branches, *, eps, t_final, n_samples, integrat
             atol=integrator.atol,
             max_steps=integrator.max_steps,
         )
+        assert sol.ys is not None  # saved at ts
         # Samples past a failure (diffrax fills them with inf) become NaN.
         return jnp.where(jnp.isfinite(sol.ys), sol.ys, jnp.nan)
 
