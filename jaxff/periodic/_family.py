@@ -475,7 +475,7 @@ class FamilyProperties(eqx.Module):
       members i and i+1 (tangent or period-doubling bifurcation, e.g. the
       Lyapunov → halo switch of thesis Fig. 3-12 to 3-14).
 
-    Rows of members that did not converge are NaN.
+    Rows of members that did not converge are NaN. All fields are `jnp` arrays.
     """
 
     period: Array
@@ -573,7 +573,7 @@ def family_properties(
             if (a - 1) * (b - 1) < 0 or (a + 1) * (b + 1) < 0:
                 flags.append((i, j))
     det_err = np.abs(np.linalg.det(stm) - 1.0)
-    nanif = lambda a: np.where(conv, np.asarray(a), np.nan)  # noqa: E731
+    nanif = lambda a: jnp.asarray(np.where(conv, np.asarray(a), np.nan))  # noqa: E731
     return FamilyProperties(
         period=jnp.asarray(nanif(family.period)),
         ax=jnp.asarray(nanif(ax)),
