@@ -22,7 +22,9 @@ free unknowns and the half period τ get independent relative Gaussian errors,
 u ← u + ε·s·g, g ~ N(0, 1), with s = |u| for z, ẏ and τ, and for x its distance from the
 libration point, |x − x_L| (`--x-scale orbit`, default; a relative error of the
 barycentric x, `--x-scale barycentric`, moves a Sun–Earth guess by 1 % of 0.99 ≈ 1.5e6 km,
-five times the orbit's offset from L1, |x₀ − x_L1| ≈ 2.8e5 km, even at ε = 1 %).
+five times the orbit's offset from L1, |x₀ − x_L1| ≈ 2.8e5 km, even at ε = 1 %; such guesses
+pass near the Earth, where adaptive integrations take up to `max_steps` steps, and under `vmap`
+every lane waits for them: run that mode with `--chunk 1`).
 """
 
 from __future__ import annotations
@@ -70,12 +72,13 @@ def references():
     ]
 
 
-@functools.partial(jax.jit, static_argnames=("fix",))
-def _batch(mu, guesses, taus, *, fix):
-    return jax.vmap(lambda g, t: jaxff.correct_halo(mu, g, t, fix=fix, throw=False))(guesses, taus)
+@functools.partial(jax.jit, static_argnames=("fix", "integrator"))
+def _batch(mu, guesses, taus, *, fix, integrator):
+    one = lambda g, t: jaxff.correct_halo(mu, g, t, fix=fix, integrator=integrator, throw=False)  # noqa: E731
+    return jax.vmap(one)(guesses, taus)
 
 
-def correct_all(mu, guesses, taus, fix, chunk):
+def correct_all(mu, guesses, taus, fix, chunk, integrator):
     """`_batch` over chunks of `chunk` guesses: under `vmap` every lane waits for the
     slowest (Newton iterations and adaptive steps run in lockstep), so smaller chunks
     waste less on a CPU; all chunks share one compilation (the last is padded)."""
@@ -84,7 +87,13 @@ def correct_all(mu, guesses, taus, fix, chunk):
     guesses = np.concatenate([guesses, np.repeat(guesses[:1], pad, axis=0)])
     taus = np.concatenate([taus, np.repeat(taus[:1], pad)])
     outs = [
-        _batch(jnp.asarray(mu), jnp.asarray(guesses[i : i + chunk]), jnp.asarray(taus[i : i + chunk]), fix=fix)
+        _batch(
+            jnp.asarray(mu),
+            jnp.asarray(guesses[i : i + chunk]),
+            jnp.asarray(taus[i : i + chunk]),
+            fix=fix,
+            integrator=integrator,
+        )
         for i in range(0, n + pad, chunk)
     ]
     out = jax.tree_util.tree_map(lambda *a: np.concatenate(a)[:n], *outs)
@@ -131,7 +140,7 @@ def classify(ref, out):
     return counts
 
 
-def measure(n, seed, x_scale, chunk=16, progress=True):
+def measure(n, seed, x_scale, chunk=16, integrator=jaxff.Integrator(), progress=True):
     rows = []
     for name, mu, x_l, ref in references():
         for fix in FIXES:
@@ -139,7 +148,7 @@ def measure(n, seed, x_scale, chunk=16, progress=True):
                 rng = np.random.default_rng([seed, FIXES.index(fix), k])
                 guesses, taus = perturbed(ref, x_l, fix, eps, n, rng, x_scale)
                 t0 = time.perf_counter()
-                out = correct_all(mu, guesses, taus, fix, chunk)
+                out = correct_all(mu, guesses, taus, fix, chunk, integrator)
                 dt = time.perf_counter() - t0
                 c = classify(ref, out)
                 rows.append((name, fix, eps, n, c, dt))
@@ -174,10 +183,12 @@ def main(argv):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--x-scale", choices=("orbit", "barycentric"), default="orbit")
     p.add_argument("--chunk", type=int, default=16, help="guesses per vmap batch (default 16)")
+    p.add_argument("--max-steps", type=int, default=None, help="Integrator(max_steps=...) of the corrections")
     p.add_argument("--out", default=str(OUT), help="Markdown file to write (default docs/basins.md)")
     a = p.parse_args(argv)
     t0 = time.perf_counter()
-    rows = measure(a.samples, a.seed, a.x_scale, a.chunk)
+    integrator = jaxff.Integrator() if a.max_steps is None else jaxff.Integrator(max_steps=a.max_steps)
+    rows = measure(a.samples, a.seed, a.x_scale, a.chunk, integrator)
     total = time.perf_counter() - t0
     shown = [x for i, x in enumerate(argv) if not (x.startswith("--out") or (i and argv[i - 1] == "--out"))]
     cmd = " ".join(["PYTHONPATH=. python tools/basins.py", *shown])
@@ -187,7 +198,7 @@ def main(argv):
         f"(jaxff {jaxff.__version__}, {total:.0f} s on {jax.devices()[0].platform}); do not edit by hand.\n\n"
         + __doc__.split("\n\n", 2)[2].replace(
             "The perturbation:",
-            f"Samples per cell: {a.samples}, seed {a.seed}, x scale `{a.x_scale}`.\nThe perturbation:",
+            f"Samples per cell: {a.samples}, seed {a.seed}, x scale `{a.x_scale}`, `{integrator}`.\nThe perturbation:",
         )
         + "\n"
         + table(rows)
