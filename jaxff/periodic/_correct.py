@@ -67,6 +67,14 @@ DEGENERATE_FRACTION = 0.5
 CLOSURE_TOL = 1e-7
 
 
+#: The correctors' default integration: adaptive Dopri8 at rtol = atol = 1e-13 with at most
+#: 4 096 steps. One period of the orbits here takes 43 (Sun–Earth L1 halo) to ~60 (Earth–Moon
+#: L2) steps; a trial point far off (a wild Newton step) that would need more fails fast as a
+#: non-finite residual and is halved, instead of running 200 000 forward-mode steps (a 96 000 km
+#: off Sun–Earth guess took 938 s with 200 000, 1.3 s with 1 000).
+CORRECTION_INTEGRATOR = Integrator(max_steps=4096)
+
+
 def _closure_integrator(integrator: Integrator) -> Integrator:
     """The closure check's integrator: over the full period, four times the correction's
     fixed steps (the correction used `steps` over the half period), i.e. steps half as long,
@@ -74,7 +82,9 @@ def _closure_integrator(integrator: Integrator) -> Integrator:
     discrete map) shows in the closure; else adaptive Dopri8 at the correction's tolerances."""
     if integrator.steps is not None:
         return Integrator(steps=4 * integrator.steps)
-    return Integrator(method=integrator.method, rtol=integrator.rtol, atol=integrator.atol)
+    return Integrator(
+        method=integrator.method, rtol=integrator.rtol, atol=integrator.atol, max_steps=integrator.max_steps
+    )
 
 
 class PeriodicOrbit(SolverResult):
@@ -141,7 +151,8 @@ def _orbit_checks(field, state0, period, period_guess, closure_tol, closure_chec
         return degenerate, jnp.asarray(jnp.nan), jnp.asarray(False)
     xf = _closure_integrator(integrator).flow(vf, state0, 0.0, jnp.where(degenerate, 0.0, period), args)
     closure = jnp.max(jnp.abs(xf - state0))
-    return degenerate, closure, ~(closure <= closure_tol)
+    # A degenerate answer is not propagated (closure NaN: not checked).
+    return degenerate, jnp.where(degenerate, jnp.nan, closure), ~(closure <= closure_tol)
 
 
 def _orbit_status(sol, degenerate, not_closed):
@@ -238,7 +249,7 @@ def correct_halo(
     fix: str = "x",
     tol: float = 1e-12,
     max_iter: int = 50,
-    integrator: Integrator = Integrator(),
+    integrator: Integrator = CORRECTION_INTEGRATOR,
     closure_tol: float = CLOSURE_TOL,
     throw: bool = True,
     vector_field: Callable | None = None,
@@ -269,7 +280,8 @@ def correct_halo(
     - `tol`: convergence threshold on max|(ẋ, ż, y)(τ)|.
     - `max_iter`: Newton iteration limit.
     - `integrator`: the `Integrator` of the correction (default adaptive Dopri8 at
-      rtol = atol = 1e-13, below `tol` so the residual is not integrator noise);
+      rtol = atol = 1e-13, below `tol` so the residual is not integrator noise, and at
+      most 4 096 steps: `CORRECTION_INTEGRATOR`);
       `Integrator(steps=40)` takes fixed Dopri8 steps over [0, τ] (~3× faster, within
       5e-14 of the adaptive answer for Sun–Earth halos; the closure check stays adaptive).
     - `closure_tol`: the full-period closure tolerance (nondimensional).
@@ -323,7 +335,7 @@ def correct_lyapunov(
     *,
     tol: float = 1e-12,
     max_iter: int = 50,
-    integrator: Integrator = Integrator(),
+    integrator: Integrator = CORRECTION_INTEGRATOR,
     closure_tol: float = CLOSURE_TOL,
     throw: bool = True,
 ) -> PeriodicOrbit:
@@ -365,7 +377,7 @@ def correct_halo_crossing(
     t_max: float = 2.0 * np.pi,
     tol: float = 1e-12,
     max_iter: int = 50,
-    integrator: Integrator = Integrator(),
+    integrator: Integrator = CORRECTION_INTEGRATOR,
     closure_tol: float = CLOSURE_TOL,
     throw: bool = True,
 ) -> PeriodicOrbit:
@@ -461,7 +473,7 @@ def correct_periodic(
     fix: str = "x",
     tol: float = 1e-11,
     max_iter: int = 50,
-    integrator: Integrator = Integrator(),
+    integrator: Integrator = CORRECTION_INTEGRATOR,
     closure_tol: float = CLOSURE_TOL,
     throw: bool = True,
 ) -> PeriodicOrbit:
