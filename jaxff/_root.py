@@ -19,7 +19,11 @@ Newton's method (e.g. Dennis & Schnabel 1996, ch. 5-6) with
   square systems, QR otherwise) by default, `lx.SVD(rcond)` for rank-deficient problems;
 - a user-supplied Jacobian: with `jacobian="aux"` the function returns
   `(f, (J, aux))` and no `jacfwd` is taken (e.g. when extra tangents ride on the same
-  integration, as in the OPTICs implicit derivative).
+  integration, as in the OPTICs implicit derivative);
+- one extra evaluation after the solve (`extra_point`): fn at a point derived from the
+  answer, through the same compiled trial evaluation (a periodic orbit's closure check
+  propagates its start over the full period this way, with no second trace or compile
+  of the integration).
 
 The loop runs over trial points, not Newton steps: each optimistix step evaluates one
 trial and either accepts it (a new Newton step starts from it) or halves the step. So
@@ -66,6 +70,13 @@ class _NewtonState(eqx.Module):
     k: Array  # accepted Newton steps
     first: Array  # the first pass evaluates the guess itself
     pending: Array  # False once the loop is done
+    extra: Array  # the trial being evaluated is the extra point (`extra_point`)
+    extra_aux: PyTree  # fn's aux there
+
+
+def _where(cond):
+    """`tree_map`-able select: `cond ? new : old`."""
+    return lambda new, old: jnp.where(cond, new, old)
 
 
 class Newton(optx.AbstractRootFinder):
@@ -84,6 +95,11 @@ class Newton(optx.AbstractRootFinder):
     - `linear_solver`: a lineax solver for the step (default: LU when square, QR else).
     - `jacobian`: `"fwd"` (J by `jax.jacfwd`) or `"aux"` (the function returns
       `(f, (J, aux))`).
+    - `extra_point`: `None`, or a map u* ↦ u′: when the Newton iteration ends (for any
+      reason), fn is evaluated once more at u′ = extra_point(u*) and its aux is
+      returned (`RootSolution.extra_aux`); the answer, residual and Jacobian stay
+      those of u*. The evaluation is the loop's own, so fn's integration is traced and
+      compiled once (a separate call would compile it again: ~0.4 s for a Dopri8 scan).
 
     Use it through `newton_solve` (or `optx.root_find(..., max_steps=None)`).
     """
@@ -94,6 +110,7 @@ class Newton(optx.AbstractRootFinder):
     weight: Array | None
     linear_solver: lx.AbstractLinearSolver
     jacobian: str = eqx.field(static=True)
+    extra_point: Callable | None = eqx.field(static=True)
 
     @property
     def rtol(self):
@@ -115,6 +132,7 @@ class Newton(optx.AbstractRootFinder):
         weight: Array | None = None,
         linear_solver: lx.AbstractLinearSolver = lx.AutoLinearSolver(well_posed=None),
         jacobian: str = "fwd",
+        extra_point: Callable | None = None,
     ):
         # An explicit __init__: optimistix's abstract `rtol`/`atol`/`norm` are properties
         # here (derived from `tol`), not constructor arguments.
@@ -126,6 +144,7 @@ class Newton(optx.AbstractRootFinder):
         self.weight = weight
         self.linear_solver = linear_solver
         self.jacobian = jacobian
+        self.extra_point = extra_point
 
     def _value_and_jac(self, fn, y, args):
         if self.jacobian == "aux":
@@ -154,17 +173,20 @@ class Newton(optx.AbstractRootFinder):
             jac_struct, aux_struct = aux_struct
         else:
             jac_struct = jax.ShapeDtypeStruct(f_struct.shape + y.shape, f_struct.dtype)
+        aux0 = jax.tree_util.tree_map(zeros, aux_struct)
         return _NewtonState(
             u=y,
             f=zeros(f_struct),
             jac=zeros(jac_struct),
-            aux=jax.tree_util.tree_map(zeros, aux_struct),
+            aux=aux0,
             du=jnp.zeros_like(y),
             h=jnp.asarray(1.0, y.dtype),
             n_bt=jnp.asarray(0),
             k=jnp.asarray(0),
             first=jnp.asarray(True),
             pending=jnp.asarray(True),
+            extra=jnp.asarray(False),
+            extra_aux=aux0,
         )
 
     def step(self, fn, y, args, options, state: _NewtonState, tags):
@@ -178,7 +200,7 @@ class Newton(optx.AbstractRootFinder):
         accept = (
             s.first | (_merit(ft) < _merit(s.f)) | ((s.n_bt >= self.backtrack) & finite) | (s.n_bt >= _MAX_HALVINGS)
         )
-        pick = lambda new, old: jnp.where(accept, new, old)  # noqa: E731
+        pick = _where(accept)
         u, f, jac = pick(y, s.u), pick(ft, s.f), pick(jt, s.jac)
         aux = jax.tree_util.tree_map(pick, at, s.aux)
         k = jnp.where(accept & ~s.first, s.k + 1, s.k)
@@ -188,10 +210,34 @@ class Newton(optx.AbstractRootFinder):
         res = _merit(f)
         pending = ~accept | ((res > self.tol) & (k < self.max_iter) & jnp.isfinite(res))
         new = _NewtonState(
-            u=u, f=f, jac=jac, aux=aux, du=du, h=h, n_bt=n_bt, k=k, first=jnp.asarray(False), pending=pending
+            u=u,
+            f=f,
+            jac=jac,
+            aux=aux,
+            du=du,
+            h=h,
+            n_bt=n_bt,
+            k=k,
+            first=jnp.asarray(False),
+            pending=pending,
+            extra=jnp.asarray(False),
+            extra_aux=s.extra_aux,
         )
-        out_aux = aux if self.jacobian == "fwd" else (jac, aux)
-        return u + h * du, new, out_aux
+        y_next = u + h * du
+        if self.extra_point is not None:
+            # This evaluation was the extra point: keep the Newton state, record its aux,
+            # stop. Else, when Newton has just ended, evaluate the extra point next.
+            was_extra = s.extra
+            new = jax.tree_util.tree_map(_where(was_extra), s, new)
+            start_extra = ~was_extra & ~pending
+            extra_aux = jax.tree_util.tree_map(_where(was_extra), at, s.extra_aux)
+            # Pending until the extra point has been evaluated.
+            new = eqx.tree_at(
+                lambda st: (st.pending, st.extra, st.extra_aux), new, (~was_extra, start_extra, extra_aux)
+            )
+            y_next = jnp.where(start_extra, self.extra_point(new.u), new.u + new.h * new.du)
+        out_aux = new.aux if self.jacobian == "fwd" else (new.jac, new.aux)
+        return y_next, new, out_aux
 
     def terminate(self, fn, y, args, options, state: _NewtonState, tags):
         del fn, y, args, options, tags
@@ -201,6 +247,8 @@ class Newton(optx.AbstractRootFinder):
         del fn, y, aux, args, options, tags, result
         out_aux = state.aux if self.jacobian == "fwd" else (state.jac, state.aux)
         stats = {"iterations": state.k, "residual": _merit(state.f), "jacobian": state.jac}
+        if self.extra_point is not None:
+            stats["extra_aux"] = state.extra_aux
         return state.u, out_aux, stats
 
 
@@ -210,7 +258,8 @@ class RootSolution(eqx.Module):
     **Fields:** `value` (the last accepted iterate), `iterations` (Newton steps),
     `residual` (max|f| there, +inf if not finite), `condition` (2-norm condition number
     of the Jacobian there), `jacobian`, `status` (`Status`: CONVERGED, MAX_ITERATIONS,
-    NONFINITE or ILL_CONDITIONED), `aux` (the function's auxiliary output at `value`).
+    NONFINITE or ILL_CONDITIONED), `aux` (the function's auxiliary output at `value`),
+    `extra_aux` (its aux at the solver's `extra_point`, or None).
     """
 
     value: Float[Array, " n"]
@@ -220,6 +269,7 @@ class RootSolution(eqx.Module):
     jacobian: Float[Array, "m n"]
     status: Int[Array, ""]
     aux: Any
+    extra_aux: Any = None
 
     @property
     def converged(self) -> Array:
@@ -284,4 +334,5 @@ def newton_solve(
         jacobian=jac,
         status=status,
         aux=aux,
+        extra_aux=sol.stats.get("extra_aux"),
     )

@@ -10,6 +10,7 @@ periodic orbits non-degeneracy and an independent closure), and stored; `converg
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -84,11 +85,12 @@ def combine_status(status: ArrayLike, failed: Bool[ArrayLike, "..."], code: Stat
     return jnp.where((status == int(Status.CONVERGED)) & jnp.asarray(failed), int(code), status).astype(jnp.int32)
 
 
-def raise_if_failed(result, throw: bool, name: str, detail: str = "", max_iter: int | None = None):
+def raise_if_failed(result, throw: bool, name: str, detail: str | Callable[[], str] = "", max_iter: int | None = None):
     """Apply `throw=True`: raise for any element of `result.status` that is not CONVERGED.
 
     Outside `jit` (concrete values) this raises a `ConvergenceError` naming the status,
-    the residual and the iterations, plus `detail`. Inside `jit`/`vmap` the values are
+    the residual and the iterations, plus `detail` (a string, or a callable giving it, so
+    that a converged call does not pay for formatting it). Inside `jit`/`vmap` the values are
     not known at trace time, so the check is compiled in with `eqx.error_if`: the run
     stops with an `EquinoxRuntimeError` carrying the status message. Returns `result`
     (use the returned value inside `jit` so the check is not dead code).
@@ -105,6 +107,8 @@ def raise_if_failed(result, throw: bool, name: str, detail: str = "", max_iter: 
         code = Status(int(codes[first]))
         res = np.atleast_1d(np.asarray(result.residual, dtype=float))
         its = np.atleast_1d(np.asarray(result.iterations))
+        if callable(detail):
+            detail = detail()
         where = "" if codes.size == 1 else f" ({bad.size} of {codes.size} failed; first at flat index {first})"
         raise ConvergenceError(
             f"{name} did not converge{where}: {code.name}, {code.message}; residual = "

@@ -59,8 +59,8 @@ _KINDS = {
 #: residual (and X(T) − X₀) also vanishes as τ → 0, a root Newton must not return.
 DEGENERATE_FRACTION = 0.5
 
-#: Default closure tolerance: max|X(T) − X₀| of an independent adaptive full-period
-#: propagation (nondimensional). It bounds the residual's growth along one period
+#: Default closure tolerance: max|X(T) − X₀| of an independent full-period propagation
+#: (nondimensional). It bounds the residual's growth along one period
 #: (the unstable multiplier, up to ~1e4 for the orbits of the tests, times tol) with a
 #: margin, and is ~1e4 below the misses of orbits that are not periodic at all (a
 #: symmetric correction in a non-autonomous model misses by ~1e-5).
@@ -73,18 +73,6 @@ CLOSURE_TOL = 1e-7
 #: non-finite residual and is halved, instead of running 200 000 forward-mode steps (a 96 000 km
 #: off Sun–Earth guess took 938 s with 200 000, 1.3 s with 1 000).
 CORRECTION_INTEGRATOR = Integrator(max_steps=4096)
-
-
-def _closure_integrator(integrator: Integrator) -> Integrator:
-    """The closure check's integrator: over the full period, four times the correction's
-    fixed steps (the correction used `steps` over the half period), i.e. steps half as long,
-    so a discretisation that does not resolve the orbit (Newton then converges on the
-    discrete map) shows in the closure; else adaptive Dopri8 at the correction's tolerances."""
-    if integrator.steps is not None:
-        return Integrator(steps=4 * integrator.steps)
-    return Integrator(
-        method=integrator.method, rtol=integrator.rtol, atol=integrator.atol, max_steps=integrator.max_steps
-    )
 
 
 class PeriodicOrbit(SolverResult):
@@ -104,8 +92,8 @@ class PeriodicOrbit(SolverResult):
       symmetric corrections (ẋ, ż, y) at τ = T/2), nondimensional.
     - `status`: the `jaxff.Status` code set by the solver.
     - `condition`: 2-norm condition number of the Newton Jacobian at the answer.
-    - `closure`: max|X(T) − X₀| of an independent adaptive propagation over one full
-      period from `state0` (NaN where not checked).
+    - `closure`: max|X(T) − X₀| of a propagation over one full period from `state0`,
+      with the correction's `Integrator` (NaN where not checked or degenerate).
     """
 
     state0: Float[Array, "6"]
@@ -119,10 +107,10 @@ class PeriodicOrbit(SolverResult):
     closure: Array = eqx.field(default_factory=lambda: jnp.asarray(jnp.nan))
 
 
-def _symmetric_residual(field, base, kind, integrator, tau_min):
+def _symmetric_residual(field, base, kind, integrator, tau_min, with_state=False):
     """u = (unknown coordinates, τ) ↦ the components of X(τ) that must vanish; +inf
     outside the physical region (τ ≤ tau_min, a start inside a primary), so Newton
-    halves any step that leaves it."""
+    halves any step that leaves it. `with_state`: also X(τ) itself, as aux."""
     free, comps = (jnp.array(c) for c in _KINDS[kind])
     vf, args, mu = field
 
@@ -130,9 +118,22 @@ def _symmetric_residual(field, base, kind, integrator, tau_min):
         x0 = base.at[free].set(u[:-1])
         xf = integrator.flow(vf, x0, 0.0, u[-1], args)
         ok = (u[-1] > tau_min) & _clear_of_primaries(x0, mu)
-        return jnp.where(ok, xf[comps], jnp.inf)
+        r = jnp.where(ok, xf[comps], jnp.inf)
+        return (r, xf) if with_state else r
 
     return residual
+
+
+def _full_period(u):
+    """The symmetric unknowns (…, τ) ↦ (…, 2τ): the closure check's extra evaluation."""
+    return u.at[-1].multiply(2.0)
+
+
+def _closing_newton(tol, max_iter, closure_check, **kw):
+    """The symmetric correctors' `Newton`: with the closure check, fn is evaluated once more
+    at the answer's full period (`extra_point`), through the loop's own compiled
+    integration (no second trace or compile of it)."""
+    return Newton(tol=tol, max_iter=max_iter, extra_point=_full_period if closure_check else None, **kw)
 
 
 def _clear_of_primaries(x0, mu, r_min=1e-9):
@@ -141,17 +142,22 @@ def _clear_of_primaries(x0, mu, r_min=1e-9):
     return (r1 > r_min) & (r2 > r_min)
 
 
-def _orbit_checks(field, state0, period, period_guess, closure_tol, closure_check, integrator=Integrator()):
+def _orbit_checks(
+    field, state0, period, period_guess, closure_tol, closure_check, integrator=Integrator(), final_state=None
+):
     """Status refinements every periodic-orbit solver applies: DEGENERATE (collapsed
-    period, an equilibrium) and NOT_CLOSED (independent full-period propagation)."""
+    period, an equilibrium) and NOT_CLOSED (an independent propagation of `state0` over
+    the full period: `final_state` = X(T) when the solve already propagated it, else here
+    with `integrator`)."""
     vf, args, _ = field
     speed = jnp.max(jnp.abs(vf(0.0, state0, args)))
     degenerate = ~(period > DEGENERATE_FRACTION * period_guess) | ~(speed > 1e-10)
     if not closure_check:
         return degenerate, jnp.asarray(jnp.nan), jnp.asarray(False)
-    xf = _closure_integrator(integrator).flow(vf, state0, 0.0, jnp.where(degenerate, 0.0, period), args)
-    closure = jnp.max(jnp.abs(xf - state0))
-    # A degenerate answer is not propagated (closure NaN: not checked).
+    if final_state is None:
+        final_state = integrator.flow(vf, state0, 0.0, jnp.where(degenerate, 0.0, period), args)
+    closure = jnp.max(jnp.abs(final_state - state0))
+    # A degenerate answer's closure is NaN (not meaningful: X(T) = X₀ holds as T → 0).
     return degenerate, jnp.where(degenerate, jnp.nan, closure), ~(closure <= closure_tol)
 
 
@@ -166,13 +172,13 @@ def _orbit_status(sol, degenerate, not_closed):
 def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, closure_check):
     free = jnp.array(_KINDS[kind][0])
     u0 = jnp.concatenate([base[free], tau[None]])
-    residual = _symmetric_residual(field, base, kind, integrator, DEGENERATE_FRACTION * tau)
-    sol = newton_solve(residual, u0, solver=Newton(tol=tol, max_iter=max_iter))
+    residual = _symmetric_residual(field, base, kind, integrator, DEGENERATE_FRACTION * tau, with_state=True)
+    sol = newton_solve(residual, u0, solver=_closing_newton(tol, max_iter, closure_check), has_aux=True)
     state0, period = base.at[free].set(sol.value[:-1]), 2.0 * sol.value[-1]
     degenerate, closure, not_closed = _orbit_checks(
-        field, state0, period, 2.0 * tau, closure_tol, closure_check, integrator
+        field, state0, period, 2.0 * tau, closure_tol, closure_check, final_state=sol.extra_aux
     )
-    return state0, period, sol, _orbit_status(sol, degenerate, not_closed), closure
+    return _make_orbit(field[2], state0, period, sol, _orbit_status(sol, degenerate, not_closed), closure)
 
 
 def _make_orbit(mu, state0, period, sol, status, closure):
@@ -190,9 +196,12 @@ def _make_orbit(mu, state0, period, sol, status, closure):
 
 
 def _dyn(value, dtype=float):
-    # Tolerances and iteration limits travel as arrays, so changing them reuses the
-    # compiled solver instead of recompiling (eqx.filter_jit treats Python numbers
-    # as static).
+    """A jitted solver's numeric argument as an array, so that changing it reuses the
+    compiled solver instead of recompiling (eqx.filter_jit treats Python numbers as
+    static). NumPy where concrete: it is traced like a JAX array, without the ~0.1 ms
+    an eager `jnp.asarray` dispatch costs per argument."""
+    if is_concrete(value):
+        return np.asarray(value, dtype=dtype)
     return jnp.asarray(value, dtype=dtype)
 
 
@@ -268,7 +277,7 @@ def correct_halo(
     The residual also vanishes as τ → 0 (the start is already on the plane), so the
     Newton iterates are kept at τ > `DEGENERATE_FRACTION` × the guess, and an answer is
     `converged` only when, besides residual ≤ `tol`, its period is not degenerate and an
-    independent adaptive propagation over the full period closes:
+    independent propagation over the full period closes:
     max|X(T) − X₀| ≤ `closure_tol` (reported as `closure`).
 
     **Arguments:**
@@ -282,8 +291,9 @@ def correct_halo(
     - `integrator`: the `Integrator` of the correction (default adaptive Dopri8 at
       rtol = atol = 1e-13, below `tol` so the residual is not integrator noise, and at
       most 4 096 steps: `CORRECTION_INTEGRATOR`);
-      `Integrator(steps=40)` takes fixed Dopri8 steps over [0, τ] (~3× faster, within
-      5e-14 of the adaptive answer for Sun–Earth halos; the closure check stays adaptive).
+      `Integrator(steps=40)` takes fixed Dopri8 steps over [0, τ] (~2× faster, within
+      5e-14 of the adaptive answer for Sun–Earth halos; the closure check then takes as
+      many over [0, T]).
     - `closure_tol`: the full-period closure tolerance (nondimensional).
     - `throw`: raise `ConvergenceError` when not converged (inside `jit`, an
       `EquinoxRuntimeError` through `eqx.error_if`); `throw=False` never raises for a
@@ -300,13 +310,12 @@ def correct_halo(
     if fix not in ("x", "z"):
         raise JaxffInputError(f"fix must be 'x' or 'z'; got {fix!r}")
     base = _symmetric_base(state0_guess, (1, 3, 5))
-    mu_arr = jnp.asarray(mu, dtype=float)
-    tau0 = jnp.asarray(half_period_guess, dtype=float)
+    mu_arr = _dyn(mu)
     field = (cr3bp_rhs, mu_arr, mu_arr) if vector_field is None else (vector_field, args, mu_arr)
-    state0, period, sol, status, closure = _correct(
+    orbit = _correct(
         field,
         base,
-        tau0,
+        _dyn(half_period_guess),
         _dyn(tol),
         _dyn(max_iter, int),
         _dyn(closure_tol),
@@ -314,9 +323,10 @@ def correct_halo(
         integrator=integrator,
         closure_check=True,
     )
-    orbit = _make_orbit(mu_arr, state0, period, sol, status, closure)
     _warn_if_period_implausible(orbit, half_period_guess, "correct_halo")
-    return raise_if_failed(orbit, throw, "correct_halo", _detail(orbit, "max|(xdot, zdot, y)(T/2)|", tol), max_iter)
+    return raise_if_failed(
+        orbit, throw, "correct_halo", lambda: _detail(orbit, "max|(xdot, zdot, y)(T/2)|", tol), max_iter
+    )
 
 
 def _detail(orbit, what, tol):
@@ -352,11 +362,11 @@ def correct_lyapunov(
     _check_common(mu, state0_guess, tol, max_iter, closure_tol)
     _check_half_period(half_period_guess)
     base = _symmetric_base(state0_guess, (1, 2, 3, 5))
-    mu_arr = jnp.asarray(mu, dtype=float)
-    state0, period, sol, status, closure = _correct(
+    mu_arr = _dyn(mu)
+    orbit = _correct(
         (cr3bp_rhs, mu_arr, mu_arr),
         base,
-        jnp.asarray(half_period_guess, dtype=float),
+        _dyn(half_period_guess),
         _dyn(tol),
         _dyn(max_iter, int),
         _dyn(closure_tol),
@@ -364,9 +374,10 @@ def correct_lyapunov(
         integrator=integrator,
         closure_check=True,
     )
-    orbit = _make_orbit(mu_arr, state0, period, sol, status, closure)
     _warn_if_period_implausible(orbit, half_period_guess, "correct_lyapunov")
-    return raise_if_failed(orbit, throw, "correct_lyapunov", _detail(orbit, "max|(xdot, y)(T/2)|", tol), max_iter)
+    return raise_if_failed(
+        orbit, throw, "correct_lyapunov", lambda: _detail(orbit, "max|(xdot, y)(T/2)|", tol), max_iter
+    )
 
 
 def correct_halo_crossing(
@@ -408,21 +419,23 @@ def correct_halo_crossing(
     check_state(w, 3, "weights")
     if is_concrete(w) and (np.any(np.asarray(w) < 0) or not np.any(np.asarray(w) > 0)):
         raise JaxffInputError(f"weights must be >= 0 and not all 0; got {np.asarray(w)}")
-    base = jnp.asarray(state0_guess, dtype=float).at[jnp.array([1, 3, 5])].set(0.0)
-    mu_arr = jnp.asarray(mu, dtype=float)
-    state0, period, sol, status, closure = _correct_crossing(
-        mu_arr,
+    base = _symmetric_base(state0_guess, (1, 3, 5))
+    orbit = _correct_crossing(
+        _dyn(mu),
         base,
         w,
-        jnp.asarray(t_max, dtype=float),
+        _dyn(t_max),
         _dyn(tol),
         _dyn(max_iter, int),
         _dyn(closure_tol),
         integrator=integrator,
     )
-    orbit = _make_orbit(mu_arr, state0, period, sol, status, closure)
     return raise_if_failed(
-        orbit, throw, "correct_halo_crossing", _detail(orbit, "max|(xdot, zdot)| at the y=0 crossing", tol), max_iter
+        orbit,
+        throw,
+        "correct_halo_crossing",
+        lambda: _detail(orbit, "max|(xdot, zdot)| at the y=0 crossing", tol),
+        max_iter,
     )
 
 
@@ -459,7 +472,7 @@ def _correct_crossing(mu, base, weights, t_max, tol, max_iter, closure_tol, *, i
     degenerate, closure, not_closed = _orbit_checks(
         field, state0, period, 2e-3 / DEGENERATE_FRACTION, closure_tol, True
     )
-    return state0, period, sol, _orbit_status(sol, degenerate, not_closed), closure
+    return _make_orbit(mu, state0, period, sol, _orbit_status(sol, degenerate, not_closed), closure)
 
 
 _FIX_FULL = {"x": 0, "z": 2}
@@ -508,21 +521,18 @@ def correct_periodic(
         raise JaxffInputError(f"period_guess must be > 0; got {period_guess!r}")
     if fix not in ("x", "z", "jacobi"):
         raise JaxffInputError(f"fix must be 'x', 'z' or 'jacobi'; got {fix!r}")
-    mu_arr = jnp.asarray(mu, dtype=float)
-    guess = jnp.asarray(state0_guess, dtype=float)
-    state0, period, sol, status, closure = _correct_full(
-        mu_arr,
-        guess,
-        jnp.asarray(period_guess, dtype=float),
+    orbit = _correct_full(
+        _dyn(mu),
+        _dyn(state0_guess),
+        _dyn(period_guess),
         _dyn(tol),
         _dyn(max_iter, int),
         _dyn(closure_tol),
         fix=fix,
         integrator=integrator,
     )
-    orbit = _make_orbit(mu_arr, state0, period, sol, status, closure)
     return raise_if_failed(
-        orbit, throw, "correct_periodic", _detail(orbit, "max|X(T) - X0| (and constraints)", tol), max_iter
+        orbit, throw, "correct_periodic", lambda: _detail(orbit, "max|X(T) - X0| (and constraints)", tol), max_iter
     )
 
 
@@ -549,4 +559,4 @@ def _correct_full(mu, guess, period, tol, max_iter, closure_tol, *, fix, integra
     degenerate, closure, not_closed = _orbit_checks(
         (cr3bp_rhs, mu, mu), state0, t, period, closure_tol, True, integrator
     )
-    return state0, t, sol, _orbit_status(sol, degenerate, not_closed), closure
+    return _make_orbit(mu, state0, t, sol, _orbit_status(sol, degenerate, not_closed), closure)

@@ -34,7 +34,7 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import JaxffInputError, check_mu, check_x64, is_concrete
 from .._propagate import Integrator, _sampled, _ys
-from .._root import Newton, newton_solve
+from .._root import newton_solve
 from .._solution import SolverResult
 from .._status import Status, raise_if_failed
 from ._correct import (
@@ -42,9 +42,9 @@ from ._correct import (
     CLOSURE_TOL,
     DEGENERATE_FRACTION,
     PeriodicOrbit,
+    _closing_newton,
     _correct,
     _dyn,
-    _make_orbit,
     _orbit_checks,
     _orbit_status,
     _symmetric_residual,
@@ -126,8 +126,11 @@ def _check_solver_args(tol, max_iter, closure_tol):
 
 
 def _member(field, sol, state0, period, period_guess, closure_tol):
-    """The checks of `correct_halo` on one member: (fields of the member, its status)."""
-    degenerate, closure, not_closed = _orbit_checks(field, state0, period, period_guess, closure_tol, True)
+    """The checks of `correct_halo` on one member: (fields of the member, its status).
+    `sol` comes from a `_closing_newton` solve (X(T) in `sol.extra_aux`)."""
+    degenerate, closure, not_closed = _orbit_checks(
+        field, state0, period, period_guess, closure_tol, True, final_state=sol.extra_aux
+    )
     status = _orbit_status(sol, degenerate, not_closed)
     return status, (state0, period, sol.iterations, sol.residual, status, sol.condition, closure)
 
@@ -235,7 +238,7 @@ def _natural(mu, state0, tau, step, tol, max_iter, closure_tol, *, kind, n, seca
     free = jnp.array(_KINDS[kind][0])
     p = 0 if kind in ("halo-x", "lyapunov-x") else 2  # the stepped coordinate
     field = (cr3bp_rhs, mu, mu)
-    solver = Newton(tol=tol, max_iter=max_iter)
+    solver = _closing_newton(tol, max_iter, True)
 
     def body(carry, _):
         s, t, ds, dt = carry
@@ -244,8 +247,8 @@ def _natural(mu, state0, tau, step, tol, max_iter, closure_tol, *, kind, n, seca
         if secant:
             guess = (s + ds).at[p].set(s[p] + step)
             tg = t + dt
-        residual = _symmetric_residual(field, guess, kind, integrator, DEGENERATE_FRACTION * tg)
-        sol = newton_solve(residual, jnp.concatenate([guess[free], tg[None]]), solver=solver)
+        residual = _symmetric_residual(field, guess, kind, integrator, DEGENERATE_FRACTION * tg, with_state=True)
+        sol = newton_solve(residual, jnp.concatenate([guess[free], tg[None]]), solver=solver, has_aux=True)
         new_s, new_t = guess.at[free].set(sol.value[:-1]), sol.value[-1]
         status, member = _member(field, sol, new_s, 2.0 * new_t, 2.0 * tg, closure_tol)
         ok = status == int(Status.CONVERGED)
@@ -335,7 +338,7 @@ def _tangent(jac, prev):
 @eqx.filter_jit
 def _arclength(mu, state0, tau, step, tol, max_iter, closure_tol, *, n, axis, sign, integrator):
     field = (cr3bp_rhs, mu, mu)
-    solver = Newton(tol=tol, max_iter=max_iter)
+    solver = _closing_newton(tol, max_iter, True)
     base = jnp.zeros(6)
     u_start = jnp.concatenate([state0[_U], tau[None]])
     start = _symmetric_residual(field, base, "halo-free", integrator, DEGENERATE_FRACTION * tau)
@@ -343,12 +346,15 @@ def _arclength(mu, state0, tau, step, tol, max_iter, closure_tol, *, n, axis, si
 
     def body(carry, _):
         u, t = carry
-        residual = _symmetric_residual(field, base, "halo-free", integrator, DEGENERATE_FRACTION * u[3])
+        residual = _symmetric_residual(
+            field, base, "halo-free", integrator, DEGENERATE_FRACTION * u[3], with_state=True
+        )
 
         def augmented(v, _=None):
-            return jnp.concatenate([residual(v), jnp.dot(v - u, t)[None] - step])
+            r, xf = residual(v)
+            return jnp.concatenate([r, jnp.dot(v - u, t)[None] - step]), xf
 
-        sol = newton_solve(augmented, u + step * t, solver=solver)
+        sol = newton_solve(augmented, u + step * t, solver=solver, has_aux=True)
         v = sol.value
         status, member = _member(field, sol, base.at[_U].set(v[:3]), 2.0 * v[3], 2.0 * u[3], closure_tol)
         ok = status == int(Status.CONVERGED)
@@ -372,7 +378,7 @@ def _richardson_batch(mu, point_index, azs, tol, max_iter, closure_tol, *, north
     def one(az):
         s0, period = _state_and_period(co, az, None, northern)
         base = s0.at[jnp.array([1, 3, 5])].set(0.0)
-        state0, period, sol, status, closure = _correct(
+        return _correct(
             field,
             base,
             0.5 * period,
@@ -383,7 +389,6 @@ def _richardson_batch(mu, point_index, azs, tol, max_iter, closure_tol, *, north
             integrator=integrator,
             closure_check=True,
         )
-        return _make_orbit(mu, state0, period, sol, status, closure)
 
     return jax.vmap(one)(azs)
 
