@@ -155,3 +155,27 @@ def test_plausibility_warnings_name_the_likely_intent(chief):
     with warnings.catch_warnings():
         warnings.simplefilter("error", JaxffWarning)
         jax.jit(jaxff.formation_offset)(1.0, 30.0, 90.0)
+
+
+def test_optics_tolerance_scales_with_rho_and_unresolved_offsets_are_refused(chief):
+    # Issue 22 item 2: with an absolute tol of 1e-13 alone (1.5 cm for Sun–Earth), a 1 m
+    # deputy "converged" with σ/ρ = 0.36 against 0.126 at 1 km. The tolerance is now
+    # min(tol, OPTICS_RTOL·|offset|), and an offset below RESOLVED_OFFSET is refused.
+    from jaxff.formation._optics import OPTICS_RTOL, RESOLVED_OFFSET
+
+    ratios = {}
+    for rho_km in (1.0, 0.03):
+        rho = rho_km / KM
+        d = jaxff.optics(chief, jaxff.formation_offset(rho, np.radians(30.0), 0.0))
+        # The returned residual honours the relative tolerance (3e-13 absolute would pass
+        # the old check at 30 m = 2e-10: 1.5e-3 of ρ).
+        assert float(d.residual) <= OPTICS_RTOL * rho
+        m = jaxff.formation_metrics(chief, d.state0, rho, n_samples=400, integrator=jaxff.Integrator())
+        ratios[rho_km] = float(m.sigma) / rho
+    # σ/ρ is a property of the geometry, not of ρ (linear regime): measured 0.1262 at 1 km
+    # and 0.1263 at 30 m; 0.5 % allows the metrics' 1e-13 integration noise at 30 m.
+    assert ratios[0.03] == pytest.approx(ratios[1.0], rel=5e-3)
+    with pytest.raises(jaxff.JaxffInputError, match="below 5e-11"):
+        jaxff.optics(chief, jaxff.formation_offset(0.5 * RESOLVED_OFFSET, 0.3, 0.0))
+    # The chief itself (zero offset) is still corrected with the absolute tol.
+    assert bool(jaxff.optics(chief, jnp.zeros(3)).converged)

@@ -33,11 +33,24 @@ from .._root import Newton, newton_solve
 from .._solution import SolverResult
 from .._status import Status, raise_if_failed
 
-__all__ = ["Chief", "FormationDesign", "formation_offset", "optics"]
+__all__ = ["OPTICS_RTOL", "RESOLVED_OFFSET", "Chief", "FormationDesign", "formation_offset", "optics"]
 
 #: A distance at or above this (nondimensional) is almost surely given in km: for
 #: Sun–Earth units 1e-3 is 1e-3 AU ≈ 150 000 km, no formation's size.
 RHO_PLAUSIBLE_BELOW = 1e-3
+
+#: OPTICs' relative tolerance: a deputy converges when max|Δr| ≤ min(tol, OPTICS_RTOL·|offset|),
+#: so the return residual stays a small fraction of the formation's size whatever ρ is (an
+#: absolute 1e-13 alone is 1.5 cm for Sun–Earth: at ρ = 1 cm that is no design at all).
+OPTICS_RTOL = 1e-4
+
+#: The smallest nonzero offset (nondimensional) the barycentric return map resolves to
+#: `OPTICS_RTOL`: positions near 1 carry ~1e-16 rounding per step, and the return residual's
+#: noise floor is ~1e-15–5e-14 after one period, so below ~5e-11 (7.5 m for Sun–Earth,
+#: 1.9 cm for Earth–Moon) Newton chases rounding noise and ρ(t) is noise-dominated (measured:
+#: σ/ρ of a single deputy is 0.1262 from 1 km to 30 m, 0.1266 at 10 m, 0.1441 at 1 m, 3.5 at
+#: 10 cm). Such offsets are refused rather than "converged".
+RESOLVED_OFFSET = 5e-11
 
 #: Fewer fixed steps per chief period than this cannot resolve a halo (a Sun–Earth halo
 #: needs ~80 for 1e-13 in the deputy velocity).
@@ -56,6 +69,19 @@ def _warn_rho(rho, name: str, stacklevel: int = 3) -> None:
             "(e.g. jaxff.SUN_EARTH_THESIS.length_km).",
             JaxffWarning,
             stacklevel=stacklevel,
+        )
+
+
+def _check_resolved(rho, name: str) -> None:
+    """Refuse a concrete nonzero distance below `RESOLVED_OFFSET` (nondimensional)."""
+    r = np.abs(np.asarray(rho, dtype=float))
+    small = (r > 0) & (r < RESOLVED_OFFSET)
+    if np.any(small):
+        raise JaxffInputError(
+            f"{name} = {float(np.min(r[small])):.3g} (nondimensional) is below {RESOLVED_OFFSET:g}, the smallest "
+            "offset the barycentric OPTICs return map resolves (7.5 m for Sun–Earth, 1.9 cm for Earth–Moon): "
+            "positions near 1 carry ~1e-16 rounding per step, so the design would be rounding noise. "
+            "The linearised scan (formation_scan(..., method='linear')) is exact in ρ at any size."
         )
 
 
@@ -291,9 +317,17 @@ def _implicit_velocity_jvp(condition, primals, tangents):
     return (v, info), (dv, jnp.zeros_like(info))
 
 
+def _deputy_tol(offset, tol, rtol=OPTICS_RTOL):
+    """min(tol, rtol·|offset|) for a nonzero offset, `tol` for the chief itself (zero
+    offset). A setting, not differentiated."""
+    n = jnp.sqrt(jnp.sum(jax.lax.stop_gradient(offset) ** 2))
+    return jnp.where(n > 0, jnp.minimum(tol, rtol * n), tol)
+
+
 def _solve_one(chief, offset, v0, tol, max_iter, condition=True):
-    """One deputy: `(state0, info)`, info = (iterations, residual, status, condition)."""
-    v, info = _implicit_velocity(chief, offset, v0, tol, max_iter, condition)
+    """One deputy: `(state0, info)`, info = (iterations, residual, status, condition).
+    `tol` is the absolute cap; the deputy's tolerance is `_deputy_tol`."""
+    v, info = _implicit_velocity(chief, offset, v0, _deputy_tol(offset, tol), max_iter, condition)
     return jnp.concatenate([chief.state0[:3] + offset, v]), info
 
 
@@ -355,7 +389,11 @@ def optics(
       batch. A zero offset corrects the chief itself (Table 4.1).
     - `velocity_guess`: first guess; default the chief's velocity (thesis 4.3), or the
       linearised solution when the chief carries its `stm` (`Chief.with_stm`).
-    - `tol`: convergence on max |Δr| (1e-13 ≈ 1.5 cm for Sun–Earth).
+    - `tol`: convergence on max |Δr| ≤ min(`tol`, `OPTICS_RTOL` × |offset|), nondimensional
+      (1e-13 ≈ 1.5 cm for Sun–Earth; `OPTICS_RTOL` = 1e-4 takes over below ρ ≈ 1e-9, 150 m,
+      so the residual stays a fixed fraction of the formation size). A zero offset (the
+      chief itself) uses `tol`. A nonzero offset below `RESOLVED_OFFSET` (5e-11: 7.5 m for
+      Sun–Earth) is refused: the barycentric return map does not resolve it.
     - `max_iter`: Newton iteration limit (0 evaluates the guess).
     - `throw`: raise `ConvergenceError` if any deputy fails (inside `jit`, an
       `EquinoxRuntimeError` through `eqx.error_if`); with `throw=False` a failure is
@@ -371,10 +409,16 @@ def optics(
     if offset.shape[-1] != 3:
         raise JaxffInputError(f"offset must be (..., 3); got shape {offset.shape}")
     if is_concrete(offset):
-        _warn_rho(np.linalg.norm(np.asarray(offset), axis=-1), "|offset|")
+        norms = np.linalg.norm(np.asarray(offset), axis=-1)
+        _warn_rho(norms, "|offset|")
+        _check_resolved(norms, "|offset|")
     # NumPy scalars (not eager jnp.asarray, ~20 µs each) where concrete; they stay dynamic.
     as_array = lambda x, dtype: np.asarray(x, dtype=dtype) if is_concrete(x) else jnp.asarray(x, dtype=dtype)  # noqa: E731
     design = _optics_design(chief, offset, velocity_guess, as_array(tol, float), as_array(max_iter, int))
     concrete = is_concrete((tol, max_iter))
-    detail = f"residual is max|r(t0 + T) - r(t0)| (nondimensional), tol = {tol:.1e}" if concrete else ""
+    detail = (
+        f"residual is max|r(t0 + T) - r(t0)| (nondimensional), tol = min({tol:.1e}, {OPTICS_RTOL:g} |offset|)"
+        if concrete
+        else ""
+    )
     return raise_if_failed(design, throw, "optics", detail, int(max_iter) if concrete else None)
