@@ -204,6 +204,104 @@ def _rk8_dense(vector_field, y0, t0, h, n, q, args):
     return jnp.concatenate([ys.reshape((n * q,) + y0.shape), y1[None]])
 
 
+def _rms(x):
+    return jnp.sqrt(jnp.mean(x * x))
+
+
+def _dopri8_matrices():
+    tab = diffrax.Dopri8.tableau
+    n = len(tab.c) + 1
+    a, c = np.zeros((n, n)), np.zeros(n)
+    for i, (ci, ai) in enumerate(zip(tab.c, tab.a_lower)):
+        a[i + 1, : len(ai)] = ai
+        c[i + 1] = ci
+    return a, c, np.asarray(tab.b_sol, dtype=float), np.asarray(tab.b_error, dtype=float)
+
+
+#: The Dopri8 tableau as arrays: stage matrix A (14, 14), nodes c, 8th-order weights b and
+#: error weights (8th- minus 7th-order).
+_DOPRI8_A, _DOPRI8_C, _DOPRI8_B, _DOPRI8_B_ERROR = _dopri8_matrices()
+
+
+def _dopri8_step_rolled(vector_field, t, y, h, args, k0):
+    """One Dopri8 step with its 13 stages in a `fori_loop` (stage i: f(t + cᵢh, y + h Aᵢ·K)):
+    the vector field is traced and compiled once instead of 13 times (the unrolled
+    `_dopri8_step` compiles ~2× longer inside a `while_loop`, 2–3 s more per first call).
+    Returns the stages K `(14, *y.shape)` (K[13] = f(t + h, y₁), FSAL) and y₁."""
+    a, c = jnp.asarray(_DOPRI8_A), jnp.asarray(_DOPRI8_C)
+
+    def stage(i, ks):
+        yi = y + h * jnp.tensordot(a[i], ks, axes=1)
+        return ks.at[i].set(vector_field(t + c[i] * h, yi, args))
+
+    ks = jnp.zeros((len(_DOPRI8_C),) + jnp.shape(y), jnp.result_type(y, h)).at[0].set(k0)
+    ks = jax.lax.fori_loop(1, len(_DOPRI8_C), stage, ks)
+    return ks, y + h * jnp.tensordot(jnp.asarray(_DOPRI8_B), ks, axes=1)
+
+
+def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps):
+    """φ(t₁; t₀, y₀) by adaptive Dormand–Prince 8(7) steps in one `lax.while_loop`: the
+    correctors' and OPTICs' inner integration (`Integrator.flow`), with less per-step
+    bookkeeping than `diffrax.diffeqsolve` (a Sun–Earth halo correction: 4.6–4.9 ms
+    against 5.2 ms warm, first call no slower).
+
+    The step-size control is diffrax's `PIDController` as the correctors used it (integral
+    control, error order 9, safety 0.9, factors in [0.2, 10], the RMS norm of the embedded
+    error over atol + rtol·max(|y₀|, |y₁|), Hairer's initial step; Hairer, Nørsett & Wanner
+    1993, II.4), so the tolerances mean what they meant. As in diffrax, step sizes are not
+    differentiated: forward-mode derivatives are those of the discrete solution with its
+    step sequence fixed, and the last step lands on t₁ (its size carries ∂/∂t₁, ∂/∂t₀).
+    Returns +inf where `max_steps` attempts do not reach t₁, or a step is not finite."""
+    sg = jax.lax.stop_gradient
+    t0 = jnp.asarray(t0, dtype=float)
+    t1 = jnp.asarray(t1, dtype=float)
+    sign = jnp.where(sg(t1) >= sg(t0), 1.0, -1.0)
+    f0 = vector_field(t0, y0, args)
+    # Initial step size (Hairer's algorithm, as diffrax's `_select_initial_step`).
+    y0s, f0s = sg(y0), sg(f0)
+    scale = atol + jnp.abs(y0s) * rtol
+    d0, d1 = _rms(y0s / scale), _rms(f0s / scale)
+    small = (d0 < 1e-5) | (d1 < 1e-5)
+    h0 = jnp.where(small, 1e-6, 0.01 * d0 / jnp.where(small, 1.0, d1))
+    f1 = sg(vector_field(sg(t0) + sign * h0, y0s + sign * h0 * f0s, args))
+    d2 = _rms((f1 - f0s) / scale) / h0
+    dmax = jnp.maximum(d1, d2)
+    h = jnp.minimum(100.0 * h0, jnp.where(dmax <= 1e-15, jnp.maximum(1e-6, 1e-3 * h0), (0.01 / dmax) ** (1 / 9)))
+
+    def cond(c):
+        _, _, _, _, n, done = c
+        return ~done & (n < max_steps)
+
+    def body(c):
+        t, y, f, h, n, _ = c
+        last = h >= sg(jnp.abs(t1 - t))
+        dt = jnp.where(last, t1 - t, sign * h)
+        ks, y1 = _dopri8_step_rolled(vector_field, t, y, dt, args, f)
+        err = sg(dt * jnp.tensordot(jnp.asarray(_DOPRI8_B_ERROR), ks, axes=1))
+        ys, y1s = sg(y), sg(y1)
+        finite = jnp.all(jnp.isfinite(y1s)) & jnp.all(jnp.isfinite(err))
+        weights = atol + jnp.maximum(jnp.abs(ys), jnp.abs(jnp.where(finite, y1s, ys))) * rtol
+        e = jnp.where(finite, _rms(jnp.where(finite, err, 0.0) / weights), jnp.inf)
+        keep = e < 1
+        factor = jnp.clip(
+            0.9 * jnp.where(e > 0, 1.0 / e, jnp.inf) ** (1 / 9),
+            jnp.where(keep, 1.0, 0.2),
+            jnp.where(keep, 10.0, 0.9),
+        )
+        return (
+            jnp.where(keep, jnp.where(last, t1, t + dt), t),
+            jnp.where(keep, y1, y),
+            jnp.where(keep, ks[-1], f),
+            sg(jnp.abs(dt)) * factor,
+            n + 1,
+            keep & last,
+        )
+
+    init = (t0, y0, f0, h, jnp.asarray(0), sg(t1) == sg(t0))
+    _, y, _, _, _, done = jax.lax.while_loop(cond, body, init)
+    return jnp.where(done & jnp.all(jnp.isfinite(y)), y, jnp.inf)
+
+
 class Integrator(eqx.Module):
     """How a solver integrates its trajectories: one settings object instead of
     `rtol`/`atol`/`steps` arguments threaded through every signature (as diffrax's
@@ -212,9 +310,11 @@ class Integrator(eqx.Module):
     **Fields:**
 
     - `method`: `"dopri8"` (Dormand–Prince 8(7), default), `"tsit5"` or `"dopri5"`.
-    - `rtol`, `atol`: tolerances of the adaptive PID step-size controller. The
-      correctors' default 1e-13 keeps the integration error below their residual
-      tolerances (1e-12 and tighter).
+    - `rtol`, `atol`: tolerances of the adaptive step-size control (diffrax's
+      `PIDController` rules; for `"dopri8"`, `flow` runs them in jaxff's own
+      `_dopri8_adaptive` loop, other methods in `diffrax.diffeqsolve`). The correctors'
+      default 1e-13 keeps the integration error below their residual tolerances (1e-12
+      and tighter).
     - `steps`: `None` (adaptive) or a number of fixed Dopri8 steps over the whole
       interval (`lax.scan`, no error control; ~3× faster for smooth, well-resolved
       problems such as one period of a Sun–Earth halo).
@@ -247,6 +347,8 @@ class Integrator(eqx.Module):
         """φ(t₁; t₀, X₀), forward-mode differentiable, never raising: a failed adaptive
         solve (max steps, step-size collapse) returns non-finite values, which solvers
         report as `Status.NONFINITE`."""
+        if self.steps is None and self.method == "dopri8":
+            return _dopri8_adaptive(vector_field, state0, t0, t1, args, self.rtol, self.atol, self.max_steps)
         if self.steps is None:
             sol = _solve(
                 vector_field,

@@ -146,9 +146,10 @@ def test_manifold_seeds_grow_by_the_unstable_eigenvalue(halo_l1):
             integrator=jaxff.Integrator(rtol=1e-13, atol=1e-13),
         )
         assert m.ys.shape == (8, 2, 6) and m.kind == kind
-        base = jaxff.propagate(
-            jaxff.cr3bp_rhs, halo_l1.state0, 0.0, halo_l1.period, MU, ts=m.phases[::2], rtol=1e-13, atol=1e-13
-        ).ys
+        # The orbit points by the manifold's own integrator (two different adaptive
+        # integrators at 1e-13 differ by ~1e-12 over a period: 1e-3 of eps).
+        integ = jaxff.Integrator(rtol=1e-13, atol=1e-13)
+        base = jnp.stack([integ.flow(jaxff.cr3bp_rhs, halo_l1.state0, 0.0, t, MU) for t in m.phases[::2]])
         d0 = np.linalg.norm(np.asarray(m.seeds[::2, :3] - base[:, :3]), axis=1)
         np.testing.assert_allclose(d0, eps, rtol=1e-3)  # orbit points agree to ~1e-13
         d1 = np.linalg.norm(np.asarray(m.ys[::2, -1, :3] - base[:, :3]), axis=1)

@@ -358,12 +358,17 @@ def test_scan_sharded_over_two_cpu_devices(chief_l1):
 def test_chief_stm_seed_needs_one_newton_step(chief_l1):
     # Seeding OPTICs with the linearised solution (the chief's monodromy, issue 7): for the
     # Table 4.1 deputy one Newton step reaches the 1e-13 tolerance, where the chief's
-    # velocity as the guess needs two; both land on the same velocity (to 1e-15).
+    # velocity as the guess needs two; both land on the same velocity: two points whose
+    # return residuals are r₁ and r₂ differ by at most ‖Φ_rv⁻¹‖₂ (r₁ + r₂) (linearised;
+    # ‖Φ_rv⁻¹‖₂ ≈ 6.3 here, so ≤ 1e-12 at the 1e-13 tolerance; measured 2.7e-15).
     off = jaxff.formation_offset(RHO, np.radians(-30.0), np.radians(90.0))
     plain = jaxff.optics(chief_l1, off)
-    seeded = jaxff.optics(chief_l1.with_stm(), off)
+    seeded_chief = chief_l1.with_stm()
+    seeded = jaxff.optics(seeded_chief, off)
     assert int(seeded.iterations) == 1 < int(plain.iterations)
-    np.testing.assert_allclose(seeded.state0, plain.state0, rtol=0, atol=1e-15)
+    inv_rv = np.linalg.norm(np.linalg.inv(np.asarray(seeded_chief.stm)[:3, 3:]), 2)
+    bound = inv_rv * (float(seeded.residual) + float(plain.residual))
+    np.testing.assert_allclose(seeded.state0, plain.state0, rtol=0, atol=bound)
     with pytest.raises(jaxff.JaxffInputError, match="with_stm"):
         chief_l1.linear_velocity(off)
     # The Newton scan takes the same seed from a chief with its STM: the same one-step

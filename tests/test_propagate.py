@@ -192,3 +192,56 @@ def test_bad_input_errors():
 def test_wrong_state_shape_is_rejected():
     with pytest.raises(jaxff.JaxffInputError, match="shape"):
         jaxff.jacobi_constant(np.zeros(5), MU)
+
+
+def test_integrator_flow_adaptive_dopri8_against_scipy_and_diffrax():
+    # Integrator.flow's adaptive Dopri8 is jaxff's own while_loop (issue 16 speed); it
+    # must match an independent integrator (scipy DOP853, rtol = atol = 1e-13) over one
+    # period to the same 1e-9 as diffrax does in test_matches_scipy_dop853 (the unstable
+    # mode amplifies ~1e-12 local errors by ~1.6e3), and diffrax's own Dopri8 at the same
+    # tolerances to 1e-10.
+    T = HALO_PERIOD_APPROX
+    integ = jaxff.Integrator()
+    ours = np.asarray(integ.flow(jaxff.cr3bp_rhs, X0, 0.0, T, MU))
+    ref = solve_ivp(
+        lambda t, y: np.asarray(jaxff.cr3bp_rhs(t, y, MU)),
+        (0.0, T),
+        np.asarray(X0),
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-13,
+    ).y[:, -1]
+    assert np.max(np.abs(ours - ref)) <= 1e-9
+    dfx = np.asarray(jaxff.flow(jaxff.cr3bp_rhs, X0, 0.0, T, MU, rtol=1e-13, atol=1e-13))
+    assert np.max(np.abs(ours - dfx)) <= 1e-10
+    # Backward over the same interval returns to the start (same 1e-9 budget), and a zero
+    # interval is the identity.
+    back = integ.flow(jaxff.cr3bp_rhs, jnp.asarray(ours), T, 0.0, MU)
+    assert np.max(np.abs(np.asarray(back) - np.asarray(X0))) <= 1e-9
+    assert np.array_equal(np.asarray(integ.flow(jaxff.cr3bp_rhs, X0, 1.0, 1.0, MU)), np.asarray(X0))
+
+
+def test_integrator_flow_adaptive_derivatives_and_failure():
+    # Forward-mode derivatives through the adaptive loop (step sizes not differentiated, as
+    # in diffrax): the STM over one period against the 42 variational equations integrated
+    # by diffrax (independent of jacfwd; ≤ 1e-8 relative to its largest entry, as
+    # test_stm_matches_variational_equations), central differences over t = 1 (1e-6
+    # relative: truncation and rounding as in test_stm_matches_central_differences), and
+    # ∂φ/∂t₁ = f(φ(t₁)) (the last step lands on t₁).
+    integ = jaxff.Integrator()
+    T = HALO_PERIOD_APPROX
+    stm = np.asarray(jax.jacfwd(lambda s: integ.flow(jaxff.cr3bp_rhs, s, 0.0, T, MU))(X0))
+    _, phi_ve = jaxff.flow_stm_variational(jaxff.cr3bp_rhs, X0, 0.0, T, MU, rtol=1e-13, atol=1e-13)
+    assert np.max(np.abs(stm - np.asarray(phi_ve))) <= 1e-8 * np.max(np.abs(np.asarray(phi_ve)))
+    f = lambda s: np.asarray(integ.flow(jaxff.cr3bp_rhs, s, 0.0, 1.0, MU))  # noqa: E731
+    h = 1e-6
+    fd = np.stack([(f(X0.at[j].add(h)) - f(X0.at[j].add(-h))) / (2 * h) for j in range(6)], 1)
+    stm1 = np.asarray(jax.jacfwd(lambda s: integ.flow(jaxff.cr3bp_rhs, s, 0.0, 1.0, MU))(X0))
+    assert np.max(np.abs(stm1 - fd)) <= 1e-6 * np.max(np.abs(stm1))
+    dt1 = np.asarray(jax.jacfwd(lambda t: integ.flow(jaxff.cr3bp_rhs, X0, 0.0, t, MU))(jnp.asarray(T)))
+    assert (
+        np.max(np.abs(dt1 - np.asarray(jaxff.cr3bp_rhs(0.0, integ.flow(jaxff.cr3bp_rhs, X0, 0.0, T, MU), MU)))) <= 1e-10
+    )
+    # max_steps reached: +inf, never an exception or a finite state short of t₁.
+    short = jaxff.Integrator(max_steps=5).flow(jaxff.cr3bp_rhs, X0, 0.0, T, MU)
+    assert np.all(np.isinf(np.asarray(short)))

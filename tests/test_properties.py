@@ -7,7 +7,7 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import jaxff
@@ -18,8 +18,10 @@ HALO = jaxff.correct_halo(
     MU, jnp.array([0.991841763696132, 0, -0.001871684394736, 0, -0.011750780966904, 0]), 1.53, fix="x"
 )
 
-# Bounded states near L1 (±7.5e5 km, ±1.5 km/s in the thesis's units ×30): no primary is
-# approached within a short flight, so every example is a valid test of the integrator.
+# Bounded states near L1 (±7.5e5 km, ±1.5 km/s in the thesis's units ×30). Some of them
+# reach the Earth within 1.5 time units (hypothesis found (0.9921875, 0, 0, 0, 0.0078125, 0)
+# passing 6 900 km from its centre at t ≈ 0.5, where the STM's error is 1e-8, not 1e-13 × |Φ|²),
+# so each property assumes a flight clear of the Earth (`_clear_of_earth`).
 near_l1 = st.tuples(
     st.floats(L1 - 0.005, L1 + 0.005),
     st.floats(-0.005, 0.005),
@@ -31,9 +33,17 @@ near_l1 = st.tuples(
 durations = st.floats(0.1, 1.5)
 
 
+def _clear_of_earth(state, t, r_min=1e-3):
+    """The flight from `state` over [0, t] stays ≥ r_min (1e-3 AU ≈ 150 000 km, ~24 Earth
+    radii: outside it Earth's gravity gradient is below ~1e-3 of the Sun's ×1e3) from the Earth."""
+    tr = jaxff.propagate(jaxff.cr3bp_rhs, state, 0.0, t, MU, ts=jnp.linspace(0.0, t, 400), rtol=1e-10, atol=1e-10)
+    return float(jnp.min(jnp.linalg.norm(tr.ys[:, :3] - jnp.array([1.0 - MU, 0.0, 0.0]), axis=1))) >= r_min
+
+
 @settings(max_examples=20, deadline=None)
 @given(state=near_l1, t=durations)
 def test_jacobi_constant_is_conserved(state, t):
+    assume(_clear_of_earth(state, t))
     end = jaxff.flow(jaxff.cr3bp_rhs, state, 0.0, t, MU, rtol=1e-13, atol=1e-13)
     c0, c1 = jaxff.jacobi_constant(state, MU), jaxff.jacobi_constant(end, MU)
     # Dopri8 at 1e-13 keeps C to ~1e-12 over these arcs (C ≈ 3; 1e-11 leaves a margin of 10).
@@ -43,6 +53,7 @@ def test_jacobi_constant_is_conserved(state, t):
 @settings(max_examples=20, deadline=None)
 @given(state=near_l1, t=durations)
 def test_mirror_symmetry_under_time_reversal(state, t):
+    assume(_clear_of_earth(state, t))
     # CR3BP symmetry: if X(t) solves it, so does M X(−t), M = diag(1, −1, 1, −1, 1, −1).
     fwd = jaxff.flow(jaxff.cr3bp_rhs, state, 0.0, t, MU, rtol=1e-13, atol=1e-13)
     back = jaxff.flow(jaxff.cr3bp_rhs, jaxff.mirror_state(state), 0.0, -t, MU, rtol=1e-13, atol=1e-13)
@@ -61,6 +72,7 @@ def _canonical_form():
 @settings(max_examples=15, deadline=None)
 @given(state=near_l1, t=durations)
 def test_stm_is_symplectic(state, t):
+    assume(_clear_of_earth(state, t))
     _, phi = jaxff.flow_stm(jaxff.cr3bp_rhs, state, 0.0, t, MU, rtol=1e-13, atol=1e-13)
     w = _canonical_form()
     phi = np.asarray(phi)
