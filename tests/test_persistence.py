@@ -274,18 +274,25 @@ def test_incompatible_or_foreign_files_are_refused(tmp_path):
 
 
 def test_a_failed_write_leaves_nothing_behind(tmp_path, monkeypatch):
+    # A full disk part-way through the write (os.write fails after the first bytes).
+    import errno
+    import os
+
     path = tmp_path / "r.npz"
     jaxff.save(SAMPLES["LEODesign"](), path)
     before = path.read_bytes()
+    real_write, calls = os.write, []
 
-    def boom(file, **arrays):
-        with open(file, "wb") as f:
-            f.write(b"half a file")
-        raise OSError("disk full")
+    def full_disk(fd, data):
+        calls.append(len(data))
+        if len(calls) > 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write(fd, data)
 
-    monkeypatch.setattr(np, "savez", boom)
-    with pytest.raises(OSError, match="disk full"):
+    monkeypatch.setattr(os, "write", full_disk)
+    with pytest.raises(OSError, match="No space left"):
         jaxff.save(SAMPLES["LEODesign"](), path)
+    assert len(calls) == 3
     assert path.read_bytes() == before  # the old result is intact
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.npz"]  # no temporary left
 

@@ -15,15 +15,27 @@ only agree, by a scalar reduction, on when each loop ends), the linear scan by
   gather the saved `.npz` files: the rows are independent.
 
 Finished chunks can be written to a folder (`checkpoint=`) and are skipped on a rerun,
-so an interrupted scan resumes where it stopped (each chunk is written to a temporary
-file and renamed, so a kill never leaves a corrupt chunk).
+so an interrupted scan resumes where it stopped. Each chunk carries the scan's full key
+(`checkpoint_key`: grid, ρ, vector field and its arguments, tolerances, method,
+samples, chief, jaxff version), checked before the chunk is reused: a chunk of another
+scan is refused, a damaged one is named in a warning and recomputed. Chunks are written
+atomically and durably (`jaxff._io.atomic_savez`), and the folder is locked while a scan
+uses it (`jaxff._io.folder_lock`): a second writer is refused. docs/checkpoints.md has
+the rules.
 """
 
 from __future__ import annotations
 
+import functools
+import glob
+import hashlib
+import inspect
+import json
 import os
+import re
 import sys as _sys
 import time
+import warnings
 
 import equinox as eqx
 import jax
@@ -32,8 +44,8 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, ArrayLike
 
-from .._errors import JaxffInputError
-from .._io import atomic_savez, atomic_write
+from .._errors import JaxffInputError, JaxffWarning
+from .._io import atomic_savez, atomic_write_bytes, folder_lock, remove_temporaries
 from .._propagate import Integrator, _rk8_dense, _sampled, _ys, variational_rhs
 from .._status import Status, combine_status, solver_status
 from ._metrics import (
@@ -48,11 +60,14 @@ from ._metrics import (
 )
 from ._optics import Chief, _first_guess, _offset, _solve_one, _warn_degrees, _warn_rho
 
-__all__ = ["FormationScan", "formation_scan"]
+__all__ = ["FormationScan", "checkpoint_key", "formation_scan"]
 
 _STATS = STATISTICS
 #: Bumped when the chunk files' contents change, so an old checkpoint folder is refused.
-_CHECKPOINT_VERSION = 2
+#: 3: every chunk carries the scan's full key (`checkpoint_key`) under `__key__`.
+_CHECKPOINT_VERSION = 3
+_KEY = "__key__"
+_KEY_FILE = "key.json"
 
 
 class FormationScan(FormationStatistics):
@@ -231,6 +246,298 @@ def _mesh(devices):
     return None if len(devices) < 2 else Mesh(np.array(devices), ("devices",))
 
 
+# ---------------------------------------------------------------- checkpoint key
+
+
+def _digest(*parts) -> str:
+    # sha256 over arrays (dtype, shape, bytes) and strings: equal exactly when the values are.
+    h = hashlib.sha256()
+    for p in parts:
+        if isinstance(p, str):
+            h.update(b"s" + p.encode())
+        else:
+            a = np.ascontiguousarray(np.asarray(p))
+            h.update(f"a{a.dtype.str}{a.shape}".encode())
+            h.update(a.tobytes())
+    return h.hexdigest()[:32]
+
+
+_ADDRESS = re.compile(r" at 0x[0-9a-fA-F]+")
+
+
+def _callable_id(f, depth: int = 0) -> tuple[str, str]:
+    """(qualified name, digest of the code and captured values) of a vector field: a
+    function by its module, qualname, bytecode, names and constants with its closure's
+    numbers/arrays; `functools.partial`, `jax.jit` wrappers and callable
+    objects by what they wrap."""
+    if isinstance(f, functools.partial):
+        name, code = _callable_id(f.func, depth + 1)
+        return f"partial({name})", _digest(code, _leaves_digest((f.args, f.keywords)))
+    f = inspect.unwrap(f) if hasattr(f, "__wrapped__") else f
+    code = getattr(f, "__code__", None)
+    name = f"{getattr(f, '__module__', None) or '?'}.{getattr(f, '__qualname__', None) or type(f).__qualname__}"
+    if code is None:  # a callable object (an eqx.Module field, ...): its type and its leaves
+        return f"{type(f).__module__}.{type(f).__qualname__}", _leaves_digest(f)
+    parts = [_code_id(code)]
+    for cell in getattr(f, "__closure__", None) or ():
+        try:
+            v = cell.cell_contents
+        except ValueError:  # an empty cell
+            continue
+        parts.append(_value_id(v, depth))
+    return name, _digest(*parts)
+
+
+def _code_id(code) -> str:
+    # Bytecode, names and constants (nested functions' code included), not the file name
+    # or line numbers: moving a function in its file keeps its key.
+    consts = [_code_id(c) if inspect.iscode(c) else repr(c) for c in code.co_consts]
+    return _digest(code.co_code.hex(), repr(code.co_names), repr(code.co_varnames), *consts)
+
+
+def _value_id(v, depth: int) -> str:
+    if isinstance(v, (bool, int, float, complex, str, bytes)) or v is None:
+        return repr(v)
+    if isinstance(v, (np.ndarray, np.generic, jax.Array)):
+        return _digest(v)
+    if callable(v) and depth < 4:
+        return "".join(_callable_id(v, depth + 1))
+    return _ADDRESS.sub("", f"<{type(v).__module__}.{type(v).__qualname__}>")
+
+
+def _leaves_digest(tree) -> str:
+    # A PyTree (the field's `args`: μ, a DisturbedModel …): its structure (static fields
+    # included, addresses removed) and the exact bytes of every leaf.
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    parts = [_ADDRESS.sub("", str(treedef))]
+    for v in leaves:
+        parts.append(_value_id(v, 0))
+    return _digest(*parts)
+
+
+def _integrator_key(integrator: Integrator) -> dict:
+    return dict(
+        method=integrator.method,
+        rtol=float(integrator.rtol),
+        atol=float(integrator.atol),
+        steps=None if integrator.steps is None else int(integrator.steps),
+        max_steps=int(integrator.max_steps),
+    )
+
+
+def checkpoint_key(
+    chief: Chief,
+    rho: float,
+    alphas: ArrayLike,
+    betas: ArrayLike,
+    n_samples: int,
+    chunk: int,
+    tol: float,
+    max_iter: int,
+    integrator: Integrator,
+    method: str,
+) -> dict:
+    """The key that identifies a `formation_scan`'s checkpoint (a JSON object): two scans
+    share chunks only if their keys are equal. It holds
+
+    - `checkpoint_version`, `jaxff_version`;
+    - `method`, `rho` (nondimensional), `tol`, `max_iter`, `n_samples`, `chunk`
+      (after rounding to the device count), the grid shape and a digest of the exact
+      `alphas` and `betas` (radians);
+    - `integrator` (the ρ(t) sampling's) and `chief_integrator` settings;
+    - `chief`: a digest of the chief's state0, period, t0 and STM;
+    - `vector_field` (module.qualname) and `vector_field_code`: a digest of its bytecode,
+      names and constants (not its file or line) and the numbers/arrays its closure captured (values read from globals are not
+      seen: pass parameters through `args`);
+    - `args`: a digest of the field's arguments (the PyTree's structure and static
+      fields, and the bytes of every leaf: μ, a `DisturbedModel`'s epoch, SRP, planets…).
+
+    Digests are sha256 (128 bits shown) of the exact bytes: equal values give equal keys,
+    on any machine."""
+    from .. import __version__
+
+    chief = _as_chief(chief)
+    alphas = np.atleast_1d(np.asarray(alphas, dtype=float))
+    betas = np.atleast_1d(np.asarray(betas, dtype=float))
+    field, code = _callable_id(chief.vector_field)
+    stm = "none" if chief.stm is None else _digest(chief.stm)
+    return dict(
+        checkpoint_version=_CHECKPOINT_VERSION,
+        jaxff_version=__version__,
+        method=str(method),
+        rho=float(rho),
+        tol=float(tol),
+        max_iter=int(max_iter),
+        n_samples=int(n_samples),
+        chunk=int(chunk),
+        grid=[int(betas.shape[0]), int(alphas.shape[0])],
+        alphas=_digest(alphas),
+        betas=_digest(betas),
+        integrator=_integrator_key(integrator),
+        chief_integrator=_integrator_key(chief.integrator),
+        chief=_digest(chief.state0, chief.period, chief.t0, stm),
+        vector_field=field,
+        vector_field_code=code,
+        args=_leaves_digest(chief.args),
+    )
+
+
+def _differences(ours: dict, theirs) -> str:
+    if not isinstance(theirs, dict):
+        return "no checkpoint key (written by an older jaxff)"
+    names = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))
+    shown = []
+    for k in names:
+        a, b = ours.get(k), theirs.get(k)
+        short = all(isinstance(v, (int, float, str, type(None))) and len(str(v)) <= 24 for v in (a, b))
+        shown.append(f"{k} ({b!r} there, {a!r} here)" if short else k)
+    return "differs in " + ", ".join(shown)
+
+
+_CHUNK_RE = re.compile(r"chunk_(\d{6,})\.npz")
+
+
+class _Checkpoint:
+    """A checkpoint folder during one scan: locked (`_io.folder_lock`) while in use; on
+    entry, leftover temporaries are removed, `key.json` and every `chunk_*.npz` are
+    checked against the key (a different scan's file is refused; a damaged one is named
+    in a warning and recomputed), and the verified chunks are returned by index."""
+
+    _FIELDS = ("state0", "residual", "status") + _STATS
+
+    def __init__(self, folder, key, n_chunks, chunk, n):
+        self.folder, self.key, self.n_chunks, self.chunk, self.n = os.fspath(folder), key, n_chunks, chunk, n
+        self.key = json.loads(json.dumps(key))  # as it reads back
+        self._lock = None
+
+    def __enter__(self) -> dict:
+        if os.path.exists(self.folder) and not os.path.isdir(self.folder):
+            raise JaxffInputError(f"checkpoint {self.folder} is a file, not a folder")
+        os.makedirs(self.folder, exist_ok=True)
+        self._lock = folder_lock(self.folder, "checkpoint folder")
+        self._lock.__enter__()
+        try:
+            return self._open()
+        except BaseException:
+            self._lock.__exit__(None, None, None)
+            raise
+
+    def __exit__(self, *exc):
+        assert self._lock is not None
+        self._lock.__exit__(*exc)
+
+    def _path(self, j: int) -> str:
+        return os.path.join(self.folder, f"chunk_{j:06d}.npz")
+
+    def _refuse(self, what: str, why: str):
+        return JaxffInputError(
+            f"checkpoint folder {self.folder} holds a different scan: {what} {why}; "
+            "use an empty folder (or delete the folder to recompute)"
+        )
+
+    def _open(self) -> dict:
+        remove_temporaries(self.folder)  # a killed writer's; we hold the lock
+        key_path = os.path.join(self.folder, _KEY_FILE)
+        rewrite = True
+        if os.path.lexists(key_path):
+            try:
+                with open(key_path, "rb") as f:
+                    theirs = json.loads(f.read().decode())
+                if not isinstance(theirs, dict):
+                    raise ValueError(f"a JSON {type(theirs).__name__}, not an object")
+            except (OSError, ValueError) as e:
+                warnings.warn(
+                    f"checkpoint {key_path} is damaged ({e}); rewriting it (every chunk carries its own key)",
+                    JaxffWarning,
+                    stacklevel=4,
+                )
+            else:
+                if theirs != self.key:
+                    raise self._refuse(_KEY_FILE, _differences(self.key, theirs))
+                rewrite = os.path.islink(key_path)
+        done = {}
+        for p in sorted(glob.glob(os.path.join(glob.escape(self.folder), "chunk_*.npz"))):
+            match = _CHUNK_RE.fullmatch(os.path.basename(p))
+            if match is None:
+                continue
+            j = int(match.group(1))
+            got = self._read(p, j)
+            if got is not None:
+                done[j] = got
+        if rewrite:
+            atomic_write_bytes(key_path, (json.dumps(self.key, indent=1) + "\n").encode())
+        return done
+
+    def _read(self, p: str, j: int):
+        # A verified chunk's arrays, None (warned) for a damaged one; a foreign one raises.
+        m = min(self.chunk, self.n - j * self.chunk) if j < self.n_chunks else None
+        try:
+            with open(p, "rb") as f, np.load(f, allow_pickle=False) as d:
+                if _KEY not in d.files:
+                    raise self._refuse(os.path.basename(p), "has no checkpoint key (written by an older jaxff)")
+                theirs = json.loads(str(d[_KEY]))
+                if not isinstance(theirs, dict):
+                    raise ValueError("its key is not a JSON object")
+                index = theirs.pop("index", None)
+                if theirs != self.key:
+                    raise self._refuse(os.path.basename(p), _differences(self.key, theirs))
+                if index != j or m is None:
+                    raise self._refuse(os.path.basename(p), f"is chunk {index} of this scan, stored as chunk {j}")
+                out = [d[k] for k in self._FIELDS]
+            for k, a in zip(self._FIELDS, out):
+                shape, dtype = ((m, 6) if k == "state0" else (m,)), (np.int32 if k == "status" else np.float64)
+                if a.shape != shape or a.dtype != dtype:
+                    raise ValueError(f"{k} is {a.dtype} {a.shape}, expected {np.dtype(dtype)} {shape}")
+            return out
+        except JaxffInputError:
+            raise
+        except Exception as e:  # truncated, bad CRC, not a zip, a member missing: recompute
+            warnings.warn(
+                f"checkpoint chunk {p} is damaged ({type(e).__name__}: {e}); recomputing it", JaxffWarning, stacklevel=5
+            )
+            return None
+
+    def write(self, j: int, res) -> None:
+        head = np.array(json.dumps(dict(self.key, index=j)))
+        atomic_savez(self._path(j), **{_KEY: head}, **dict(zip(self._FIELDS, res)))
+
+
+def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress, ckpt, done):
+    # Every chunk's (state0, residual, status, statistics…): from `done` (verified
+    # checkpoint chunks) or computed, and then written to the checkpoint.
+    n = offsets.shape[0]
+    outs = []
+    t_start = time.time()
+    args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))  # NumPy: no eager transfers
+    missing = any(j not in done for j in range(-(-n // chunk)))
+    phis = _chief_stm_samples(chief, ts) if method == "linear" and missing else None
+    for i in range(0, n, chunk):
+        m = min(chunk, n - i)
+        if i // chunk in done:
+            outs.append(done[i // chunk])
+        else:
+            off = offsets[i : i + chunk]
+            if m < chunk:
+                off = np.concatenate([off, np.repeat(off[-1:], chunk - m, axis=0)])
+            if phis is not None:
+                res = _linear_sharded(phis, chief.state0, jnp.asarray(off), args[0], args[2], mesh)
+            else:
+                res = _scan_chunk(chief, jnp.asarray(off), *args, integrator, mesh)
+            res = [np.asarray(a)[:m] for a in res]
+            outs.append(res)
+            if ckpt is not None:
+                ckpt.write(i // chunk, res)
+        if progress:
+            k = min(i + chunk, n)
+            el = time.time() - t_start
+            print(
+                f"\rformation_scan: {k}/{n} deputies, {el:.1f} s elapsed, ~{el / k * (n - k):.0f} s left",
+                end="",
+                file=_sys.stderr,
+            )
+    return outs
+
+
 def formation_scan(
     chief: Chief,
     rho: float,
@@ -259,7 +566,12 @@ def formation_scan(
       one compilation.
     - `n_samples`: ρ(t) samples per period (4 000 ≈ hourly for Sun–Earth).
     - `progress`: a progress line on stderr per chunk.
-    - `checkpoint`: folder for finished chunks; a rerun with the same grid skips them.
+    - `checkpoint`: folder for finished chunks; a rerun of the same scan (equal
+      `checkpoint_key`) skips them. A folder that holds another scan's key or chunks is
+      refused (`JaxffInputError` naming what differs); a truncated or corrupt chunk or
+      `key.json` is named in a `JaxffWarning` and recomputed; leftover `*.tmp-*` files of
+      a killed run are removed. The folder is locked (`jaxff.lock`) for the scan's
+      duration: a second scan on it, in any process or thread, is refused.
     - `devices`: JAX devices to shard over (default all local devices).
     - `tol`, `max_iter`: as `optics` (the return map is integrated by the chief's
       `integrator`).
@@ -298,50 +610,16 @@ def formation_scan(
     offsets = np.asarray(_offset(float(rho), aa, bb)).reshape(-1, 3)
     n = offsets.shape[0]
     ts = _samples(chief, int(n_samples))
+    ckpt = None
     if checkpoint is not None:
-        os.makedirs(checkpoint, exist_ok=True)
-        key = np.concatenate(
-            [
-                offsets.ravel(),
-                np.asarray(chief.state0),
-                [float(chief.period), float(n_samples), chunk, float(method == "linear"), _CHECKPOINT_VERSION],
-            ]
-        )
-        key_path = os.path.join(checkpoint, "grid.npy")
-        if os.path.exists(key_path) and not np.array_equal(np.load(key_path), key):
-            raise JaxffInputError(f"checkpoint folder {checkpoint} holds a different scan; use an empty folder")
-        atomic_write(key_path, lambda tmp: np.save(tmp, key), ".npy")  # atomic, like the chunks
-    outs = []
-    t_start = time.time()
-    args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))  # NumPy: no eager transfers
-    phis = _chief_stm_samples(chief, ts) if method == "linear" else None
-    fields = ("state0", "residual", "status") + _STATS
-    for i in range(0, n, chunk):
-        path = None if checkpoint is None else os.path.join(checkpoint, f"chunk_{i // chunk:06d}.npz")
-        m = min(chunk, n - i)
-        if path is not None and os.path.exists(path):
-            with np.load(path) as d:
-                outs.append([d[k] for k in fields])
-        else:
-            off = offsets[i : i + chunk]
-            if m < chunk:
-                off = np.concatenate([off, np.repeat(off[-1:], chunk - m, axis=0)])
-            if phis is not None:
-                res = _linear_sharded(phis, chief.state0, jnp.asarray(off), args[0], args[2], mesh)
-            else:
-                res = _scan_chunk(chief, jnp.asarray(off), *args, integrator, mesh)
-            res = [np.asarray(a)[:m] for a in res]
-            outs.append(res)
-            if path is not None:
-                atomic_savez(path, **dict(zip(fields, res)))
-        if progress:
-            done = min(i + chunk, n)
-            el = time.time() - t_start
-            print(
-                f"\rformation_scan: {done}/{n} deputies, {el:.1f} s elapsed, ~{el / done * (n - done):.0f} s left",
-                end="",
-                file=_sys.stderr,
-            )
+        key = checkpoint_key(chief, rho, alphas, betas, n_samples, chunk, tol, max_iter, integrator, method)
+        ckpt = _Checkpoint(checkpoint, key, -(-n // chunk), chunk, n)
+    run = (chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress)
+    if ckpt is None:
+        outs = _run_chunks(*run, None, {})
+    else:
+        with ckpt as done:  # the folder is locked until the scan ends
+            outs = _run_chunks(*run, ckpt, done)
     if progress:
         print(file=_sys.stderr)
     states, res, status, *stats = (np.concatenate(c) for c in zip(*outs))
