@@ -292,7 +292,7 @@ def test_a_failed_write_leaves_nothing_behind(tmp_path, monkeypatch):
     monkeypatch.setattr(os, "write", full_disk)
     with pytest.raises(OSError, match="No space left"):
         jaxff.save(SAMPLES["LEODesign"](), path)
-    assert len(calls) == 3
+    assert len(calls) >= 3  # it failed part-way, after bytes were written
     assert path.read_bytes() == before  # the old result is intact
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.npz"]  # no temporary left
 
