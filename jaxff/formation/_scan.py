@@ -382,15 +382,23 @@ def checkpoint_key(
     )
 
 
-def _differences(ours: dict, theirs) -> str:
-    if not isinstance(theirs, dict):
-        return "no checkpoint key (written by an older jaxff)"
-    names = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))
+_DIGESTS = ("alphas", "betas", "chief", "args", "vector_field_code")
+
+
+def _differences(ours: dict, theirs: dict) -> str:
+    # "rho (6.7e-09 there, 1.3e-08 here), integrator.rtol (…), args": what differs, with
+    # the values where they are readable (digests are named only).
     shown = []
-    for k in names:
+    for k in sorted(set(ours) | set(theirs)):
         a, b = ours.get(k), theirs.get(k)
-        short = all(isinstance(v, (int, float, str, type(None))) and len(str(v)) <= 24 for v in (a, b))
-        shown.append(f"{k} ({b!r} there, {a!r} here)" if short else k)
+        if a == b:
+            continue
+        if isinstance(a, dict) and isinstance(b, dict):
+            shown += [f"{k}.{s} ({b.get(s)!r} there, {a.get(s)!r} here)" for s in sorted(a) if a.get(s) != b.get(s)]
+        elif k in _DIGESTS or isinstance(a, (dict, list)) or isinstance(b, (dict, list)):
+            shown.append(k)
+        else:
+            shown.append(f"{k} ({b!r} there, {a!r} here)")
     return "differs in " + ", ".join(shown)
 
 
