@@ -353,3 +353,241 @@ def test_scan_killed_with_sigkill_loses_no_finished_chunk(tmp_path):
     a = jaxff.load(out_a)
     for k in ("sigma", "sigma_req", "max_dev", "state0"):
         assert np.asarray(getattr(a, k)).tobytes() == np.asarray(getattr(b, k)).tobytes(), k
+
+
+# ----------------------------------------------------------- issue 22: items 11, 14, 18, 19
+
+
+def _round_trips(path, objs):
+    back = jaxff.load(path)
+    assert any(np.asarray(back.ys).tobytes() == np.asarray(o.ys).tobytes() for o in objs)
+
+
+def test_two_threads_saving_one_path_never_leave_an_unreadable_file(tmp_path):
+    # Before: the temporary name was unique per PID only, so two threads shared it and
+    # left an unreadable file (or lost the rename) in about half the rounds.
+    import threading
+
+    path = tmp_path / "r.npz"
+    objs = [SAMPLES["HaloKeepingResult"]() for _ in range(2)]
+    errors = []
+    for _ in range(15):
+        barrier = threading.Barrier(2)
+
+        def work(o):
+            try:
+                barrier.wait(5)
+                for _ in range(3):
+                    jaxff.save(o, path)
+            except Exception as e:  # noqa: BLE001  reported below
+                errors.append(repr(e))
+
+        threads = [threading.Thread(target=work, args=(o,)) for o in objs]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(30)
+        assert not errors, errors
+        _round_trips(path, objs)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.npz"]  # no temporaries left
+
+
+_SAVER = """
+import sys, jax
+jax.config.update("jax_enable_x64", True)
+import numpy as np, jaxff
+o = jaxff.periodic.PeriodicOrbit.__new__(jaxff.periodic.PeriodicOrbit)
+value = float(sys.argv[2])
+for f in ("state0", "period", "mu", "residual", "condition", "closure"):
+    object.__setattr__(o, f, np.full((6,) if f == "state0" else (), value))
+for f in ("converged", "iterations", "status"):
+    object.__setattr__(o, f, np.asarray(0, np.int32) if f != "converged" else np.asarray(True))
+print("ready", flush=True)
+sys.stdin.readline()
+for _ in range(40):
+    jaxff.save(o, sys.argv[1])
+"""
+
+
+def test_two_processes_saving_one_path_while_a_third_reads(tmp_path):
+    # Two processes save different results to one path while this one reads it: every
+    # read gets one of them whole (a rename is atomic), never a mixture.
+    import os
+    import subprocess
+    import sys
+
+    path = tmp_path / "r.npz"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.getcwd(), os.environ.get("PYTHONPATH", "")]))
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", _SAVER, str(path), v],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        for v in ("1.5", "2.5")
+    ]
+    for p in procs:
+        assert p.stdout is not None and p.stdout.readline().strip() == "ready"
+    for p in procs:
+        assert p.stdin is not None
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    reads = 0
+    while any(p.poll() is None for p in procs):
+        if path.exists():
+            back = jaxff.load(path)
+            assert float(back.state0[0]) in (1.5, 2.5) and float(back.period) == float(back.state0[0])
+            reads += 1
+    assert all(p.wait(60) == 0 for p in procs)
+    assert float(jaxff.load(path).state0[0]) in (1.5, 2.5)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.npz"]
+
+
+def test_saves_are_durable_and_a_failed_rename_keeps_the_old_file(tmp_path, monkeypatch):
+    import os
+
+    path = tmp_path / "r.npz"
+    real_fsync, synced = os.fsync, []
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real_fsync(fd))[1])
+    jaxff.save(SAMPLES["LEODesign"](), path)
+    assert len(synced) >= 2  # the file, then its folder (so the rename survives a power loss)
+    assert (path.stat().st_mode & 0o777) == 0o666 & ~_umask()  # not mkstemp's 0o600
+    before = path.read_bytes()
+
+    def no_rename(src, dst):
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr(os, "replace", no_rename)
+    with pytest.raises(OSError, match="Input/output error"):
+        jaxff.save(SAMPLES["LEODesign"](), path)
+    assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["r.npz"]
+
+
+def _umask():
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_save_never_writes_through_a_symlink(tmp_path):
+    notes = tmp_path / "notes.md"
+    notes.write_text("my notes\n")
+    link, dangling = tmp_path / "r.npz", tmp_path / "d.npz"
+    link.symlink_to(notes)
+    dangling.symlink_to(tmp_path / "nowhere" / "x")
+    for p in (link, dangling):
+        jaxff.save(SAMPLES["LEODesign"](), p)
+        assert not p.is_symlink() and isinstance(jaxff.load(p), leo.LEODesign)
+    assert notes.read_text() == "my notes\n" and not (tmp_path / "nowhere").exists()
+
+
+@pytest.mark.parametrize("n_bytes", [244, 250, 255])
+def test_save_to_a_name_at_the_name_limit(tmp_path, n_bytes):
+    # Before: the temporary's suffix (.tmp-<pid>.npz) pushed a 244–255-byte name past
+    # NAME_MAX: "File name too long". Multi-byte characters are cut whole.
+    for stem in ("r" * (n_bytes - 4), "é" * ((n_bytes - 4) // 2) + "r" * ((n_bytes - 4) % 2)):
+        path = tmp_path / f"{stem}.npz"
+        assert len(path.name.encode()) == n_bytes
+        obj = SAMPLES["OrbitFamily"]()
+        jaxff.save(obj, path)
+        _same(obj, jaxff.load(path), "long name")
+    with pytest.raises(JaxffInputError, match="its name is 256 bytes, the file system allows 255"):
+        jaxff.save(SAMPLES["OrbitFamily"](), tmp_path / ("r" * 252 + ".npz"))
+    with pytest.raises(JaxffInputError, match="does not exist"):
+        jaxff.save(SAMPLES["OrbitFamily"](), tmp_path / "no" / "r.npz")
+    with pytest.raises(JaxffInputError, match="it is a folder"):
+        jaxff.save(SAMPLES["OrbitFamily"](), tmp_path)
+
+
+def _arrays(path):
+    with np.load(path) as d:
+        return {k: d[k] for k in d.files}
+
+
+def test_load_of_a_damaged_file_is_a_clear_error(tmp_path):
+    # Before: BadZipFile, EOFError, KeyError, AttributeError, … from deep inside NumPy.
+    good = tmp_path / "good.npz"
+    jaxff.save(SAMPLES["PeriodicOrbit"](), good)
+    raw = good.read_bytes()
+    cases = {}
+    for frac in (0.0, 0.1, 0.5, 0.9, 0.999):  # truncated: a full disk, a copy cut short
+        cases[f"cut{frac}"] = raw[: int(len(raw) * frac)]
+    data = bytearray(raw)  # one byte of state0 flipped: bad CRC
+    at = raw.index(np.asarray(_arrays(good)["state0"]).tobytes()) + 5
+    data[at] ^= 0x01
+    cases["crc"] = bytes(data)
+    for name, content in cases.items():
+        (tmp_path / f"{name}.npz").write_bytes(content)
+    head = json.loads(str(_arrays(good)["__jaxff__"]))
+    for name, header in {
+        "not_json": np.array("{not json"),
+        "list": np.array(json.dumps([1, 2])),
+        "number": np.array(3.0),
+        "static_list": np.array(json.dumps(dict(head, static=[1]))),
+        "no_modules": np.array(json.dumps({k: v for k, v in head.items() if k != "modules"})),
+        "bad_module": np.array(json.dumps(dict(head, modules={"x": [1]}))),
+    }.items():
+        np.savez(tmp_path / f"{name}.npz", **dict(_arrays(good), __jaxff__=header))
+    np.save(tmp_path / "single.npy", np.zeros(3))
+    for p in sorted(tmp_path.iterdir()):
+        if p.name == "good.npz":
+            continue
+        with pytest.raises(JaxffInputError, match=r"cannot read|malformed|not a jaxff|holds fields|unknown result"):
+            jaxff.load(p)
+        if p.suffix == ".npz" and not p.name.startswith(("cut", "crc")):
+            continue
+        with pytest.raises(JaxffInputError):
+            jaxff.load_metadata(p) if p.name != "crc.npz" else jaxff.load(p)
+    with pytest.raises(JaxffInputError, match="cannot read"):
+        jaxff.load(tmp_path / "missing.npz")
+    with pytest.raises(JaxffInputError, match="cannot read"):
+        jaxff.load(tmp_path)
+
+
+def test_load_checks_dtypes_and_shapes_against_the_type(tmp_path):
+    def edited(name, obj, **change):
+        path = tmp_path / f"{name}.npz"
+        jaxff.save(obj, path)
+        arrays = _arrays(path)
+        head = json.loads(str(arrays["__jaxff__"]))
+        for k, v in change.items():
+            if k == "type":
+                head["type"] = v
+            else:
+                arrays[k] = v
+        arrays["__jaxff__"] = np.array(json.dumps(head))
+        np.savez(path, **arrays)
+        return path
+
+    orbit, family, design = SAMPLES["PeriodicOrbit"](), SAMPLES["OrbitFamily"](), SAMPLES["LEODesign"]()
+    bad = {
+        "float32 state0": (edited("a", orbit, state0=np.asarray(orbit.state0, np.float32)), "'state0' is float32"),
+        "float16 residual": (edited("b", design, residual=np.float16(1)), "'residual' is float16"),
+        "state0 (5,)": (
+            edited("c", design, state0=np.zeros(5)),
+            r"'state0' has shape \(5,\), its type says \(\*batch 6\)",
+        ),
+        "status as float": (edited("d", family, status=np.zeros(5)), "'status' is float64, its type says Int"),
+        "n mismatch": (edited("e", family, period=np.zeros(4)), "n = 4, another field has n = 5"),
+        "batch mismatch": (
+            edited("f", design, residual=np.zeros(2)),
+            r"batch = \(2,\), another field has batch = \(\)",
+        ),
+        "type changed": (
+            edited("g", orbit, type="jaxff.periodic.OrbitFamily"),
+            r"'state0' has shape \(6,\), its type says \(n 6\)",
+        ),
+        "another type's fields": (edited("h", design, type="jaxff.periodic.PeriodicOrbit"), "lacks the field 'period'"),
+    }
+    for what, (path, message) in bad.items():
+        with pytest.raises(JaxffInputError, match=message):
+            jaxff.load(path)
+            pytest.fail(f"{what}: loaded")
+    # Stacked (vmapped) results keep loading: leading dimensions are a batch.
+    stacked = jax.tree.map(lambda *x: jnp.stack(x), *(SAMPLES["LEODesign"]() for _ in range(2)))
+    jaxff.save(stacked, tmp_path / "s.npz")
+    _same(stacked, jaxff.load(tmp_path / "s.npz"), "stacked")
