@@ -45,6 +45,7 @@ from ._errors import JaxffInputError, JaxffWarning
 
 __all__ = [
     "atomic_savez",
+    "atomic_savez_arrays",
     "atomic_write",
     "atomic_write_bytes",
     "folder_lock",
@@ -167,7 +168,7 @@ def _fsync_folder(folder: str) -> None:
         os.close(fd)
 
 
-def _atomic(path: str | os.PathLike, suffix: str, write_fd=None, write_name=None) -> None:
+def _atomic(path: str | os.PathLike, suffix: str, write_fd=None, write_name=None, durable: bool = True) -> None:
     path = os.fspath(path)
     folder, name = _check_target(path)
     fd, tmp = tempfile.mkstemp(prefix=_tmp_prefix(name, suffix, _name_max(folder)), suffix=suffix, dir=folder)
@@ -180,6 +181,7 @@ def _atomic(path: str | os.PathLike, suffix: str, write_fd=None, write_name=None
             os.close(fd)
         if write_name is not None:
             write_name(tmp)
+        if write_name is not None and durable:
             fd = os.open(tmp, os.O_RDONLY)
             try:
                 os.fsync(fd)
@@ -190,13 +192,15 @@ def _atomic(path: str | os.PathLike, suffix: str, write_fd=None, write_name=None
         with contextlib.suppress(OSError):
             os.remove(tmp)
         raise
-    _fsync_folder(folder)
+    if durable:
+        _fsync_folder(folder)
 
 
-def _write_fsync(fd: int, write: Callable[[io.RawIOBase], object]) -> None:
+def _write_fsync(fd: int, write: Callable[[io.RawIOBase], object], durable: bool = True) -> None:
     with _FdWriter(fd) as f:
         write(f)
-    os.fsync(fd)
+    if durable:
+        os.fsync(fd)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -215,8 +219,21 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], object], suffix
 
 def atomic_savez(path: str | os.PathLike, **arrays: Any) -> None:
     """`np.savez(path, **arrays)` (array-likes, no pickles) atomically and durably: written
-    through the temporary file's own descriptor, `fsync`-ed, renamed onto `path`."""
-    _atomic(path, ".npz", write_fd=lambda fd: _write_fsync(fd, lambda f: np.savez(f, allow_pickle=False, **arrays)))
+    through the temporary file's own descriptor, `fsync`-ed, renamed onto `path`, the
+    folder `fsync`-ed."""
+    atomic_savez_arrays(path, arrays)
+
+
+def atomic_savez_arrays(path: str | os.PathLike, arrays: dict[str, Any], *, durable: bool = True) -> None:
+    """`atomic_savez(path, **arrays)`; `durable=False` skips its two `fsync`s (still
+    atomic against a killed process; after a power loss the file may be missing or
+    damaged): for files whose reader verifies them and can recompute them, such as
+    checkpoint chunks."""
+
+    def write(fd):
+        _write_fsync(fd, lambda f: np.savez(f, allow_pickle=False, **arrays), durable)
+
+    _atomic(path, ".npz", write_fd=write, durable=durable)
 
 
 def remove_temporaries(folder: str | os.PathLike) -> list[str]:

@@ -45,7 +45,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, ArrayLike
 
 from .._errors import JaxffInputError, JaxffWarning
-from .._io import atomic_savez, atomic_write_bytes, folder_lock, remove_temporaries
+from .._io import atomic_savez_arrays, atomic_write_bytes, folder_lock, remove_temporaries
 from .._propagate import Integrator, _rk8_dense, _sampled, _ys, variational_rhs
 from .._status import Status, combine_status, solver_status
 from ._metrics import (
@@ -507,7 +507,9 @@ class _Checkpoint:
 
     def write(self, j: int, res) -> None:
         head = np.array(json.dumps(dict(self.key, index=j)))
-        atomic_savez(self._path(j), **{_KEY: head}, **dict(zip(self._FIELDS, res)))
+        # Not fsync-ed (a chunk is verified when read: a power loss costs its recomputation,
+        # and 50 000 chunks of a large scan would wait for the disk 100 000 times).
+        atomic_savez_arrays(self._path(j), {_KEY: head, **dict(zip(self._FIELDS, res))}, durable=False)
 
 
 def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress, ckpt, done):
