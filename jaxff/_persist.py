@@ -59,6 +59,7 @@ def _check_registered(cls, where: str) -> str:
 
 def _flatten(obj, prefix, arrays, static, modules):
     modules[prefix] = _check_registered(type(obj), f"field {prefix!r} holding " if prefix else "")
+    hints, dims, strict = _hints(type(obj)), {}, modules[prefix].startswith("jaxff.")
     for f in dataclasses.fields(obj):
         key = f"{prefix}.{f.name}" if prefix else f.name
         v = getattr(obj, f.name)
@@ -76,6 +77,7 @@ def _flatten(obj, prefix, arrays, static, modules):
             a = np.asarray(v)
             if a.dtype.kind not in "biufc":
                 raise JaxffInputError(f"cannot save field {key!r}: dtype {a.dtype} (only numeric and bool arrays)")
+            _check_array("cannot save", key, a, hints.get(f.name), dims, strict)  # what load would refuse
             arrays[key] = a
         else:
             raise JaxffInputError(
@@ -184,12 +186,13 @@ def _hints(cls):
         return {}
 
 
-def _check_array(path, key, a, hint, dims):
-    # Every result jaxff computes is float64 (it refuses to run without x64): a narrower
-    # float is a file written otherwise, or edited. A jaxtyping annotation (Float[Array,
-    # "*batch 6"]) fixes the kind and the trailing shape; a name is bound across the
-    # fields of one result, and a stacked (vmapped) result may add leading dimensions.
-    if a.dtype.kind in "fc" and a.dtype.name not in ("float64", "complex128"):
+def _check_array(path, key, a, hint, dims, strict):
+    # Every result jaxff computes is float64 (it refuses to run without x64): in a jaxff
+    # type (`strict`) a narrower float is a file written otherwise, or edited. A jaxtyping
+    # annotation (Float[Array, "*batch 6"]) fixes the kind and the trailing shape; a name
+    # is bound across the fields of one result, and a stacked (vmapped) result may add
+    # leading dimensions. `save` runs the same checks, so it never writes what `load` refuses.
+    if strict and a.dtype.kind in "fc" and a.dtype.name not in ("float64", "complex128"):
         raise JaxffInputError(f"{path}: field {key!r} is {a.dtype}; jaxff results are float64 (file edited?)")
     dtypes, dim_str = getattr(hint, "dtypes", None), getattr(hint, "dim_str", None)
     if dtypes is None or dim_str is None:
@@ -229,7 +232,7 @@ def _check_static(path, key, value, hint):
 
 def _build(path, cls, prefix, head, d, used):
     obj = object.__new__(cls)  # the stored fields as they were: no __init__, no converters
-    hints, dims = _hints(cls), {}
+    hints, dims, strict = _hints(cls), {}, result_name(cls).startswith("jaxff.")
     for f in dataclasses.fields(cls):
         key = f"{prefix}.{f.name}" if prefix else f.name
         hint = hints.get(f.name)
@@ -245,7 +248,7 @@ def _build(path, cls, prefix, head, d, used):
             value = _build(path, sub, key, head, d, used)
         elif key in d.files:
             a = d[key]
-            _check_array(path, key, a, hint, dims)
+            _check_array(path, key, a, hint, dims, strict)
             value = _as_jnp(path, key, a)
             used.add(key)
         else:
@@ -264,7 +267,8 @@ def load(path: str | os.PathLike):
     truncated or corrupt file (bad CRC), a malformed header, another file-format
     version, an unregistered type, fields the type lacks or does not have, a float
     field narrower than float64, and an array whose dtype kind or shape disagrees with
-    the type's jaxtyping annotation (`Float[Array, "*batch 6"]`)."""
+    the type's jaxtyping annotation (`Float[Array, "*batch 6"]`). (A float field narrower
+    than float64 is refused in jaxff's own types only; `save` refuses the same.)"""
     try:
         with open(path, "rb") as f:
             head, d = _read(path, f)

@@ -591,3 +591,26 @@ def test_load_checks_dtypes_and_shapes_against_the_type(tmp_path):
     stacked = jax.tree.map(lambda *x: jnp.stack(x), *(SAMPLES["LEODesign"]() for _ in range(2)))
     jaxff.save(stacked, tmp_path / "s.npz")
     _same(stacked, jaxff.load(tmp_path / "s.npz"), "stacked")
+
+
+class _UserResult(eqx.Module):
+    x: jax.Array  # a user's own type may hold float32
+
+
+def test_save_refuses_what_load_would_refuse(tmp_path):
+    import jaxff._io as io
+
+    orbit = SAMPLES["PeriodicOrbit"]()
+    narrow = eqx.tree_at(lambda o: o.state0, orbit, jnp.asarray(orbit.state0, jnp.float32))  # no __init__
+    with pytest.raises(JaxffInputError, match="cannot save: field 'state0' is float32; jaxff results are float64"):
+        jaxff.save(narrow, tmp_path / "n.npz")
+    design = SAMPLES["LEODesign"]()
+    with pytest.raises(JaxffInputError, match=r"'singular_values' has shape \(2,\), its type says \(\*batch 3\)"):
+        jaxff.save(eqx.tree_at(lambda o: o.singular_values, design, jnp.zeros(2)), tmp_path / "n.npz")
+    assert not list(tmp_path.iterdir())
+    register_result(_UserResult)
+    try:
+        jaxff.save(_UserResult(np.arange(3, dtype=np.float32)), tmp_path / "u.npz")
+        assert jaxff.load(tmp_path / "u.npz").x.dtype == jnp.float32
+    finally:
+        io._REGISTRY.pop(io.result_name(_UserResult))
