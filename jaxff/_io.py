@@ -64,8 +64,23 @@ _REGISTRY: dict[str, type] = {}
 TMP_MARK = ".tmp-"
 _RANDOM = 8  # characters mkstemp adds
 
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)  # read once at import: the mode of new files is 0o666 & ~umask, as open()'s
+
+def _read_umask() -> int:
+    # The process umask, read without changing it where Linux shows it (os.umask both
+    # reads and sets, which would race with other threads creating files).
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()  # read once at import: new files get 0o666 & ~umask, as open() gives
 
 
 def result_name(cls: type) -> str:
