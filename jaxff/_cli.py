@@ -3,18 +3,39 @@
 Each command writes into its output folder: `results.json` (scalars and metadata),
 `arrays.npz` (grids and trajectories, float64, loads back bit for bit), PNG figures and a
 short Markdown `report.md`. Options come from the command line or a TOML file
-(`--config`, a table named after the command; the command line wins). Bad arguments end
-with one line on stderr and exit status 2; a solver that does not converge exits with 1.
+(`--config`: top-level keys and a table named after the command; the command line wins).
+
+What the command guarantees (docs/reliability.md):
+
+- Every option is checked before any computation: its type (a TOML string is not a
+  boolean, 2.9 is not an integer), its range (NaN, inf, 0 and negative sizes), the output
+  folder (an existing file, a non-empty folder that is not a jaxff output, an unwritable
+  or too-long path) and the memory the run would need (refused beyond what is available,
+  with the estimate named). A refusal is one line on stderr and exit status 2; a solver
+  that does not converge exits with 1.
+- The outputs are written into a staging folder beside `--out` (files created new, never
+  through a symlink, fsync'd) and put in place by one rename (Linux: an atomic exchange),
+  so `--out` holds either the previous complete output or the new one, never a mixture;
+  a previous run's extra files go with it. A scan's `checkpoint/` is carried over.
+- SIGINT (Ctrl-C) exits with 130 and SIGTERM with 143, each with one message; `--out` is
+  left as it was (a scan keeps its finished chunks for a resume).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
 import datetime as _dt
+import errno
 import json
 import math
 import os
+import shutil
+import signal
 import sys
+import tempfile
+import threading
 import time
 from typing import Any
 
@@ -97,7 +118,11 @@ def _parser():
             "--amplitude-km", type=float, default=None, help="Richardson halo of this A_z (km) as the chief guess"
         )
         s.add_argument(
-            "--epoch", default=None, help="epoch of a disturbed model, YYYY-MM-DD[THH:MM] (default 2018-06-01T12:00)"
+            "--epoch",
+            default=None,
+            help="epoch of a disturbed model, UTC: YYYY-MM-DD[THH:MM[:SS]][Z|±HH:MM] (default 2018-06-01T12:00); "
+            "an offset is converted to UTC, a time without one is UTC; the ephemeris reads the Julian date "
+            "as TDB (TDB − UTC ≈ 69 s, not applied)",
         )
         s.add_argument("--model", choices=["cr3bp", "disturbed"], default=None, help="dynamics (default cr3bp)")
         s.add_argument(
@@ -151,7 +176,110 @@ def _parser():
     return p
 
 
+#: The type of every option (a TOML value is checked against it; the command line's are
+#: parsed by argparse): "number" (int or float, not bool), "int" (an integer, or a float
+#: with an integral value), "str", "bool", "chief" (a string 'x,y,z,vx,vy,vz' or an array
+#: of six numbers), "epoch" (an ISO 8601 string, or a TOML date / date-time).
+OPTION_TYPES = dict(
+    point="str",
+    chief="chief",
+    amplitude_km="number",
+    epoch="epoch",
+    model="str",
+    planets="str",
+    ephemeris="str",
+    formation="str",
+    rho_km="number",
+    alpha_deg="number",
+    beta_deg="number",
+    samples="int",
+    out="str",
+    alpha_step_deg="number",
+    beta_step_deg="number",
+    chunk="int",
+    method="str",
+    a_km="number",
+    e="number",
+    i_deg="number",
+    raan_deg="number",
+    argp_deg="number",
+    m_deg="number",
+    phase_deg="number",
+    orbits="int",
+    j2="bool",
+    samples_per_orbit="int",
+)
+_TYPE_WORDS = dict(
+    number="a number",
+    int="an integer",
+    str="a string",
+    bool="true or false (a TOML boolean, unquoted)",
+    chief="six numbers ('x,y,z,vx,vy,vz' or an array)",
+    epoch="a date (YYYY-MM-DD[THH:MM[:SS]][Z|±HH:MM])",
+)
+
+
+def _toml_name(v) -> str:
+    """The TOML kind of a loaded value, for messages."""
+    kinds = [
+        (bool, "boolean"),
+        (int, "integer"),
+        (float, "float"),
+        (str, "string"),
+        (list, "array"),
+        (dict, "table"),
+        (_dt.datetime, "date-time"),
+        (_dt.date, "date"),
+        (_dt.time, "time"),
+    ]
+    return next((name for t, name in kinds if isinstance(v, t)), type(v).__name__)
+
+
+def _typed(key: str, v, where: str):
+    """`v` (from a TOML file) checked against `OPTION_TYPES[key]`, and normalised: an
+    integral float becomes an int, a TOML date a string. Raises CLIError naming the key."""
+    kind = OPTION_TYPES[key]
+
+    def bad():
+        return CLIError(f"{key} in {where} must be {_TYPE_WORDS[kind]}; got {v!r} (a TOML {_toml_name(v)})")
+
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise bad()
+        return v
+    if kind == "str":
+        if not isinstance(v, str):
+            raise bad()
+        return v
+    if kind in ("number", "int"):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise bad()
+        if kind == "int":
+            if isinstance(v, float):
+                if not (math.isfinite(v) and v.is_integer()):
+                    raise bad()
+                v = int(v)
+        return v
+    if kind == "chief":
+        if isinstance(v, str):
+            return v
+        if isinstance(v, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            return [float(x) for x in v]
+        raise bad()
+    # epoch
+    if isinstance(v, str):
+        return v
+    if isinstance(v, _dt.datetime):
+        return v.isoformat()
+    if isinstance(v, _dt.date):
+        return v.isoformat()
+    raise bad()
+
+
 def _options(ns, defaults, table):
+    """The command's options: its defaults, then the TOML file's top-level keys and its
+    `[table]` (a key in both is refused: one would shadow the other), then the command
+    line. Unknown keys and tables, and values of the wrong type, are refused."""
     opts = dict(defaults)
     if getattr(ns, "config", None):
         import tomllib
@@ -161,15 +289,34 @@ def _options(ns, defaults, table):
                 cfg = tomllib.load(f)
         except FileNotFoundError:
             raise CLIError(f"config file not found: {ns.config}") from None
+        except (IsADirectoryError, PermissionError, UnicodeDecodeError) as e:
+            raise CLIError(f"config file {ns.config} cannot be read: {e}") from None
         except tomllib.TOMLDecodeError as e:
             raise CLIError(f"config file {ns.config} is not valid TOML: {e}") from None
-        section = cfg.get(table, cfg)
-        unknown = set(section) - set(defaults)
-        if unknown:
+        tables = {k: v for k, v in cfg.items() if isinstance(v, dict)}
+        top = {k: v for k, v in cfg.items() if not isinstance(v, dict)}
+        other = set(tables) - {"design", "scan", "leo"}
+        if other:
             raise CLIError(
-                f"unknown key(s) in [{table}] of {ns.config}: {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(defaults))}"
+                f"unknown table(s) in {ns.config}: {', '.join(f'[{t}]' for t in sorted(other))}; "
+                "allowed: [design], [scan], [leo]"
             )
-        opts.update(section)
+        section = tables.get(table, {})
+        for keys, where in ((top, "the top level"), (section, f"[{table}]")):
+            unknown = set(keys) - set(defaults)
+            if unknown:
+                raise CLIError(
+                    f"unknown key(s) in {where} of {ns.config}: {', '.join(sorted(unknown))}; "
+                    f"allowed for {table}: {', '.join(sorted(defaults))}"
+                )
+        both = set(top) & set(section)
+        if both:
+            raise CLIError(
+                f"key(s) {', '.join(sorted(both))} set both at the top level and in [{table}] of {ns.config}; keep one"
+            )
+        for keys, where in ((top, f"{ns.config}"), (section, f"[{table}] of {ns.config}")):
+            for k, v in keys.items():
+                opts[k] = _typed(k, v, where)
     for k in defaults:
         v = getattr(ns, k, None)
         if v is not None:
@@ -181,14 +328,29 @@ def _options(ns, defaults, table):
 # helpers
 
 
-def _jd(epoch: str):
+def _utc(epoch) -> _dt.datetime:
+    """The epoch as a naive UTC datetime: ISO 8601 `YYYY-MM-DD[THH:MM[:SS[.ffffff]]]`,
+    optionally with `Z` or `±HH:MM` (converted to UTC); without an offset it is UTC."""
+    try:
+        t = _dt.datetime.fromisoformat(str(epoch).strip())
+    except ValueError:
+        raise CLIError(f"epoch {epoch!r} is not YYYY-MM-DD[THH:MM[:SS]][Z|±HH:MM]") from None
+    if t.tzinfo is not None:
+        try:
+            t = t.astimezone(_dt.timezone.utc).replace(tzinfo=None)
+        except OverflowError:
+            raise CLIError(f"epoch {epoch!r} is out of range once converted to UTC") from None
+    return t
+
+
+def _jd(epoch) -> float:
+    """Julian date (days) of the epoch in UTC (`_utc`); jaxff's ephemerides read it as TDB
+    (TDB − UTC ≈ 69 s in 2018 is not applied: 1e-3 of the Earth's orbital arc per day)."""
     from .ephemeris import julian_date
 
-    try:
-        t = _dt.datetime.fromisoformat(str(epoch))
-    except ValueError:
-        raise CLIError(f"epoch {epoch!r} is not YYYY-MM-DD[THH:MM[:SS]]") from None
-    return float(julian_date(t.year, t.month, t.day, t.hour, t.minute, t.second))
+    t = _utc(epoch)
+    seconds = t.second + t.microsecond * 1e-6
+    return float(julian_date(t.year, t.month, t.day, t.hour, t.minute, seconds))
 
 
 def _point(opts):
@@ -198,21 +360,103 @@ def _point(opts):
     return int(p[1])
 
 
+def _finite(opts, key):
+    v = opts[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise CLIError(f"{key.replace('_', '-')} must be a number; got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise CLIError(f"{key.replace('_', '-')} must be finite; got {opts[key]!r}")
+    return v
+
+
 def _positive(opts, key):
-    v = float(opts[key])
-    if not (math.isfinite(v) and v > 0):
+    v = _finite(opts, key)
+    if not v > 0:
         raise CLIError(f"{key.replace('_', '-')} must be > 0; got {opts[key]!r}")
     return v
 
 
 def _at_least(opts, key, lo):
-    try:
-        v = int(opts[key])
-    except (TypeError, ValueError):
-        raise CLIError(f"{key.replace('_', '-')} must be an integer; got {opts[key]!r}") from None
+    v = opts[key]
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise CLIError(f"{key.replace('_', '-')} must be an integer; got {v!r}")
     if v < lo:
         raise CLIError(f"{key.replace('_', '-')} must be >= {lo}; got {v}")
     return v
+
+
+def _choice(opts, key, allowed):
+    v = opts[key]
+    if v not in allowed:
+        raise CLIError(f"{key.replace('_', '-')} must be one of {', '.join(allowed)}; got {v!r}")
+    return v
+
+
+def _grid_count(step_deg: float) -> int:
+    """Number of grid values in [0°, 180°] at `step_deg` (the scan's `np.arange(0, 180 + 1e-9, step)`),
+    counted without building the grid."""
+    return int(math.floor((180.0 + 1e-9) / step_deg)) + 1
+
+
+def _memory_available() -> int:
+    """Bytes of memory available to a new computation: Linux's MemAvailable, else the
+    physical memory."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 1 << 62
+
+
+def _fmt_bytes(b: float) -> str:
+    for unit, size in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20)):
+        if b >= size:
+            return f"{b / size:.3g} {unit}"
+    return f"{b / 1024:.3g} KiB"
+
+
+def _fmt_seconds(s: float) -> str:
+    for unit, size in (("years", 3.156e7), ("days", 86400), ("h", 3600), ("min", 60)):
+        if s >= size:
+            return f"{s / size:.3g} {unit}"
+    return f"{s:.2g} s"
+
+
+#: Memory the process holds before a command's own arrays (JAX, XLA, matplotlib), bytes.
+BASE_MEMORY = 1 << 30
+#: Rough bytes per sample of a design's ρ(t): chief and each deputy (states, relative
+#: positions, the figures' copies; measured 475 B for a 4-deputy ISF at 2e5 samples).
+DESIGN_BYTES_PER_SAMPLE = 600
+#: Rough bytes per scan point kept to the end (state, statistics, status; measured ~530 B
+#: for the 3.2 M-point linear scan at 1.7 GB), and per deputy-sample of a chunk in flight.
+SCAN_BYTES_PER_POINT = 600
+SCAN_BYTES_PER_CHUNK_SAMPLE = 400
+#: Rough scan rates, deputies per second on one CPU core (measured ~100 and ~1.6e5 at 2 000
+#: samples): for the time estimate only.
+SCAN_RATE = {"newton": 100.0, "linear": 1.6e5}
+#: Rough bytes per LEO sample (four designs' states and ρ and the figures' copies) and
+#: seconds per flown orbit (the four propagations and two formation-keeping runs;
+#: measured 34 s for 300 orbits).
+LEO_BYTES_PER_SAMPLE = 1500
+LEO_SECONDS_PER_ORBIT = 0.05
+
+
+def _check_size(what: str, need_bytes: float, seconds: float | None, hint: str):
+    """Refuse (CLIError) a run whose estimated peak memory exceeds the memory available,
+    naming both estimates; else return the estimate's text for the log."""
+    avail = _memory_available()
+    eta = "" if seconds is None else f", about {_fmt_seconds(seconds)}"
+    text = f"estimated peak memory {_fmt_bytes(need_bytes)}{eta}"
+    if need_bytes > avail:
+        raise CLIError(f"{what} would need an {text}; only {_fmt_bytes(avail)} is available: {hint}")
+    return text
 
 
 #: An independent propagation of the corrected chief must return to its start within this
@@ -223,23 +467,38 @@ def _at_least(opts, key, lo):
 CHIEF_CLOSURE_KM = 1e-2
 
 
-def _chief(opts, log):
-    """Correct the chief halo (CR3BP or disturbed), check its closure, and return
-    (Chief, metadata, trajectory over one period)."""
-    import jax.numpy as jnp
+#: Radii (km) inside which a chief guess is refused: the Sun's and the Earth's.
+SUN_RADIUS_KM, EARTH_RADIUS_KM = 695_700.0, 6_378.137
+#: A corrected chief that stays within this distance (km) of its libration point over one
+#: period is a zero-amplitude (equilibrium) solution, not a halo: refused.
+MIN_CHIEF_AMPLITUDE_KM = 1.0
+
+
+def _e(v, digits=2) -> str:
+    """`v` in e-notation, or "nan" for None (a non-finite value stored as JSON null)."""
+    return "nan" if v is None else f"{v:.{digits}e}"
+
+
+def _chief_inputs(opts) -> dict:
+    """Check the chief's options (no integration): the libration point, the epoch, the
+    guess (--chief, --amplitude-km or the thesis's), the model and its planets and
+    ephemeris. Returns what `_chief` needs."""
     import numpy as np
 
     import jaxff
-    from jaxff.perturbations import SRP, DisturbedModel, disturbed_rhs
 
     sysm = jaxff.SUN_EARTH_THESIS
     point = _point(opts)
     jd = _jd(opts["epoch"])  # validated even when the model does not use it
+    model = _choice(opts, "model", ("cr3bp", "disturbed"))
+    planets = _choice(opts, "planets", ("direct", "complete", "none"))
+    ephemeris = _choice(opts, "ephemeris", ("mean", "de421"))
     if opts["chief"] is not None and opts["amplitude_km"] is not None:
         raise CLIError("give either --chief or --amplitude-km, not both")
     if opts["amplitude_km"] is not None:
-        state, period = jaxff.richardson_halo(sysm.mu, point, _positive(opts, "amplitude_km") / sysm.length_km)
-        guess, half, source = jnp.asarray(state), float(period) / 2, f"Richardson A_z = {opts['amplitude_km']} km"
+        az = _positive(opts, "amplitude_km")
+        state, period = jaxff.richardson_halo(sysm.mu, point, az / sysm.length_km)
+        guess, half, source = np.asarray(state), float(period) / 2, f"Richardson A_z = {opts['amplitude_km']} km"
     elif opts["chief"] is not None:
         try:
             vals = (
@@ -247,23 +506,75 @@ def _chief(opts, log):
                 if isinstance(opts["chief"], str)
                 else [float(v) for v in opts["chief"]]
             )
-        except ValueError:
+        except (TypeError, ValueError):
             raise CLIError(f"chief must be six numbers 'x,y,z,vx,vy,vz'; got {opts['chief']!r}") from None
         if len(vals) != 6:
             raise CLIError(f"chief must be six numbers 'x,y,z,vx,vy,vz'; got {len(vals)}")
-        guess, half, source = jnp.asarray(vals), THESIS_CHIEFS[point][1], "user guess"
+        if not all(math.isfinite(v) for v in vals):
+            raise CLIError(f"chief must be six finite numbers; got {opts['chief']!r}")
+        guess, half, source = np.asarray(vals), THESIS_CHIEFS[point][1], "user guess"
     else:
         guess, half, source = (
-            jnp.asarray(THESIS_CHIEFS[point][0]),
+            np.asarray(THESIS_CHIEFS[point][0]),
             THESIS_CHIEFS[point][1],
             f"thesis Table {'4.1' if point == 1 else '4.14'} (same z)",
         )
-    model = str(opts["model"])
+    # The correction starts on the x–z plane (y = 0): a start inside a primary cannot be corrected.
+    km = sysm.length_km
+    r = np.array([guess[0], 0.0, guess[2]])
+    for name, centre, radius in (
+        ("the Sun", [-sysm.mu, 0, 0], SUN_RADIUS_KM),
+        ("the Earth", [1 - sysm.mu, 0, 0], EARTH_RADIUS_KM),
+    ):
+        d = float(np.linalg.norm(r - np.asarray(centre))) * km
+        if d < radius:
+            raise CLIError(
+                f"chief guess (x, z) = ({guess[0]:.6g}, {guess[2]:.6g}) is inside {name} ({d:.6g} km from its "
+                f"centre, radius {radius:g} km); give a state near L{point} (x ≈ "
+                f"{float(jaxff.libration_points(sysm.mu)[point - 1, 0]):.6f})"
+            )
+    return dict(
+        point=point,
+        epoch=opts["epoch"],
+        jd=jd,
+        model=model,
+        planets=planets,
+        ephemeris=ephemeris,
+        guess=guess,
+        half=half,
+        source=source,
+    )
+
+
+def _chief(inp, log):
+    """Correct the chief halo (CR3BP or disturbed), check it (not degenerate, of nonzero
+    amplitude, closing after one period), and return (Chief, metadata, trajectory over one
+    period). `inp` is `_chief_inputs`'s."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxff
+    from jaxff.perturbations import SRP, DisturbedModel, disturbed_rhs
+
+    sysm = jaxff.SUN_EARTH_THESIS
+    km = sysm.length_km
+    point, model, source = inp["point"], inp["model"], inp["source"]
     meta: dict[str, Any] = dict(point=f"L{point}", mu=sysm.mu, chief_source=source, model=model)
-    if model not in ("cr3bp", "disturbed"):
-        raise CLIError(f"model must be cr3bp or disturbed; got {model!r}")
     # The CR3BP halo through the guess (symmetric half-period correction, thesis 3.2.2).
-    orbit = jaxff.correct_halo(sysm.mu, guess, half, fix="z")
+    orbit = jaxff.correct_halo(sysm.mu, jnp.asarray(inp["guess"]), inp["half"], fix="z", throw=False)
+    status = jaxff.Status(int(orbit.status))
+    if status == jaxff.Status.DEGENERATE:
+        raise CLIError(
+            f"the chief guess is degenerate: its correction ends on {status.message} "
+            f"(status DEGENERATE after {int(orbit.iterations)} iterations, at state "
+            f"{np.array2string(np.asarray(orbit.state0), precision=6, separator=',')}); a libration point is "
+            "not a halo: give a guess with z ≠ 0, or --amplitude-km"
+        )
+    if status != jaxff.Status.CONVERGED:
+        raise jaxff.ConvergenceError(
+            f"correct_halo did not converge: {status.name}, {status.message}; residual = {float(orbit.residual):.3e} "
+            f"after {int(orbit.iterations)} iterations"
+        )
     if model == "cr3bp":
         chief = jaxff.Chief.from_orbit(orbit)
         iterations, residual = int(orbit.iterations), float(orbit.residual)
@@ -271,8 +582,8 @@ def _chief(opts, log):
     else:
         from jaxff.ephemeris import DE421
 
-        eph = None if opts["ephemeris"] == "mean" else DE421()
-        dm = DisturbedModel(jd, srp=SRP(), planet_form=str(opts["planets"]), ephemeris=eph)
+        eph = None if inp["ephemeris"] == "mean" else DE421()
+        dm = DisturbedModel(inp["jd"], srp=SRP(), planet_form=inp["planets"], ephemeris=eph)
         # The disturbed model is not autonomous (the planets move with the date), so the
         # symmetric conditions do not make an orbit periodic there. The chief is corrected,
         # as in thesis Table 4.1, by OPTICs' position return r(t0 + T) = r(t0) from the CR3BP
@@ -286,18 +597,32 @@ def _chief(opts, log):
             "OPTICs position return r(t0 + T) = r(t0) from the CR3BP halo (thesis Table 4.1), T the halo's period"
         )
         meta.update(
-            epoch=str(opts["epoch"]), epoch_jd=jd, planets=str(opts["planets"]), ephemeris=str(opts["ephemeris"])
+            epoch=str(inp["epoch"]),
+            epoch_utc=_utc(inp["epoch"]).isoformat(),
+            epoch_jd=inp["jd"],
+            epoch_time_scale="UTC (read as TDB by the ephemeris; TDB − UTC ≈ 69 s not applied)",
+            planets=inp["planets"],
+            ephemeris=inp["ephemeris"],
         )
     closure, traj = _closure(chief, sysm)
     log(
         f"chief: L{point} halo ({source}), {model}, period {float(chief.period) * sysm.time_s / 86400:.4f} d, "
         f"{iterations} Newton iterations, residual {residual:.1e}; after one period |r(T) - r(0)| = "
-        f"{closure['position_km']:.2e} km, |v(T) - v(0)| = {closure['velocity_m_s']:.2e} m/s"
+        f"{_e(closure['position_km'])} km, |v(T) - v(0)| = {_e(closure['velocity_m_s'])} m/s"
     )
+    lpt = np.asarray(jaxff.libration_points(sysm.mu))[point - 1]
+    ys = np.asarray(traj.ys)
+    amplitude_km = float(np.max(np.linalg.norm(ys[:, :3] - lpt, axis=1))) * km if np.all(np.isfinite(ys)) else None
+    if amplitude_km is not None and amplitude_km < MIN_CHIEF_AMPLITUDE_KM:
+        raise CLIError(
+            f"the corrected chief is degenerate: it stays within {amplitude_km:.3g} km of L{point} over its period "
+            f"(a zero-amplitude solution, not a halo; at least {MIN_CHIEF_AMPLITUDE_KM:g} km is required); give a "
+            "guess farther from the point, or --amplitude-km"
+        )
     if not closure["closes"]:
         raise jaxff.ConvergenceError(
             f"the corrected chief does not close: an independent propagation misses its start by "
-            f"{closure['position_km']:.3e} km after one period (tolerance {CHIEF_CLOSURE_KM:g} km)"
+            f"{_e(closure['position_km'], 3)} km after one period (tolerance {CHIEF_CLOSURE_KM:g} km)"
         )
     meta.update(
         chief_state0=[float(v) for v in np.asarray(chief.state0)],
@@ -307,6 +632,7 @@ def _chief(opts, log):
         chief_residual=residual,
         chief_correction=correction,
         chief_closure=closure,
+        chief_amplitude_km=amplitude_km,
     )
     return chief, meta, traj
 
@@ -343,30 +669,20 @@ def _closure(chief, sysm):
     return closure, traj
 
 
-def _write(out, results, arrays, report_lines, figures):
-    import numpy as np
-
+def _write(output: _Output, results, arrays, report_lines, figures):
+    """Write results.json, arrays.npz, the figures and report.md into the staging folder of
+    `output`, then put it in place (`_Output.commit`)."""
     from . import __version__
-    from ._io import atomic_savez, atomic_write
 
-    os.makedirs(out, exist_ok=True)
     results = dict(
         results, jaxff_version=__version__, created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     )
-
-    def write_json(tmp):
-        with open(tmp, "w") as f:
-            json.dump(results, f, indent=2)
-
-    atomic_write(os.path.join(out, "results.json"), write_json)
-    atomic_savez(os.path.join(out, "arrays.npz"), **{k: np.asarray(v) for k, v in arrays.items()})
-    import matplotlib.pyplot as plt
-
-    for name, fig in figures.items():
-        fig.savefig(os.path.join(out, name), dpi=110)
-        plt.close(fig)  # a long-lived caller (main() in a notebook or tests) must not pile them up
-    with open(os.path.join(out, "report.md"), "w") as f:
-        f.write("\n".join(report_lines) + "\n")
+    output.write_text("results.json", json.dumps(results, indent=2))
+    output.write_npz("arrays.npz", arrays)
+    for name, fig in list(figures.items()):
+        output.write_figure(name, fig)
+    output.write_text("report.md", "\n".join(report_lines) + "\n")
+    output.commit()
 
 
 def _plt():
@@ -382,28 +698,286 @@ def _plt():
 
 
 # ---------------------------------------------------------------------------------------
+# the output folder
+
+#: Names a jaxff command writes into its output folder (and a scan's `checkpoint/`): a
+#: folder holding anything else is not replaced.
+OUTPUT_NAMES = ("results.json", "arrays.npz", "report.md", "checkpoint")
+_STAGING, _OLD = ".jaxff-staging-", ".jaxff-old-"
+_RENAME_EXCHANGE = 2  # linux/fs.h
+
+
+def _path_limits(folder: str) -> tuple[int, int]:
+    """(PATH_MAX, NAME_MAX) in bytes for the file system holding `folder` (4096, 255 if unknown)."""
+    try:
+        return os.pathconf(folder, "PC_PATH_MAX"), os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 4096, 255
+
+
+def _exchange(a: str, b: str) -> bool:
+    """Atomically swap the paths `a` and `b` (Linux renameat2 RENAME_EXCHANGE). False where
+    the system or the file system does not offer it."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd = -100
+    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), b)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _fsync_dir(path: str):
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+class _Output:
+    """A command's output folder, checked before any computation and written at the end
+    through a staging folder.
+
+    `__init__` refuses (CLIError) an `--out` that is an existing file, a dangling symlink,
+    a non-empty folder that is not a jaxff output of the same command, a path over the file
+    system's PATH_MAX/NAME_MAX, or one where no folder can be created; it removes the
+    staging folders that dead jaxff processes left beside it, and creates this run's
+    staging folder (`.jaxff-staging-<pid>-…` beside `--out`). A scan's `--out` is created
+    at once (its `checkpoint/` fills during the run).
+
+    `write_*` create files in the staging folder (O_CREAT | O_EXCL: never through a
+    symlink) and fsync them. `commit` swaps the staging folder with `--out` by one atomic
+    rename (a previous output, with any stale files, goes as a whole; a scan's `checkpoint/`
+    is carried over) with SIGINT/SIGTERM held off; `discard` removes the staging folder.
+    """
+
+    def __init__(self, out, command: str):
+        if not isinstance(out, str) or not out.strip() or "\0" in out:
+            raise CLIError(f"out must be a folder path; got {out!r}")
+        path = os.path.abspath(out)
+        self.command = command
+        self.committed = False
+        self.staging: str | None = None
+        # The limits of the nearest existing ancestor's file system.
+        anc = path
+        while not os.path.isdir(anc) and os.path.dirname(anc) != anc:
+            anc = os.path.dirname(anc)
+        path_max, name_max = _path_limits(anc)
+        # Room for the longest name written below --out (checkpoint/chunk_NNNNNN.npz and a temp suffix).
+        margin = 64
+        if len(os.fsencode(path)) + margin >= path_max:
+            raise CLIError(
+                f"--out path is {len(os.fsencode(path))} bytes long; this file system allows {path_max} "
+                f"(less {margin} for the files written inside it)"
+            )
+        long = [c for c in path.split(os.sep) if len(os.fsencode(c)) > name_max]
+        if long:
+            raise CLIError(
+                f"--out has a name of {len(os.fsencode(long[0]))} bytes ({long[0][:24]}…); this file system allows {name_max}"
+            )
+        if os.path.islink(path):
+            if not os.path.isdir(path):
+                raise CLIError(f"--out {out} is a symlink that does not lead to a folder")
+            path = os.path.realpath(path)  # a folder the user linked: write there, not over the link
+        if os.path.exists(path) and not os.path.isdir(path):
+            raise CLIError(f"--out {out} exists and is not a folder")
+        if os.path.isdir(path):
+            self._check_previous(out, path)
+        self.path = path
+        self.parent = os.path.dirname(path)
+        try:
+            os.makedirs(self.parent, exist_ok=True)
+            self._clean_stale()
+            self.staging = tempfile.mkdtemp(prefix=f"{_STAGING}{os.getpid()}-", dir=self.parent)
+            # mkdtemp's folder is private (0o700); the output gets the previous one's mode, or the umask's.
+            if os.path.isdir(path):
+                mode = os.stat(path).st_mode & 0o7777
+            else:
+                mask = os.umask(0o022)
+                os.umask(mask)
+                mode = 0o777 & ~mask
+            os.chmod(self.staging, mode)
+            if command == "scan":
+                os.makedirs(path, exist_ok=True)
+                fd, probe = tempfile.mkstemp(prefix=".jaxff-probe-", dir=path)
+                os.close(fd)
+                os.remove(probe)
+        except OSError as e:
+            self.discard()
+            raise CLIError(f"--out {out}: cannot write there: {e.strerror or e}") from None
+
+    def _check_previous(self, out, path):
+        try:
+            names = sorted(os.listdir(path))
+        except OSError as e:
+            raise CLIError(f"--out {out}: cannot read the folder: {e.strerror or e}") from None
+        if not names:
+            return
+        if self.command == "scan" and names == ["checkpoint"]:
+            return  # an interrupted scan: resumed
+        foreign = [n for n in names if n not in OUTPUT_NAMES and not n.endswith(".png")]
+        previous = None
+        if "results.json" in names and not os.path.islink(os.path.join(path, "results.json")):
+            with contextlib.suppress(OSError, ValueError):
+                with open(os.path.join(path, "results.json")) as f:
+                    previous = json.load(f)
+        if foreign or not (isinstance(previous, dict) and "jaxff_version" in previous):
+            what = (
+                f"holds {', '.join(foreign[:3])}{'…' if len(foreign) > 3 else ''}" if foreign else "has no results.json"
+            )
+            raise CLIError(
+                f"--out {out} is a non-empty folder that is not a jaxff output ({what}); choose a new or empty folder"
+            )
+        if previous.get("command") != self.command:
+            raise CLIError(
+                f"--out {out} holds the output of `jaxff {previous.get('command')}`, not of `jaxff {self.command}`; "
+                "choose another folder"
+            )
+
+    def _clean_stale(self):
+        for name in os.listdir(self.parent):
+            if not name.startswith((_STAGING, _OLD)):
+                continue
+            try:
+                pid = int(name.split("-")[2])
+            except (IndexError, ValueError):
+                continue
+            if pid != os.getpid() and not _pid_alive(pid):
+                shutil.rmtree(os.path.join(self.parent, name), ignore_errors=True)
+
+    # -- writing into the staging folder
+    def _create(self, name: str, mode: str = "wb"):
+        assert self.staging is not None
+        if os.sep in name or name in ("", ".", ".."):
+            raise ValueError(name)
+        fd = os.open(
+            os.path.join(self.staging, name), os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644
+        )
+        return os.fdopen(fd, mode)
+
+    def _finish(self, f):
+        f.flush()
+        os.fsync(f.fileno())
+        f.close()
+
+    def write_text(self, name: str, text: str):
+        f = self._create(name, "w")
+        try:
+            f.write(text)
+        finally:
+            self._finish(f)
+
+    def write_npz(self, name: str, arrays: dict):
+        import numpy as np
+
+        f = self._create(name)
+        try:
+            named: dict[str, Any] = {k: np.asarray(v) for k, v in arrays.items()}
+            np.savez(f, **named)
+        finally:
+            self._finish(f)
+
+    def write_figure(self, name: str, fig):
+        import matplotlib.pyplot as plt
+
+        f = self._create(name)
+        try:
+            fig.savefig(f, format="png", dpi=110)
+        finally:
+            self._finish(f)
+            plt.close(fig)  # a long-lived caller (main() in a notebook or tests) must not pile them up
+
+    # -- putting it in place
+    def commit(self):
+        """Put the staging folder in place of `--out` (see the class docstring)."""
+        assert self.staging is not None
+        _fsync_dir(self.staging)
+        held = {signal.SIGINT, signal.SIGTERM}
+        old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+        try:
+            staging, self.staging = self.staging, None
+            if not os.path.lexists(self.path):
+                os.rename(staging, self.path)
+                old = None
+            elif _exchange(staging, self.path):
+                old = staging  # now holds the previous output
+            else:
+                old = tempfile.mkdtemp(prefix=f"{_OLD}{os.getpid()}-", dir=self.parent)
+                os.rename(self.path, os.path.join(old, "previous"))
+                os.rename(staging, self.path)
+                old = os.path.join(old, "previous")
+            if old is not None and self.command == "scan":
+                ck = os.path.join(old, "checkpoint")
+                if os.path.lexists(ck):
+                    os.rename(ck, os.path.join(self.path, "checkpoint"))
+            _fsync_dir(self.parent)
+            self.committed = True
+            if old is not None:
+                top = old if os.path.dirname(old) == self.parent else os.path.dirname(old)
+                shutil.rmtree(top, ignore_errors=True)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+
+    def discard(self):
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+
+
+# ---------------------------------------------------------------------------------------
 # commands
 
 
-def _design(opts, log):
+def _design(opts, log, ctx):
     import jax.numpy as jnp
     import numpy as np
 
     import jaxff
     from jaxff import plotting
 
-    plt = _plt()
-    t_start = time.perf_counter()
+    # Every option, the memory estimate and the output folder are checked before any computation.
     rho_km = _positive(opts, "rho_km")
     samples = _at_least(opts, "samples", 10)
-    chief, meta, traj = _chief(opts, log)
+    kind = _choice(opts, "formation", ("isf", "sf", "etf", "uaf", "single"))
+    inp = _chief_inputs(opts)
+    point = inp["point"]
+    alpha_deg = THESIS_OPTIMUM_DEG[point] if opts["alpha_deg"] is None else _finite(opts, "alpha_deg")
+    beta_deg = _finite(opts, "beta_deg")
+    n_dep = {"single": 1, "etf": 3}.get(kind, 4)
+    estimate = _check_size(
+        f"a design of {n_dep} deputies at {samples} samples",
+        BASE_MEMORY + (n_dep + 1) * samples * DESIGN_BYTES_PER_SAMPLE,
+        None,
+        "lower --samples",
+    )
+    plt = _plt()
+    output = ctx["output"] = _Output(opts["out"], "design")
+    log(f"design: {n_dep} deputies, {samples} samples per period, {estimate}")
+    t_start = time.perf_counter()
+    chief, meta, traj = _chief(inp, log)
     sysm = jaxff.SUN_EARTH_THESIS
     km = sysm.length_km
     rho = rho_km / km
-    point = _point(opts)
-    alpha_deg = THESIS_OPTIMUM_DEG[point] if opts["alpha_deg"] is None else float(opts["alpha_deg"])
-    alpha, beta = math.radians(alpha_deg), math.radians(float(opts["beta_deg"]))
-    kind = str(opts["formation"])
+    alpha, beta = math.radians(alpha_deg), math.radians(beta_deg)
     forms = {
         "isf": lambda: jaxff.inclined_square(rho, alpha),
         "sf": lambda: jaxff.square(rho),
@@ -411,8 +985,6 @@ def _design(opts, log):
         "uaf": lambda: jaxff.uniform_aligned(np.arange(1, 5) * rho, alpha, beta),
         "single": lambda: jaxff.Formation([rho], [alpha], [beta], name="single"),
     }
-    if kind not in forms:
-        raise CLIError(f"formation must be one of {', '.join(forms)}; got {kind!r}")
     form = forms[kind]()
     design = jaxff.design_formation(chief, form)
     log(
@@ -515,37 +1087,51 @@ def _design(opts, log):
         "",
         f"Figures: {', '.join(figures)}. Arrays: arrays.npz ({', '.join(arrays)}). Runtime {results['runtime_s']:.1f} s.",
     ]
-    _write(opts["out"], results, arrays, report, figures)
+    _write(output, results, arrays, report, figures)
     log(
         f"wrote {opts['out']}/ (results.json, arrays.npz, report.md, {len(figures)} figures) in {results['runtime_s']:.1f} s"
     )
 
 
-def _scan(opts, log):
+def _scan(opts, log, ctx):
     import jax.numpy as jnp
     import numpy as np
 
     import jaxff
     from jaxff import plotting
 
-    plt = _plt()
-    t_start = time.perf_counter()
+    # Every option, the size of the grid and the output folder are checked before any computation.
     rho_km = _positive(opts, "rho_km")
     da, db = _positive(opts, "alpha_step_deg"), _positive(opts, "beta_step_deg")
     chunk = _at_least(opts, "chunk", 1)
     samples = _at_least(opts, "samples", 10)
-    chief, meta, _ = _chief(opts, log)
+    method = _choice(opts, "method", ("newton", "linear"))
+    inp = _chief_inputs(opts)
+    na, nb = _grid_count(da), _grid_count(db)
+    n = na * nb
+    chunk = min(chunk, n)  # a batch larger than the grid would only be padded
+    need = (
+        BASE_MEMORY
+        + n * SCAN_BYTES_PER_POINT
+        + chunk * samples * SCAN_BYTES_PER_CHUNK_SAMPLE
+        + (samples * 36 * 8 * 3 if method == "linear" else 0)
+    )
+    estimate = _check_size(
+        f"a scan of {nb}×{na} = {n} deputies (chunks of {chunk}, {samples} samples)",
+        need,
+        n / SCAN_RATE[method] * max(1.0, samples / 2000),
+        "use larger --alpha-step-deg/--beta-step-deg, a smaller --chunk or fewer --samples",
+    )
+    plt = _plt()
+    output = ctx["output"] = _Output(opts["out"], "scan")
+    t_start = time.perf_counter()
+    chief, meta, _ = _chief(inp, log)
     sysm = jaxff.SUN_EARTH_THESIS
     km = sysm.length_km
     alphas = np.arange(0.0, 180.0 + 1e-9, da)
     betas = np.arange(0.0, 180.0 + 1e-9, db)
-    ckpt = os.path.join(opts["out"], "checkpoint")
-    log(
-        f"scan: {len(betas)}×{len(alphas)} = {len(alphas) * len(betas)} deputies, chunks of {chunk}, checkpoint {ckpt}/"
-    )
-    method = str(opts["method"])
-    if method not in ("newton", "linear"):
-        raise CLIError(f"method must be newton or linear; got {method!r}")
+    ckpt = os.path.join(output.path, "checkpoint")
+    log(f"scan: {len(betas)}×{len(alphas)} = {n} deputies, chunks of {chunk}, checkpoint {ckpt}/, {estimate}")
     scan = jaxff.formation_scan(
         chief,
         rho_km / km,
@@ -593,32 +1179,39 @@ def _scan(opts, log):
         for b, s, r, m in zip(betas, best["sigma"], best["sigma_req"], best["max_dev"])
     ]
     report += ["", f"Figures: {', '.join(figures)}. Runtime {results['runtime_s']:.1f} s."]
-    _write(opts["out"], results, arrays, report, figures)
+    _write(output, results, arrays, report, figures)
     log(f"wrote {opts['out']}/ in {results['runtime_s']:.1f} s")
     del plt
 
 
-def _leo(opts, log):
+def _leo(opts, log, ctx):
     import jax.numpy as jnp
     import numpy as np
 
     from jaxff import leo, plotting
 
-    plt = _plt()
-    t_start = time.perf_counter()
-    chief = leo.ChiefOrbit.from_degrees(
-        float(opts["a_km"]),
-        float(opts["e"]),
-        float(opts["i_deg"]),
-        float(opts["raan_deg"]),
-        float(opts["argp_deg"]),
-        float(opts["m_deg"]),
-    )
+    # Every option, the memory estimate and the output folder are checked before any computation.
+    elements = [_finite(opts, k) for k in ("a_km", "e", "i_deg", "raan_deg", "argp_deg", "m_deg")]
+    phase_deg = _finite(opts, "phase_deg")
     rho = _positive(opts, "rho_km")
     orbits = _at_least(opts, "orbits", 1)
     spo = _at_least(opts, "samples_per_orbit", 2)
-    j2 = bool(opts["j2"])
-    phase = math.radians(float(opts["phase_deg"]))
+    if not isinstance(opts["j2"], bool):
+        raise CLIError(f"j2 must be true or false; got {opts['j2']!r}")
+    j2 = opts["j2"]
+    chief = leo.ChiefOrbit.from_degrees(*elements)
+    n_samples = orbits * spo + 1
+    estimate = _check_size(
+        f"{orbits} orbits at {spo} samples per orbit",
+        BASE_MEMORY + n_samples * LEO_BYTES_PER_SAMPLE,
+        orbits * LEO_SECONDS_PER_ORBIT,
+        "fly fewer --orbits or lower --samples-per-orbit",
+    )
+    plt = _plt()
+    output = ctx["output"] = _Output(opts["out"], "leo")
+    log(f"leo: {orbits} orbits, {n_samples} samples, {estimate}")
+    t_start = time.perf_counter()
+    phase = math.radians(phase_deg)
     T = float(chief.period)
     pco = leo.pco_initial_conditions(chief, rho, phase, j2=j2)
     grom = leo.grom_initial_conditions(chief, rho * math.cos(phase), rho, -phase, j2=j2)  # y0, z0 of the PCO
@@ -705,12 +1298,34 @@ def _leo(opts, log):
         "Drift = max ρ in the last orbit − in the first. Dynamics: two-body + J2 in ECI, differenced in the chief's LVLH frame.",
         f"Figures: {', '.join(figures)}. Runtime {results['runtime_s']:.1f} s.",
     ]
-    _write(opts["out"], results, arrays, report, figures)
+    _write(output, results, arrays, report, figures)
     log(f"wrote {opts['out']}/ in {results['runtime_s']:.1f} s")
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like SIGINT's KeyboardInterrupt, so that the same
+    clean-up runs (the staging folder removed, a scan's finished chunks kept)."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def _interrupted_message(how: str, command: str | None, output: _Output | None) -> str:
+    if output is not None and output.committed:
+        return f"jaxff: {how} after the output was complete and in place ({output.path})"
+    if command == "scan":
+        return (
+            f"jaxff: {how}; finished chunks are kept in the output's checkpoint/ folder — "
+            "rerun the same command to resume"
+        )
+    return f"jaxff: {how}; --out was left as it was (nothing half-written)"
+
+
 def main(argv=None) -> int:
-    """Entry point of the `jaxff` console script. Returns the exit status."""
+    """Entry point of the `jaxff` console script. Returns the exit status: 0 done, 1 not
+    converged or an output that could not be written, 2 a refused input, 130 SIGINT,
+    143 SIGTERM."""
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the CLI, like the tests, runs in float64
@@ -719,26 +1334,44 @@ def main(argv=None) -> int:
     def log(msg):
         print(f"jaxff: {msg}", file=sys.stderr, flush=True)
 
+    ctx: dict[str, Any] = {}
+    command = None
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
     try:
         ns = _parser().parse_args(argv)
+        command = ns.command
         if ns.command == "design":
-            _design(_options(ns, DESIGN_DEFAULTS, "design"), log)
+            _design(_options(ns, DESIGN_DEFAULTS, "design"), log, ctx)
         elif ns.command == "scan":
-            _scan(_options(ns, SCAN_DEFAULTS, "scan"), log)
+            _scan(_options(ns, SCAN_DEFAULTS, "scan"), log, ctx)
         else:
-            _leo(_options(ns, LEO_DEFAULTS, "leo"), log)
+            _leo(_options(ns, LEO_DEFAULTS, "leo"), log, ctx)
     except (CLIError, JaxffInputError) as e:
         print(f"jaxff: error: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2
     except ConvergenceError as e:
         print(f"jaxff: not converged: {str(e).splitlines()[0]}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except OSError as e:
+        where = f" {e.filename}" if e.filename else ""
         print(
-            "jaxff: interrupted; finished chunks are kept in the output's checkpoint/ folder — rerun the same command to resume",
+            f"jaxff: error: writing the output failed:{where}: {e.strerror or e}; --out was left as it was",
             file=sys.stderr,
         )
+        return 1
+    except _Terminated:
+        print(_interrupted_message("terminated (SIGTERM)", command, ctx.get("output")), file=sys.stderr)
+        return 143
+    except KeyboardInterrupt:
+        print(_interrupted_message("interrupted (SIGINT)", command, ctx.get("output")), file=sys.stderr)
         return 130
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+        output = ctx.get("output")
+        if output is not None:
+            output.discard()
     return 0
 
 
