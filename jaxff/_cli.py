@@ -415,14 +415,14 @@ def _memory_available() -> int:
         return 1 << 62
 
 
-def _fmt_bytes(b: float) -> str:
+def _fmt_bytes(b: int | float) -> str:
     for unit, size in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20)):
         if b >= size:
             return f"{b / size:.3g} {unit}"
     return f"{b / 1024:.3g} KiB"
 
 
-def _fmt_seconds(s: float) -> str:
+def _fmt_seconds(s: int | float) -> str:
     for unit, size in (("years", 3.156e7), ("days", 86400), ("h", 3600), ("min", 60)):
         if s >= size:
             return f"{s / size:.3g} {unit}"
@@ -448,7 +448,7 @@ LEO_BYTES_PER_SAMPLE = 1500
 LEO_SECONDS_PER_ORBIT = 0.05
 
 
-def _check_size(what: str, need_bytes: float, seconds: float | None, hint: str):
+def _check_size(what: str, need_bytes: int | float, seconds: int | float | None, hint: str):
     """Refuse (CLIError) a run whose estimated peak memory exceeds the memory available,
     naming both estimates; else return the estimate's text for the log."""
     avail = _memory_available()
@@ -758,8 +758,10 @@ class _Output:
     through a staging folder.
 
     `__init__` refuses (CLIError) an `--out` that is an existing file, a dangling symlink,
-    a non-empty folder that is not a jaxff output of the same command, a path over the file
-    system's PATH_MAX/NAME_MAX, or one where no folder can be created; it removes the
+    a non-empty folder that is not a jaxff output of the same command (a readable
+    results.json of that command, or for a scan a `checkpoint/` folder; and nothing but
+    `OUTPUT_NAMES` and PNGs), a path over the file system's PATH_MAX/NAME_MAX, or one where
+    no folder can be created or written (`--out` itself for a scan); it removes the
     staging folders that dead jaxff processes left beside it, and creates this run's
     staging folder (`.jaxff-staging-<pid>-…` beside `--out`). A scan's `--out` is created
     at once (its `checkpoint/` fills during the run).
@@ -824,6 +826,9 @@ class _Output:
         except OSError as e:
             self.discard()
             raise CLIError(f"--out {out}: cannot write there: {e.strerror or e}") from None
+        except BaseException:  # Ctrl-C / SIGTERM before the caller holds this object
+            self.discard()
+            raise
 
     def _check_previous(self, out, path):
         try:
@@ -832,26 +837,30 @@ class _Output:
             raise CLIError(f"--out {out}: cannot read the folder: {e.strerror or e}") from None
         if not names:
             return
-        if self.command == "scan" and names == ["checkpoint"]:
-            return  # an interrupted scan: resumed
         foreign = [n for n in names if n not in OUTPUT_NAMES and not n.endswith(".png")]
+        if foreign:
+            raise CLIError(
+                f"--out {out} is a non-empty folder that is not a jaxff output (it holds "
+                f"{', '.join(foreign[:3])}{'…' if len(foreign) > 3 else ''}); choose a new or empty folder"
+            )
         previous = None
         if "results.json" in names and not os.path.islink(os.path.join(path, "results.json")):
             with contextlib.suppress(OSError, ValueError):
                 with open(os.path.join(path, "results.json")) as f:
                     previous = json.load(f)
-        if foreign or not (isinstance(previous, dict) and "jaxff_version" in previous):
-            what = (
-                f"holds {', '.join(foreign[:3])}{'…' if len(foreign) > 3 else ''}" if foreign else "has no results.json"
-            )
-            raise CLIError(
-                f"--out {out} is a non-empty folder that is not a jaxff output ({what}); choose a new or empty folder"
-            )
-        if previous.get("command") != self.command:
-            raise CLIError(
-                f"--out {out} holds the output of `jaxff {previous.get('command')}`, not of `jaxff {self.command}`; "
-                "choose another folder"
-            )
+        if isinstance(previous, dict) and "jaxff_version" in previous:
+            if previous.get("command") != self.command:
+                raise CLIError(
+                    f"--out {out} holds the output of `jaxff {previous.get('command')}`, not of "
+                    f"`jaxff {self.command}`; choose another folder"
+                )
+            return
+        if self.command == "scan" and os.path.isdir(os.path.join(path, "checkpoint")):
+            return  # an interrupted scan (or one whose results were removed): resumed from its checkpoint
+        raise CLIError(
+            f"--out {out} is a non-empty folder that is not a jaxff output (no readable results.json); "
+            "choose a new or empty folder"
+        )
 
     def _clean_stale(self):
         for name in os.listdir(self.parent):

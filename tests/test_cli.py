@@ -146,6 +146,8 @@ def test_design_disturbed_chief_closes_and_its_band_matches_cr3bp(tmp_path):
         cl = r["chief_closure"]
         assert cl["closes"] and cl["position_km"] <= CHIEF_CLOSURE_KM == cl["tolerance_km"], cl
     assert "OPTICs position return" in rd["chief_correction"]
+    # Issue 22 item 4: the epoch's time scale is stated (UTC; the ephemeris reads the JD as TDB).
+    assert rd["epoch_utc"] == "2018-06-01T12:00:00" and rd["epoch_time_scale"].startswith("UTC")
     assert rd["chief_closure"]["position_km"] < 1e-3  # measured 1.5e-5 km (OPTICs tol 1e-13 = 1.5 cm)
     # An independent check of the reported closure (adaptive Dopri8 at rtol 1e-13, not the
     # CLI's 1e-12): the position returns within 1 m, the velocity miss (the model has no

@@ -161,11 +161,15 @@ def test_output_paths_are_checked_before_computing(tmp_path, capsys, no_compute)
     other.mkdir()
     (other / "results.json").write_text(json.dumps({"command": "scan", "jaxff_version": "0"}))
     (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    pictures = tmp_path / "pictures"  # only PNGs, but no results.json: not replaced
+    pictures.mkdir()
+    (pictures / "holiday.png").write_bytes(b"mine")
     cases = [
         (str(f), "exists and is not a folder"),
         (str(f / "sub"), "cannot write there"),
         (str(notes), "not a jaxff output"),
         (str(other), "holds the output of `jaxff scan`"),
+        (str(pictures), "no readable results.json"),
         (str(tmp_path / ("x" * 300)), "name of 300 bytes"),
         (str(tmp_path / "/".join(["d" * 200] * 25)), "bytes long"),
         (str(tmp_path / "dangling"), "symlink that does not lead to a folder"),
@@ -175,6 +179,7 @@ def test_output_paths_are_checked_before_computing(tmp_path, capsys, no_compute)
         assert main(["design", "--out", out]) == 2, out
         _one_error_line(capsys, needle)
     assert (notes / "todo.txt").read_text() == "mine" and f.read_text() == "not a folder"
+    assert (pictures / "holiday.png").read_bytes() == b"mine"
     _no_staging_left(tmp_path)
 
 
