@@ -400,19 +400,31 @@ def _grid_count(step_deg: float) -> int:
 
 
 def _memory_available() -> int:
-    """Bytes of memory available to a new computation: Linux's MemAvailable, else the
-    physical memory."""
+    """Bytes of memory available to a new computation: Linux's MemAvailable (else the
+    physical memory), or less where a cgroup v2 limit (a container's) leaves less."""
+    avail = None
     try:
         with open("/proc/meminfo") as f:
             for line in f:
                 if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
+                    avail = int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
         pass
+    if avail is None:
+        try:
+            avail = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            avail = 1 << 62
     try:
-        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return 1 << 62
+        with open("/sys/fs/cgroup/memory.max") as f:
+            limit = f.read().strip()
+        with open("/sys/fs/cgroup/memory.current") as f:
+            used = int(f.read().strip())
+        if limit != "max":
+            avail = min(avail, max(int(limit) - used, 0))
+    except (OSError, ValueError):
+        pass
+    return avail
 
 
 def _fmt_bytes(b: int | float) -> str:
@@ -802,6 +814,12 @@ class _Output:
             path = os.path.realpath(path)  # a folder the user linked: write there, not over the link
         if os.path.exists(path) and not os.path.isdir(path):
             raise CLIError(f"--out {out} exists and is not a folder")
+        cwd = os.path.realpath(os.getcwd())
+        if cwd == os.path.realpath(path) or cwd.startswith(os.path.realpath(path) + os.sep):
+            # The folder is replaced as a whole: the process (and the shell) would be left in the old one.
+            raise CLIError(
+                f"--out {out} is the current folder or holds it; name a folder below it, or run from elsewhere"
+            )
         if os.path.isdir(path):
             self._check_previous(out, path)
         self.path = path

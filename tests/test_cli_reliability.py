@@ -387,3 +387,65 @@ def test_scan_output_keeps_its_checkpoint_and_bounds_the_chunk(tmp_path):
     assert not (out / "heatmap_of_an_older_run.png").exists()
     assert np.array_equal(np.load(out / "arrays.npz")["sigma"], first, equal_nan=True)
     _no_staging_left(tmp_path)
+
+
+@pytest.mark.parametrize("exchange", [True, False], ids=["renameat2-exchange", "two-renames"])
+@pytest.mark.parametrize("command", ["design", "scan"])
+def test_output_folder_commit(command, exchange, tmp_path, monkeypatch):
+    # The staging folder put in place, with and without Linux's atomic exchange: the previous
+    # output goes as a whole, a scan's checkpoint/ comes with the new one, nothing is left beside.
+    from jaxff import _cli
+
+    used = []
+    real_exchange = _cli._exchange
+    monkeypatch.setattr(_cli, "_exchange", lambda a, b: used.append(exchange and real_exchange(a, b)) or used[-1])
+    target = tmp_path / "real"
+    target.mkdir()
+    (target / "results.json").write_text(json.dumps({"command": command, "jaxff_version": "0"}))
+    (target / "stale.png").write_bytes(b"old")
+    (target / "checkpoint").mkdir()
+    (target / "checkpoint" / "chunk_000000.npz").write_bytes(b"chunk")
+    link = tmp_path / "link"
+    link.symlink_to(target)  # a symlinked --out folder: written in its target, the link kept
+    output = _cli._Output(str(link), command)
+    output.write_text("results.json", json.dumps({"command": command, "jaxff_version": "1"}))
+    output.write_npz("arrays.npz", {"a": np.arange(3.0)})
+    with pytest.raises(FileExistsError):  # O_EXCL: a name is never written twice, nor through a link
+        output.write_text("results.json", "again")
+    output.commit()
+    output.discard()
+    assert used == [exchange]  # the exchange was offered (ext4/tmpfs) or refused
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    names = sorted(os.listdir(target))
+    assert names == (
+        ["arrays.npz", "checkpoint", "results.json"] if command == "scan" else ["arrays.npz", "results.json"]
+    )
+    assert json.loads((target / "results.json").read_text())["jaxff_version"] == "1"
+    if command == "scan":
+        assert (target / "checkpoint" / "chunk_000000.npz").read_bytes() == b"chunk"
+    _no_staging_left(tmp_path)
+
+
+def test_output_that_holds_the_current_folder_is_refused(tmp_path, monkeypatch, capsys, no_compute):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.json").write_text(json.dumps({"command": "design", "jaxff_version": "0"}))
+    monkeypatch.chdir(out)
+    assert main(["design", "--out", "."]) == 2
+    _one_error_line(capsys, "is the current folder")
+
+
+def test_stale_staging_of_a_dead_process_is_removed(tmp_path, no_compute, capsys):
+    # A jaxff killed by SIGKILL leaves its staging folder; the next run beside it removes it
+    # (its PID is dead), and leaves a live process's alone.
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    pid = int(dead.stdout)
+    stale = tmp_path / f".jaxff-staging-{pid}-abc123"
+    stale.mkdir()
+    (stale / "results.json").write_text("{}")
+    live = tmp_path / f".jaxff-staging-{os.getppid()}-def456"
+    live.mkdir()
+    from jaxff import _cli
+
+    _cli._Output(str(tmp_path / "out"), "design").discard()
+    assert not stale.exists() and live.exists()
