@@ -1342,8 +1342,8 @@ def _interrupted_message(how: str, command: str | None, output: _Output | None) 
     if output is not None and output.committed:
         return f"jaxff: {how} after the output was complete and in place ({output.path})"
     if command == "scan":
-        return (
-            f"jaxff: {how}; finished chunks are kept in the output's checkpoint/ folder — "
+        return (  # on a line of its own: the scan's progress line ends with no newline
+            f"\njaxff: {how}; finished chunks are kept in the output's checkpoint/ folder — "
             "rerun the same command to resume"
         )
     return f"jaxff: {how}; --out was left as it was (nothing half-written)"

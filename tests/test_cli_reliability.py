@@ -449,3 +449,40 @@ def test_stale_staging_of_a_dead_process_is_removed(tmp_path, no_compute, capsys
 
     _cli._Output(str(tmp_path / "out"), "design").discard()
     assert not stale.exists() and live.exists()
+
+
+def test_scan_sigterm_keeps_finished_chunks_and_resumes(tmp_path, capsys, monkeypatch):
+    # SIGTERM (a real signal to this process, sent once the second chunk is saved) is handled
+    # like Ctrl-C: exit 143, the resume message, finished chunks kept, no results written.
+    import jaxff.formation._scan as scan_module
+
+    real_savez, saved = scan_module.atomic_savez, []
+
+    def savez_then_sigterm(path, **arrays):
+        real_savez(path, **arrays)
+        saved.append(path)
+        if len(saved) == 2:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    def raise_in_test(signum, frame):
+        raise _TestSigterm()
+
+    out = tmp_path / "scan"
+    args = ["scan", "--method", "linear", "--alpha-step-deg", "60", "--beta-step-deg", "90", "--samples", "50"]
+    args += ["--chunk", "1", "--out", str(out)]
+    previous = signal.signal(signal.SIGTERM, raise_in_test)
+    try:
+        with monkeypatch.context() as m:
+            m.setattr(scan_module, "atomic_savez", savez_then_sigterm)
+            assert main(args) == 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("jaxff: terminated (SIGTERM); finished chunks are kept"), err
+    assert "rerun the same command to resume" in err[-1]
+    done = sorted((out / "checkpoint").glob("chunk_*.npz"))
+    assert 1 <= len(done) < 12 and not list((out / "checkpoint").glob("*.tmp*"))
+    assert not (out / "results.json").exists()
+    _no_staging_left(tmp_path)
+    assert main(args) == 0  # resumed
+    assert json.loads((out / "results.json").read_text())["n_points"] == 12
