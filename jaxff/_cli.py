@@ -855,7 +855,9 @@ class _Output:
             raise CLIError(f"--out {out}: cannot read the folder: {e.strerror or e}") from None
         if not names:
             return
-        foreign = [n for n in names if n not in OUTPUT_NAMES and not n.endswith(".png")]
+        foreign = [
+            n for n in names if n not in OUTPUT_NAMES and not n.endswith(".png") and not n.startswith(".jaxff-probe-")
+        ]
         if foreign:
             raise CLIError(
                 f"--out {out} is a non-empty folder that is not a jaxff output (it holds "
@@ -941,17 +943,22 @@ class _Output:
         held = {signal.SIGINT, signal.SIGTERM}
         old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, held)
         try:
-            staging, self.staging = self.staging, None
+            staging = self.staging
             if not os.path.lexists(self.path):
                 os.rename(staging, self.path)
                 old = None
             elif _exchange(staging, self.path):
                 old = staging  # now holds the previous output
             else:
-                old = tempfile.mkdtemp(prefix=f"{_OLD}{os.getpid()}-", dir=self.parent)
-                os.rename(self.path, os.path.join(old, "previous"))
-                os.rename(staging, self.path)
-                old = os.path.join(old, "previous")
+                old = os.path.join(tempfile.mkdtemp(prefix=f"{_OLD}{os.getpid()}-", dir=self.parent), "previous")
+                os.rename(self.path, old)
+                try:
+                    os.rename(staging, self.path)
+                except BaseException:
+                    os.rename(old, self.path)  # the previous output back in place
+                    os.rmdir(os.path.dirname(old))
+                    raise
+            self.staging = None  # in place: nothing to discard
             if old is not None and self.command == "scan":
                 ck = os.path.join(old, "checkpoint")
                 if os.path.lexists(ck):
@@ -1359,7 +1366,10 @@ def main(argv=None) -> int:
     from ._errors import ConvergenceError, JaxffInputError
 
     def log(msg):
-        print(f"jaxff: {msg}", file=sys.stderr, flush=True)
+        # One write of the whole line: a signal handled between print's pieces would leave
+        # the line without its newline.
+        sys.stderr.write(f"jaxff: {msg}\n")
+        sys.stderr.flush()
 
     ctx: dict[str, Any] = {}
     command = None

@@ -486,3 +486,31 @@ def test_scan_sigterm_keeps_finished_chunks_and_resumes(tmp_path, capsys, monkey
     _no_staging_left(tmp_path)
     assert main(args) == 0  # resumed
     assert json.loads((out / "results.json").read_text())["n_points"] == 12
+
+
+def test_output_commit_that_fails_puts_the_previous_output_back(tmp_path, monkeypatch):
+    # Without the atomic exchange, --out is moved aside and the staging folder renamed into
+    # place; if that rename fails (injected), the previous output is put back.
+    from jaxff import _cli
+
+    monkeypatch.setattr(_cli, "_exchange", lambda a, b: False)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.json").write_text(json.dumps({"command": "design", "jaxff_version": "0"}))
+    (out / "report.md").write_text("previous report")
+    before = _snapshot(out)
+    output = _cli._Output(str(out), "design")
+    output.write_text("results.json", "{}")
+    real_rename = os.rename
+
+    def rename(a, b):
+        if a == output.staging:
+            raise OSError(28, "No space left on device")
+        real_rename(a, b)
+
+    monkeypatch.setattr(os, "rename", rename)
+    with pytest.raises(OSError):
+        output.commit()
+    output.discard()
+    assert _snapshot(out) == before and not output.committed
+    _no_staging_left(tmp_path)
