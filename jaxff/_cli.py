@@ -458,6 +458,7 @@ SCAN_RATE = {"newton": 100.0, "linear": 1.6e5}
 #: measured 34 s for 300 orbits).
 LEO_BYTES_PER_SAMPLE = 1500
 LEO_SECONDS_PER_ORBIT = 0.05
+LEO_SECONDS_PER_SAMPLE = 2e-6
 
 
 def _check_size(what: str, need_bytes: int | float, seconds: int | float | None, hint: str):
@@ -509,6 +510,11 @@ def _chief_inputs(opts) -> dict:
         raise CLIError("give either --chief or --amplitude-km, not both")
     if opts["amplitude_km"] is not None:
         az = _positive(opts, "amplitude_km")
+        if az < MIN_CHIEF_AMPLITUDE_KM:
+            raise CLIError(
+                f"amplitude-km {az:g} is below {MIN_CHIEF_AMPLITUDE_KM:g} km: a zero-amplitude chief (the libration "
+                "point itself) is not a halo"
+            )
         state, period = jaxff.richardson_halo(sysm.mu, point, az / sysm.length_km)
         guess, half, source = np.asarray(state), float(period) / 2, f"Richardson A_z = {opts['amplitude_km']} km"
     elif opts["chief"] is not None:
@@ -1238,7 +1244,7 @@ def _leo(opts, log, ctx):
     estimate = _check_size(
         f"{orbits} orbits at {spo} samples per orbit",
         BASE_MEMORY + n_samples * LEO_BYTES_PER_SAMPLE,
-        orbits * LEO_SECONDS_PER_ORBIT,
+        orbits * LEO_SECONDS_PER_ORBIT + n_samples * LEO_SECONDS_PER_SAMPLE,
         "fly fewer --orbits or lower --samples-per-orbit",
     )
     plt = _plt()

@@ -123,6 +123,7 @@ def test_epoch_offsets_are_converted_to_utc():
         (["design", "--alpha-deg", "inf"], "alpha-deg must be finite"),
         (["design", "--beta-deg", "nan"], "beta-deg must be finite"),
         (["design", "--epoch", "2018-06-01T12:00+25:00"], "epoch"),
+        (["design", "--amplitude-km", "1e-9"], "zero-amplitude chief"),  # was ILL_CONDITIONED, exit 1
     ],
 )
 def test_raw_exceptions_become_one_line(argv, needle, tmp_path, capsys, no_compute):
