@@ -457,11 +457,13 @@ def test_scan_sigterm_keeps_finished_chunks_and_resumes(tmp_path, capsys, monkey
     # like Ctrl-C: exit 143, the resume message, finished chunks kept, no results written.
     import jaxff.formation._scan as scan_module
 
-    real_savez, saved = scan_module.atomic_savez, []
+    # The scan's chunk writer (named atomic_savez, or atomic_savez_arrays since issue 22's persist work).
+    name = "atomic_savez_arrays" if hasattr(scan_module, "atomic_savez_arrays") else "atomic_savez"
+    real_savez, saved = getattr(scan_module, name), []
 
-    def savez_then_sigterm(path, **arrays):
-        real_savez(path, **arrays)
-        saved.append(path)
+    def savez_then_sigterm(*a, **k):
+        real_savez(*a, **k)
+        saved.append(a)
         if len(saved) == 2:
             os.kill(os.getpid(), signal.SIGTERM)
 
@@ -474,7 +476,7 @@ def test_scan_sigterm_keeps_finished_chunks_and_resumes(tmp_path, capsys, monkey
     previous = signal.signal(signal.SIGTERM, raise_in_test)
     try:
         with monkeypatch.context() as m:
-            m.setattr(scan_module, "atomic_savez", savez_then_sigterm)
+            m.setattr(scan_module, name, savez_then_sigterm)
             assert main(args) == 143
     finally:
         signal.signal(signal.SIGTERM, previous)
