@@ -826,6 +826,8 @@ class _Output:
             raise CLIError(
                 f"--out {out} is the current folder or holds it; name a folder below it, or run from elsewhere"
             )
+        if os.path.ismount(path):
+            raise CLIError(f"--out {out} is a mount point, which cannot be replaced by a rename; name a folder in it")
         if os.path.isdir(path):
             self._check_previous(out, path)
         self.path = path
@@ -1396,12 +1398,11 @@ def main(argv=None) -> int:
     except ConvergenceError as e:
         print(f"jaxff: not converged: {str(e).splitlines()[0]}", file=sys.stderr)
         return 1
-    except OSError as e:
-        where = f" {e.filename}" if e.filename else ""
-        print(
-            f"jaxff: error: writing the output failed:{where}: {e.strerror or e}; --out was left as it was",
-            file=sys.stderr,
-        )
+    except OSError as e:  # a file that cannot be read or written (a full disk, an I/O error)
+        where = f" {e.filename}:" if e.filename else ""
+        output = ctx.get("output")
+        kept = "; --out was left as it was" if output is not None and not output.committed else ""
+        print(f"jaxff: error: a file operation failed:{where} {e.strerror or e}{kept}", file=sys.stderr)
         return 1
     except _Terminated:
         print(_interrupted_message("terminated (SIGTERM)", command, ctx.get("output")), file=sys.stderr)

@@ -175,6 +175,7 @@ def test_output_paths_are_checked_before_computing(tmp_path, capsys, no_compute)
         (str(tmp_path / "/".join(["d" * 200] * 25)), "bytes long"),
         (str(tmp_path / "dangling"), "symlink that does not lead to a folder"),
         ("/proc/jaxff-cannot-be-here/out", "cannot write there"),
+        ("/proc", "mount point"),
     ]
     for out, needle in cases:
         assert main(["design", "--out", out]) == 2, out
