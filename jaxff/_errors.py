@@ -8,6 +8,7 @@ returned as data instead).
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.core import Tracer
 
@@ -48,17 +49,67 @@ def check_x64() -> None:
         raise RuntimeError(_X64_HINT)
 
 
-def _reject_low_precision(arr: np.ndarray, name: str) -> None:
-    if arr.dtype in (np.float32, np.float16):
-        raise JaxffInputError(f"{name} was given as {arr.dtype}; jaxff works in float64. " + _X64_HINT)
+def _dtype_of(x):
+    """The dtype of an array, tracer or NumPy scalar; None for anything else (Python numbers,
+    which jaxff converts to float64, callables, strings)."""
+    dtype = getattr(x, "dtype", None)
+    if dtype is None:
+        return None
+    try:
+        return np.dtype(dtype)
+    except TypeError:
+        return None
+
+
+def low_precision(x) -> bool:
+    """True when `x` (array, tracer or NumPy scalar) is a float or complex type of fewer than
+    64 bits per real component: float32, float16, bfloat16, the float8 types, complex64."""
+    dtype = _dtype_of(x)
+    if dtype is None:
+        return False
+    if np.issubdtype(dtype, np.complexfloating):
+        return dtype.itemsize < 16
+    try:  # jnp.finfo knows the ml_dtypes floats (bfloat16, float8_*), which NumPy's issubdtype does not
+        return bool(jnp.issubdtype(dtype, jnp.floating)) and jnp.finfo(dtype).bits < 64
+    except (TypeError, ValueError):
+        return False
+
+
+def _reject_low_precision(arr, name: str) -> None:
+    if low_precision(arr):
+        dt = np.dtype(arr.dtype).name
+        digits = jnp.finfo(arr.dtype).precision
+        hint = "" if jax.config.read("jax_enable_x64") else " " + _X64_HINT
+        raise JaxffInputError(
+            f"{name} was given as {dt}; jaxff works in float64 ({dt} keeps about {digits} significant "
+            "digits: a state near L1/L2 ends up 10^4-10^6 km off after one orbit). Convert it with "
+            f"jnp.asarray(x, dtype=jnp.float64).{hint}"
+        )
+
+
+def check_precision(tree, name: str = "args") -> None:
+    """Refuse any float/complex leaf of `tree` below 64 bits (float32, float16, bfloat16,
+    complex64) with one `JaxffInputError` naming the leaf's path, e.g. `args[0]` or
+    `args.mu`. Works on tracers too (the dtype is known at trace time); leaves that are
+    not arrays (callables, strings, static settings) are skipped.
+
+    The parameters in `args` travel into the vector field unchanged: a float32 μ there
+    makes every acceleration float32-accurate (≈ 24 000 km off after one Sun–Earth halo
+    period), even though the state is float64."""
+    leaves, _ = jax.tree_util.tree_flatten_with_path(tree)
+    for path, leaf in leaves:
+        if low_precision(leaf):
+            where = name + jax.tree_util.keystr(path)
+            _reject_low_precision(leaf, where)
 
 
 def check_mu(mu) -> None:
-    """Check the CR3BP mass ratio μ = m₂/(m₁+m₂) lies in (0, 0.5]."""
+    """Check the CR3BP mass ratio μ = m₂/(m₁+m₂) lies in (0, 0.5] and is float64 (the
+    dtype is checked on tracers too; the value only on concrete input)."""
+    check_precision(mu, "mu")
     if not is_concrete(mu):
         return
     arr = np.asarray(mu)
-    _reject_low_precision(arr, "mu")
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0) or np.any(arr > 0.5):
         raise JaxffInputError(
             f"invalid mass ratio mu={mu!r}: mu = m2/(m1+m2) must lie in (0, 0.5] (m2 is the smaller primary)."
@@ -77,11 +128,12 @@ def check_point(point) -> int:
 
 
 def check_state(state, size: int | None = 6, name: str = "state") -> None:
-    """Check a state array is finite, float64 and has trailing dimension `size`."""
+    """Check a state array is finite, float64 and has trailing dimension `size` (the dtype is
+    checked on tracers too; the values and shape only on concrete input)."""
+    check_precision(state, name)
     if not is_concrete(state):
         return
     arr = np.asarray(state)
-    _reject_low_precision(arr, name)
     if size is not None and (arr.ndim == 0 or arr.shape[-1] != size):
         raise JaxffInputError(f"{name} must have shape (..., {size}) [x, y, z, vx, vy, vz]; got shape {arr.shape}.")
     if not np.all(np.isfinite(arr)):
@@ -89,7 +141,9 @@ def check_state(state, size: int | None = 6, name: str = "state") -> None:
 
 
 def check_finite_scalar(value, name: str) -> None:
-    """Check a scalar argument (a time, a step) is finite."""
+    """Check a scalar argument (a time, a step) is finite and not below float64 (a float32
+    time 3.06 is 3.0599999 and a float32 Julian date resolves only ~4 minutes)."""
+    check_precision(value, name)
     if not is_concrete(value):
         return
     arr = np.asarray(value)

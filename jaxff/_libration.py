@@ -7,6 +7,8 @@ Szebehely, *Theory of Orbits* (1967) ch. 4–5; Koon, Lo, Marsden & Ross,
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -128,42 +130,103 @@ def collinear_gamma(mu: ArrayLike, point: int) -> Array:
     return (1.0 - mu) / jnp.abs(x + mu) ** 3 + mu / jnp.abs(x - 1.0 + mu) ** 3
 
 
-def _sort_pairs(eigs: np.ndarray) -> np.ndarray:
-    # Order: real pairs by decreasing modulus, then imaginary pairs by decreasing
-    # modulus; each pair as (+, −). Values within 1e-9 relative of the axis snap.
-    eigs = np.asarray(eigs, dtype=complex)
-    scale = max(np.max(np.abs(eigs)), 1e-300)
-    real = sorted([e.real for e in eigs if abs(e.imag) <= 1e-9 * scale and e.real > 0], reverse=True)
-    imag = sorted([e.imag for e in eigs if abs(e.real) <= 1e-9 * scale and e.imag > 0], reverse=True)
-    out = []
-    for r in real:
-        out += [r + 0j, -r + 0j]
-    for i in imag:
-        out += [1j * i, -1j * i]
-    if len(out) != 6:  # complex quartet (μ above Routh's value at L4/L5): keep as is
-        return eigs[np.lexsort((-np.imag(eigs), -np.real(eigs)))]
-    return np.array(out)
+def _lambda_squared(mu, p: int):
+    """λ² of the three mode pairs at L`p`: `(s_z, s_a, s_b)`, complex.
+
+    At an equilibrium in the plane z = 0 the linearised flow (thesis eq. 2-80) has
+    A = [[0, I], [H, 2J]] with H the Hessian of the effective potential U (H_xz = H_yz = 0)
+    and J = [[0, 1, 0], [−1, 0, 0], [0, 0, 0]], so its characteristic polynomial factors
+    exactly as (λ² − U_zz)(λ⁴ + bλ² + c) with b = 4 − U_xx − U_yy and
+    c = U_xx U_yy − U_xy² (Szebehely 1967, §4.5 and §5.5).
+
+    - Collinear points: U_xx, U_yy, U_zz are read from the autodiff Jacobian
+      (`cr3bp_jacobian`, rows 3..5, columns 0..2), independently of the γ closed form. At
+      L3, U_yy = 1 − k₁ − k₂ (k_i = m_i/r_i³) is a difference of nearly equal numbers
+      (= −7μ/8 + O(μ²)); it is taken from the equilibrium condition instead,
+      U_yy = (μ k₁ − (1−μ) k₂)/x, which is accurate to rounding for any μ, so the weak
+      saddle λ ≈ ±√(21μ/8) keeps its sign down to μ = 1e-16.
+    - L4/L5: b = 1, c = 27μ(1−μ)/4, U_zz = −1 in closed form (Szebehely §5.5): from the
+      Jacobian, c would be the difference 27/16 − 27/16 (1 − 2μ)², lost to rounding below
+      μ ≈ 1e-15 (the slow pair λ ≈ ±i√(27μ/4) would then come out real).
+
+    The roots of s² + bs + c are taken without cancellation (q = −(b + sign(b)√Δ)/2,
+    s = q and c/q). jit/vmap-able in `mu`; `p` is static.
+    """
+    mu = jnp.asarray(mu, dtype=float)
+    if p in (4, 5):
+        b = jnp.ones_like(mu)
+        c = 6.75 * mu * (1.0 - mu)
+        s_z = -jnp.ones_like(mu)
+    else:
+        pos = _libration_points(mu)[p - 1]
+        h = cr3bp_jacobian(jnp.concatenate([pos, jnp.zeros(3)]), mu)[3:, :3]
+        uxx, uyy, s_z = h[0, 0], h[1, 1], h[2, 2]
+        if p == 3:
+            x = pos[0]
+            k1 = (1.0 - mu) / jnp.abs(x + mu) ** 3
+            k2 = mu / jnp.abs(x - 1.0 + mu) ** 3
+            uyy = (mu * k1 - (1.0 - mu) * k2) / x
+            s_z = -(k1 + k2)  # U_zz = −k₁ − k₂ exactly
+        b = 4.0 - uxx - uyy
+        c = uxx * uyy  # U_xy = 0 on the x axis
+    disc = (b * b - 4.0 * c).astype(complex)
+    root = jnp.sqrt(disc)
+    q = -0.5 * (b + jnp.where(b >= 0, 1.0, -1.0) * root)
+    return s_z.astype(complex), q, c / q
+
+
+def _pair(s):
+    """(+λ, −λ) with λ² = s: +λ the root with a positive real part, or +iω for s < 0."""
+    s = jnp.asarray(s, dtype=complex)
+    on_axis = (jnp.imag(s) == 0) & (jnp.real(s) <= 0)
+    lam = jnp.where(on_axis, 1j * jnp.sqrt(jnp.maximum(-jnp.real(s), 0.0)), jnp.sqrt(s))
+    return jnp.stack([lam, -lam])
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _eigenvalues(mu, p: int):
+    s_z, s_a, s_b = _lambda_squared(mu, p)
+    pairs = jnp.stack([_pair(s_z), _pair(s_a), _pair(s_b)])  # (3, 2)
+    s = jnp.stack([s_z, s_a, s_b])
+    # Real pairs first, then imaginary, each by decreasing modulus (the thesis's tables).
+    real_pair = (jnp.imag(s) == 0) & (jnp.real(s) > 0)
+    order = jnp.lexsort((-jnp.abs(s), jnp.where(real_pair, 0, 1)))
+    sorted_pairs = pairs[order].reshape(6)
+    # Complex quartet (L4/L5 above Routh's μ: Δ < 0): ±a ± ib, a, b > 0, ordered by
+    # decreasing real part then decreasing imaginary part, the z centre pair between.
+    lam = jnp.sqrt(s_a)
+    a, bb = jnp.abs(jnp.real(lam)), jnp.abs(jnp.imag(lam))
+    wz = _pair(s_z)
+    quartet = jnp.stack([a + 1j * bb, a - 1j * bb, wz[0], wz[1], -a + 1j * bb, -a - 1j * bb])
+    return jnp.where(jnp.imag(s_a) != 0, quartet, sorted_pairs)
 
 
 def libration_eigenvalues(mu: ArrayLike, point: int) -> Complex[Array, "6"]:
     """Eigenvalues of the CR3BP flow linearised at L`point` (thesis 2.3.2).
 
-    An eigen-solve of the autodiff Jacobian A = ∂f/∂X at the equilibrium. Ordered as
-    the thesis's tables: real pairs first (largest first), then imaginary pairs,
-    each as (+λ, −λ).
+    From the exact factorisation of the characteristic polynomial of A = ∂f/∂X at the
+    equilibrium, (λ² − U_zz)(λ⁴ + (4 − U_xx − U_yy)λ² + U_xx U_yy − U_xy²) = 0 (see
+    `_lambda_squared`): at L1–L3 with the potential's second derivatives from the autodiff
+    Jacobian, at L4/L5 in closed form. No general eigen-solve, so it works under `jit`
+    and `vmap` in `mu` (with `point` a Python int: `jax.jit(..., static_argnums=1)`), on
+    any backend, and stays accurate for μ down to 1e-16 (an eigen-solve of the 6×6
+    Jacobian has errors ~ √ε ≈ 1e-8 in the slow L4/L5 pair, itself only ≈ √(27μ/4)).
+
+    Ordered as the thesis's tables: real pairs first (largest first), then imaginary
+    pairs, each as (+λ, −λ); above Routh's μ at L4/L5 the complex quartet
+    (a+ib, a−ib, iω_z, −iω_z, −a+ib, −a−ib).
 
     **Arguments:**
 
     - `mu`: mass ratio in (0, 0.5].
-    - `point`: 1..5.
+    - `point`: 1..5 (static).
 
-    **Returns:** complex array `(6,)`.
+    **Returns:** complex array `(6,)`, in units of the inverse nondimensional time.
     """
+    check_x64()
     p = check_point(point)
-    pos = libration_points(mu)[p - 1]
-    state = jnp.concatenate([pos, jnp.zeros(3)])
-    a = np.asarray(cr3bp_jacobian(state, mu))
-    return jnp.asarray(_sort_pairs(np.linalg.eigvals(a)))
+    check_mu(mu)
+    return _eigenvalues(jnp.asarray(mu, dtype=float), p)
 
 
 def collinear_eigenvalues_closed_form(mu: ArrayLike, point: int) -> Complex[Array, "6"]:
@@ -203,12 +266,18 @@ def libration_stability(mu: ArrayLike, point: int) -> LibrationStability:
 
     The collinear points are always of type saddle × center × center (unstable);
     L4/L5 are linearly stable iff μ < `ROUTH_MU` ≈ 0.03852 (Routh's criterion).
+
+    An eigenvalue counts as off the imaginary axis when |Re λ| > 1e-9 |λ|: the tolerance is
+    relative to the eigenvalue itself, so it scales with √μ for the slow L4/L5 pair
+    (|λ| ≈ √(27μ/4)) and for the weak L3 saddle (|λ| ≈ √(21μ/8)); a tolerance relative to
+    the largest eigenvalue (≈ 1) would call any pair below 1e-9 a centre, and one from an
+    eigen-solve (errors ≈ 1e-8) would call L4 a saddle at μ = 1e-16.
     """
     p = check_point(point)
     eigs = np.asarray(libration_eigenvalues(mu, p))
-    scale = np.max(np.abs(eigs))
-    n_real = int(np.sum(np.abs(np.real(eigs)) > 1e-9 * scale))
-    n_center = int(np.sum(np.abs(np.real(eigs)) <= 1e-9 * scale)) // 2
+    off_axis = np.abs(np.real(eigs)) > 1e-9 * np.abs(eigs)
+    n_real = int(np.sum(off_axis))
+    n_center = int(np.sum(~off_axis)) // 2
     if n_real == 0:
         kind = " x ".join(["center"] * 3)
     elif n_real == 2:

@@ -18,9 +18,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Float, Int
 
-from ._errors import JaxffInputError, check_finite_scalar, check_state, check_x64
+from ._errors import JaxffInputError, check_finite_scalar, check_precision, check_state, check_x64
+from ._status import Status
 
 __all__ = [
     "Integrator",
@@ -62,7 +63,8 @@ class Trajectory(eqx.Module):
     - `ts`: sample times `(n,)`, in the vector field's time unit.
     - `ys`: states `(n, d)` at `ts`.
     - `num_steps`: number of integrator steps taken.
-    - `successful`: False if the solve stopped early (max steps, step collapse).
+    - `successful`: False if the solve stopped early (max steps, step collapse); then
+      `ts[-1]` is the time reached, not `t1`, and `status` is `Status.NONFINITE`.
     - `solution`: the diffrax `Solution` (holds the dense interpolant when
       `dense=True`, then `evaluate(t)` works).
     """
@@ -72,6 +74,12 @@ class Trajectory(eqx.Module):
     num_steps: Array
     successful: Array
     solution: diffrax.Solution
+
+    @property
+    def status(self) -> Array:
+        """`Status.CONVERGED` (0) where the solve reached `t1`, else `Status.NONFINITE` (2):
+        the integration stopped early (max steps, step-size collapse at a primary)."""
+        return jnp.where(self.successful, int(Status.CONVERGED), int(Status.NONFINITE))
 
     def evaluate(self, t):
         """Dense-output state at time `t` (needs `propagate(..., dense=True)`)."""
@@ -270,11 +278,14 @@ class Integrator(eqx.Module):
         return _rk8_fixed(vector_field, state0, t0, (jnp.asarray(t1, dtype=float) - t0) / self.steps, self.steps, args)
 
 
-def _check_common(state0, t0, t1, method, dt):
+def _check_common(state0, t0, t1, method, dt, args=None, ts=None):
     check_x64()
     check_state(state0, None, "state0")
     check_finite_scalar(t0, "t0")
     check_finite_scalar(t1, "t1")
+    check_precision(args, "args")  # a float32 μ inside args is as bad as a float32 state
+    if ts is not None:
+        check_state(ts, None, "ts")  # before any conversion: a float32 ts is refused, not upcast
     if method not in _METHODS:
         raise JaxffInputError(f"unknown method {method!r}; choose one of {_METHODS}")
     if method == "rk4":
@@ -303,10 +314,9 @@ def _as_arrays(args):
 
 
 def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_steps, dense, adjoint, throw):
-    _check_common(state0, t0, t1, method, dt)
+    _check_common(state0, t0, t1, method, dt, args, ts)
     if ts is not None:
         ts = jnp.asarray(ts, dtype=float)
-        check_state(ts, None, "ts")
     return _solve(
         vector_field,
         jnp.asarray(state0, dtype=float),
@@ -413,7 +423,8 @@ def flow(
     max_steps: int | None = None,
     throw: bool = True,
     integrator: Integrator | None = None,
-) -> Float[Array, "*shape"]:
+    return_status: bool = False,
+) -> Float[Array, "*shape"] | tuple[Float[Array, "*shape"], Int[Array, ""]]:
     """The flow map φ(t₁; t₀, X₀): the state at `t1` (forward-mode differentiable).
 
     Same arguments as `propagate`. Uses diffrax's `ForwardMode` adjoint, so
@@ -421,11 +432,21 @@ def flow(
     `integrator`, its settings replace `method`, `rtol`, `atol`, `max_steps`; an
     `Integrator(steps=n)` takes n fixed Dopri8 steps over [t0, t1] (no failure is
     possible there, so `throw` does not apply).
+
+    A solve that stops before `t1` (max steps, or the step size collapsing at a primary)
+    raises with `throw=True`. With `throw=False` the returned state is NaN (never the
+    state at the time where the solver stopped), and `return_status=True` also returns
+    the `Status`: `CONVERGED` (0) when `t1` was reached, `NONFINITE` (2) when not.
+
+    **Returns:** the state at `t1`, shape of `state0`; with `return_status`, the pair
+    `(state1, status)` (`status` an integer array, a `jaxff.Status` code).
     """
+    if integrator is not None and integrator.steps is not None:
+        _check_common(state0, t0, t1, "dopri8", None, args)
+        y1 = integrator.flow(vector_field, jnp.asarray(state0, dtype=float), t0, t1, _as_arrays(args))
+        status = jnp.where(jnp.all(jnp.isfinite(y1)), int(Status.CONVERGED), int(Status.NONFINITE))
+        return (y1, status) if return_status else y1
     if integrator is not None:
-        if integrator.steps is not None:
-            _check_common(state0, t0, t1, "dopri8", None)
-            return integrator.flow(vector_field, jnp.asarray(state0, dtype=float), t0, t1, _as_arrays(args))
         method, rtol, atol, max_steps = integrator.method, integrator.rtol, integrator.atol, integrator.max_steps
     sol = _run(
         vector_field,
@@ -443,7 +464,11 @@ def flow(
         adjoint=diffrax.ForwardMode(),
         throw=throw,
     )
-    return _ys(sol)[-1]
+    ok = sol.result == diffrax.RESULTS.successful
+    y1 = jnp.where(ok, _ys(sol)[-1], jnp.nan)
+    if return_status:
+        return y1, jnp.where(ok, int(Status.CONVERGED), int(Status.NONFINITE))
+    return y1
 
 
 def flow_stm(
@@ -461,7 +486,9 @@ def flow_stm(
 
     **Returns:** `(state1, stm)` with shapes `(d,)` and `(d, d)`.
     """
-    _check_common(state0, t0, t1, kwargs.get("method", "dopri8"), kwargs.get("dt"))
+    _check_common(state0, t0, t1, kwargs.get("method", "dopri8"), kwargs.get("dt"), args)
+    if kwargs.get("return_status"):
+        raise JaxffInputError("flow_stm does not take return_status; a failed solve gives a NaN state and STM")
 
     def f(s):
         y = flow(vector_field, s, t0, t1, args, **kwargs)

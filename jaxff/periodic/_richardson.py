@@ -21,12 +21,15 @@ with c_n = (1/γ³)[(±1)ⁿ μ + (−1)ⁿ (1−μ) γⁿ⁺¹/(1∓γ)ⁿ⁺¹
 
 from __future__ import annotations
 
+import warnings
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._errors import JaxffInputError, check_finite_scalar, check_mu, check_x64, is_concrete
+from .._errors import JaxffInputError, JaxffWarning, check_finite_scalar, check_mu, check_x64, is_concrete
 from .._libration import libration_points
 
 __all__ = [
@@ -253,6 +256,7 @@ def richardson_orbit(
     check_x64()
     check_mu(mu)
     co = _coefficients(jnp.asarray(mu, dtype=float), _point_index(point))
+    check_range(co, az, ax, what="richardson_orbit")
     return _orbit(co, jnp.asarray(az, dtype=float), jnp.atleast_1d(jnp.asarray(t, dtype=float)), northern, ax)
 
 
@@ -288,6 +292,46 @@ def _check_amplitude(a, name):
             raise JaxffInputError(f"{name} must be >= 0 (an amplitude, nondimensional); got {float(a)}")
 
 
+#: Amplitudes above this fraction of γ_L warn: the third-order truncation error grows as
+#: (A/γ)⁴ and the guesses stop converging (Earth–Moon L2 at A_z/γ = 0.7 corrects to a
+#: degenerate orbit; tests/test_status.py).
+WARN_FRACTION = 0.5
+
+
+def check_range(co: RichardsonCoefficients, az, ax=None, *, what: str = "richardson_halo") -> None:
+    """Refuse amplitudes at or beyond γ_L and warn above `WARN_FRACTION` γ_L (concrete input only).
+
+    Richardson's expansion is a Legendre series of the primaries' potential about L1/L2 in
+    powers of ρ/γ_L (ρ the distance from the point, γ_L that of the smaller primary): it
+    converges only for ρ < γ_L, the sphere that reaches the smaller primary. At A ≥ γ_L the
+    "orbit" is the value of a divergent series (for Sun–Earth L1 at A_z = 100 γ: x = 62,
+    T = 0.8 d). `A` is the larger of A_z and A_x (given, or from the amplitude constraint).
+    """
+    if not (is_concrete(co) and is_concrete(az) and is_concrete(ax)):
+        return
+    gamma = float(co.gamma)
+    az_g = jnp.asarray(az, dtype=float) / co.gamma
+    ax_g = _amplitudes(co, az_g, None if ax is None else jnp.asarray(ax, dtype=float) / co.gamma)
+    a_g = float(np.max(np.maximum(np.asarray(az_g), np.asarray(ax_g))))
+    if not np.isfinite(a_g):
+        return  # non-finite amplitudes are refused by _check_amplitude
+    if a_g >= 1.0:
+        raise JaxffInputError(
+            f"{what}: amplitude max(A_x, A_z) = {a_g * gamma:.6g} (= {a_g:.3g} γ_L) is beyond the range of "
+            f"Richardson's expansion, which converges only below γ_L = {gamma:.6g} (the distance from the "
+            "libration point to the smaller primary; amplitudes are nondimensional, in units of the primaries' "
+            "distance). Use a smaller amplitude, then continue the family (continue_natural/continue_arclength)."
+        )
+    if a_g > WARN_FRACTION:
+        warnings.warn(
+            f"{what}: amplitude max(A_x, A_z) = {a_g:.3g} γ_L is above {WARN_FRACTION} γ_L (γ_L = {gamma:.6g}): "
+            "Richardson's third-order guess is poor there and may not correct to the intended orbit; "
+            "continue the family from a smaller amplitude instead.",
+            JaxffWarning,
+            stacklevel=3,
+        )
+
+
 def richardson_halo(
     mu: ArrayLike, point: int, az: ArrayLike, *, northern: bool = True
 ) -> tuple[Float[Array, "6"], Array]:
@@ -304,6 +348,9 @@ def richardson_halo(
     - `mu`: mass ratio; `point`: 1 (L1) or 2 (L2).
     - `az`: out-of-plane amplitude A_z ≥ 0, nondimensional (units of the primaries'
       distance). A_x follows from the amplitude constraint (Richardson eq. 18).
+      The expansion converges only for amplitudes below γ_L (the point's distance from
+      the smaller primary): max(A_x, A_z) ≥ γ_L raises `JaxffInputError`, above γ_L/2 a
+      `JaxffWarning` says the guess is poor (`check_range`).
     - `northern`: largest excursion towards +z (see `richardson_orbit`).
 
     **Returns:** `(state0, period)`: `(6,)` synodic barycentric state and T = 2π/(λω),
@@ -313,6 +360,7 @@ def richardson_halo(
     check_mu(mu)
     _check_amplitude(az, "az")
     co = _coefficients(jnp.asarray(mu, dtype=float), _point_index(point))
+    check_range(co, az, what="richardson_halo")
     return _state_and_period(co, jnp.asarray(az, dtype=float), None, northern)
 
 
@@ -332,4 +380,5 @@ def richardson_lyapunov(mu: ArrayLike, point: int, ax: ArrayLike) -> tuple[Float
     check_mu(mu)
     _check_amplitude(ax, "ax")
     co = _coefficients(jnp.asarray(mu, dtype=float), _point_index(point))
+    check_range(co, 0.0, ax, what="richardson_lyapunov")
     return _state_and_period(co, jnp.asarray(0.0), jnp.asarray(ax, dtype=float), True)
