@@ -94,8 +94,8 @@ def check_precision(tree, name: str = "args") -> None:
     not arrays (callables, strings, static settings) are skipped.
 
     The parameters in `args` travel into the vector field unchanged: a float32 μ there
-    makes every acceleration float32-accurate (≈ 24 000 km off after one Sun–Earth halo
-    period), even though the state is float64."""
+    carries float32 rounding into every acceleration (μ rounded to float32 alone moves the
+    Table 3.3 halo ~30 km in one period), even though the state is float64."""
     leaves, _ = jax.tree_util.tree_flatten_with_path(tree)
     for path, leaf in leaves:
         if low_precision(leaf):
