@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Bool, Float
 
-from ._errors import check_mu, check_state
+from ._errors import check_mu, check_state, check_x64
 
 __all__ = [
     "cr3bp_rhs",
@@ -63,6 +63,7 @@ def cr3bp_rhs(t: ArrayLike, state: Float[ArrayLike, "6"], mu: ArrayLike) -> Floa
 
     **Returns:** the time derivative of `state`, shape `(6,)`.
     """
+    check_x64()
     del t
     x, y, z, vx, vy, vz = jnp.asarray(state)
     ux, uy, uz = _grad_u(x, y, z, mu)
@@ -81,6 +82,7 @@ def cr3bp_rhs_centered(t: ArrayLike, state: Float[ArrayLike, "6"], args) -> Floa
     - `state`: state relative to the libration point, nondimensional.
     - `args`: `(mu, Lx)`, Lx the barycentric x of the libration point.
     """
+    check_x64()
     mu, lx = args
     shifted = jnp.asarray(state).at[0].add(lx)
     return cr3bp_rhs(t, shifted, mu)
@@ -98,6 +100,7 @@ def cr3bp_rhs_dimensional(t: ArrayLike, state: Float[ArrayLike, "6"], args) -> F
     - `state`: `[x, y, z, ẋ, ẏ, ż]` in km and km/s, barycentric synodic frame.
     - `args`: `(GM1, GM2, R)` in km³/s², km³/s² and km.
     """
+    check_x64()
     del t
     gm1, gm2, big_r = args
     omega2 = (gm1 + gm2) / big_r**3
@@ -127,6 +130,7 @@ def cr3bp_inertial_rhs(t: ArrayLike, state: Float[ArrayLike, "6"], mu: ArrayLike
     - `state`: inertial `[X, Y, Z, Ẋ, Ẏ, Ż]`, nondimensional.
     - `mu`: mass ratio μ.
     """
+    check_x64()
     c, s, mu = jnp.cos(t), jnp.sin(t), jnp.asarray(mu)
     p1 = jnp.stack([-mu * c, -mu * s, 0.0 * c])
     p2 = jnp.stack([(1.0 - mu) * c, (1.0 - mu) * s, 0.0 * c])
@@ -144,6 +148,7 @@ def cr3bp_jacobian(state: Float[ArrayLike, "6"], mu: ArrayLike) -> Float[Array, 
     Computed by `jax.jacfwd`, not by hand: the hand-written partials of the thesis
     carry sign errors (see `docs/errata.md`).
     """
+    check_x64()
     return jax.jacfwd(cr3bp_rhs, argnums=1)(0.0, state, mu)
 
 
@@ -155,6 +160,7 @@ def effective_potential(position: Float[ArrayLike, "... 3"], mu: ArrayLike) -> F
     - `position`: `(..., 3)` nondimensional positions.
     - `mu`: mass ratio μ.
     """
+    check_x64()
     check_mu(mu)
     position = jnp.asarray(position)
     x, y, z = position[..., 0], position[..., 1], position[..., 2]
@@ -167,6 +173,7 @@ def jacobi_constant(state: Float[ArrayLike, "... 6"], mu: ArrayLike) -> Float[Ar
 
     Works on a single `(6,)` state or any batch `(..., 6)`.
     """
+    check_x64()
     check_state(state, 6)
     state = jnp.asarray(state)
     v2 = jnp.sum(state[..., 3:] ** 2, axis=-1)
@@ -180,6 +187,7 @@ def zero_velocity_function(
 
     The zero-velocity curve for a Jacobi constant C is the level set 2U = C.
     """
+    check_x64()
     x = jnp.asarray(x)
     pos = jnp.stack(jnp.broadcast_arrays(x, jnp.asarray(y), jnp.asarray(z) + 0 * x), -1)
     return 2.0 * effective_potential(pos, mu)
@@ -199,6 +207,7 @@ def hill_region(
     **Returns:** boolean array `(len(y), len(x))`, True where motion is allowed
     (v² = 2U − C ≥ 0). The boundary is the zero-velocity curve.
     """
+    check_x64()
     xx, yy = jnp.meshgrid(jnp.asarray(x), jnp.asarray(y))
     return zero_velocity_function(xx, yy, mu) >= C
 
@@ -209,6 +218,7 @@ def force_map(mu: ArrayLike, x: Float[ArrayLike, " nx"], y: Float[ArrayLike, " n
     |∇U| in the plane z = 0, nondimensional (multiply by ω²R for m/s² or km/s²).
     Returns an array `(len(y), len(x))`; it vanishes at the five libration points.
     """
+    check_x64()
     check_mu(mu)
     xx, yy = jnp.meshgrid(jnp.asarray(x), jnp.asarray(y))
     fx, fy, _ = _grad_u(xx, yy, 0.0, mu)

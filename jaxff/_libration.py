@@ -99,6 +99,7 @@ def collinear_quintic_coefficients(mu: float, point: int) -> np.ndarray:
     The real root in the point's interval is the libration point's x (eq. 2-76/2-77).
     Provided to cross-check `libration_points`; NumPy, not JAX.
     """
+    check_x64()
     check_mu(mu)
     p = check_point(point)
     if p > 3:
@@ -123,6 +124,7 @@ def collinear_gamma(mu: ArrayLike, point: int) -> Array:
     The thesis wrote the cubes without absolute values, which gives γ < 0 at L1
     and L3 (Table 2.3); the distances r₁, r₂ are positive, so γ > 1 always.
     """
+    check_x64()
     p = check_point(point)
     if p > 3:
         raise ValueError("collinear_gamma is defined for points 1..3 only")
@@ -240,6 +242,7 @@ def collinear_eigenvalues_closed_form(mu: ArrayLike, point: int) -> Complex[Arra
 
     **Returns:** `[+λ_s, −λ_s, +iω_xy, −iω_xy, +iω_z, −iω_z]`.
     """
+    check_x64()
     g = collinear_gamma(mu, point)
     disc = jnp.sqrt(g * (9.0 * g - 8.0))
     lam_s = jnp.sqrt((g - 2.0) / 2.0 + disc / 2.0)
@@ -273,6 +276,7 @@ def libration_stability(mu: ArrayLike, point: int) -> LibrationStability:
     the largest eigenvalue (≈ 1) would call any pair below 1e-9 a centre, and one from an
     eigen-solve (errors ≈ 1e-8) would call L4 a saddle at μ = 1e-16.
     """
+    check_x64()
     p = check_point(point)
     eigs = np.asarray(libration_eigenvalues(mu, p))
     off_axis = np.abs(np.real(eigs)) > 1e-9 * np.abs(eigs)

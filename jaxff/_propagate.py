@@ -255,6 +255,7 @@ class Integrator(eqx.Module):
         """φ(t₁; t₀, X₀), forward-mode differentiable, never raising: a failed adaptive
         solve (max steps, step-size collapse) returns non-finite values, which solvers
         report as `Status.NONFINITE`."""
+        check_x64()
         if self.steps is None:
             sol = _solve(
                 vector_field,
@@ -504,6 +505,7 @@ def variational_rhs(t, y, args):
     `y` is `(d + d²,)`: the state followed by Φ row-major. `args` is
     `(vector_field, inner_args)`; A = ∂f/∂X comes from `jax.jacfwd` of the field.
     """
+    check_x64()
     vector_field, inner = args
     d = int(round((-1 + math.sqrt(1 + 4 * y.shape[0])) / 2))
     x, phi = y[:d], y[d:].reshape(d, d)
@@ -525,6 +527,7 @@ def flow_stm_variational(
     integrate); an independent check of `flow_stm`. Keyword arguments go to
     `propagate`.
     """
+    check_x64()
     state0 = jnp.asarray(state0, dtype=float)
     d = state0.shape[0]
     y0 = jnp.concatenate([state0, jnp.eye(d).reshape(-1)])

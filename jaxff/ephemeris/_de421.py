@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._errors import JaxffInputError, is_concrete
+from .._errors import JaxffInputError, check_x64, is_concrete
 
 __all__ = ["DE421", "DE421_BODIES"]
 
@@ -85,10 +85,12 @@ class DE421(eqx.Module):
     gms: dict = eqx.field(static=True)
 
     def __init__(self):
+        check_x64()
         c, a, o, emrat, au, gm = _load()
         self.coefficients, self.jalpha, self.jomega, self.emrat, self.au_km, self.gms = c, a, o, emrat, au, gm
 
     def _series(self, name, jd, derivative=False):
+        check_x64()
         if name not in self.coefficients:
             raise JaxffInputError(f"unknown body {name!r}; DE421 has {DE421_BODIES} and 'earth'")
         if is_concrete(jd):

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._errors import JaxffInputError
+from .._errors import JaxffInputError, check_x64
 from .._kepler import kepler_eccentric_anomaly
 from .._systems import G_THESIS
 from ._time import julian_centuries_1900
@@ -119,12 +119,14 @@ class MeanElementEphemeris(eqx.Module):
 
     def elements(self, body: str, jd: ArrayLike) -> Array:
         """(L, a, e, i, ω, Ω) at `jd` (degrees, AU); for the Earth (L, a, e, 0, M, 0)."""
+        check_x64()
         t = julian_centuries_1900(jd)
         c = self.table[self._index(body)]
         return c[0] + t * (c[1] + t * (c[2] + t * c[3]))
 
     def heliocentric(self, body: str, jd: ArrayLike) -> Float[Array, "3"]:
         """Heliocentric ecliptic position, km (two-body orbit from the mean elements)."""
+        check_x64()
         el = self.elements(body, jd)
         d = jnp.pi / 180.0
         lon, a, e, inc, w, node = el[0] * d, el[1], el[2], el[3] * d, el[4] * d, el[5] * d

@@ -15,6 +15,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from .._errors import check_x64
+
 __all__ = ["synodic_axes", "heliocentric_synodic", "barycentric_synodic"]
 
 
@@ -23,6 +25,7 @@ def synodic_axes(ephemeris, jd: ArrayLike) -> Float[Array, "3 3"]:
 
     The EMB velocity is the tangent of one `jax.jvp` of the ephemeris position in `jd`.
     """
+    check_x64()
     jd = jnp.asarray(jd, dtype=float)
     r, v = jax.jvp(lambda j: ephemeris.heliocentric("earthmoon", j), (jd,), (jnp.ones_like(jd),))
     x = r / jnp.linalg.norm(r)
@@ -33,10 +36,12 @@ def synodic_axes(ephemeris, jd: ArrayLike) -> Float[Array, "3 3"]:
 
 def heliocentric_synodic(ephemeris, body: str, jd: ArrayLike, length_km: float) -> Float[Array, "3"]:
     """R̄_P: the body relative to the Sun in synodic axes, in units of `length_km`."""
+    check_x64()
     axes = synodic_axes(ephemeris, jd)
     return axes @ ephemeris.heliocentric(body, jd) / length_km
 
 
 def barycentric_synodic(ephemeris, body: str, jd: ArrayLike, length_km: float, mu: ArrayLike) -> Float[Array, "3"]:
     """The body in the CR3BP's barycentric synodic frame (Sun at (−μ, 0, 0))."""
+    check_x64()
     return heliocentric_synodic(ephemeris, body, jd, length_km) - jnp.array([1.0, 0.0, 0.0]) * mu

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike
 
-from .._errors import JaxffInputError, is_concrete
+from .._errors import JaxffInputError, check_x64, is_concrete
 
 __all__ = ["JD_1900", "JD_J2000", "julian_date", "julian_centuries_1900", "julian_centuries_j2000"]
 
@@ -34,6 +34,7 @@ def julian_date(
 
     **Returns:** JD in days (float64 array).
     """
+    check_x64()
     if is_concrete(month) and np.any((np.asarray(month) < 1) | (np.asarray(month) > 12)):
         raise JaxffInputError(f"month must be in 1..12; got {month!r}")
     if is_concrete(day) and np.any((np.asarray(day) < 1) | (np.asarray(day) >= 32)):
@@ -60,9 +61,11 @@ def julian_date(
 
 def julian_centuries_1900(jd: ArrayLike) -> Array:
     """Julian centuries of 36 525 days since JD 2415020.0 (thesis App H): T = (JD − 2415020)/36525."""
+    check_x64()
     return (jnp.asarray(jd, dtype=float) - JD_1900) / 36525.0
 
 
 def julian_centuries_j2000(jd: ArrayLike) -> Array:
     """Julian centuries since J2000.0: T = (JD − 2451545)/36525."""
+    check_x64()
     return (jnp.asarray(jd, dtype=float) - JD_J2000) / 36525.0

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike
 
-from .._errors import JaxffInputError
+from .._errors import JaxffInputError, check_x64
 from .._propagate import Integrator
 from .._typing import RealScalarLike
 from ._optics import Chief, FormationDesign, _offset, optics
@@ -58,6 +58,7 @@ class Formation(eqx.Module):
     name: str = eqx.field(static=True, default="custom")
 
     def __init__(self, rho, alpha, beta, name: str = "custom"):
+        check_x64()
         rho, alpha, beta = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (rho, alpha, beta)))
         if rho.ndim != 1:
             raise JaxffInputError(f"a formation needs 1-D rho/alpha/beta; got shape {rho.shape}")
@@ -122,6 +123,7 @@ def quasi_plane_inclination(chief: Chief, *, integrator: Integrator = Integrator
 
     **Returns:** i in radians (NaN if the propagation fails).
     """
+    check_x64()
     chief = chief if isinstance(chief, Chief) else Chief.from_orbit(chief)
     if not isinstance(integrator, Integrator):
         raise JaxffInputError(f"integrator must be a jaxff Integrator; got {type(integrator).__name__}")
@@ -139,6 +141,7 @@ def design_formation(chief: Chief, formation: Formation, **optics_kwargs) -> For
 
     **Returns:** a `FormationDesign` with `(n, …)` fields, deputies in table order.
     """
+    check_x64()
     if not isinstance(formation, Formation):
         raise JaxffInputError(f"formation must be a Formation; got {type(formation).__name__}")
     return optics(chief, formation.offsets(), **optics_kwargs)

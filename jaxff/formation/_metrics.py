@@ -25,7 +25,7 @@ import numpy as np
 from equinox import AbstractVar
 from jaxtyping import Array, ArrayLike, Float
 
-from .._errors import JaxffInputError, check_state
+from .._errors import JaxffInputError, check_state, check_x64
 from .._propagate import Integrator, _solve, _ys
 from ._optics import Chief, _monodromy
 
@@ -179,6 +179,7 @@ def formation_metrics(
 
     **Returns:** a `FormationMetrics`; all deputies are one `vmap` batch.
     """
+    check_x64()
     chief = _as_chief(chief)
     integrator = _check_sampling(integrator)
     check_state(deputy_state0, None, "deputy_state0")
@@ -202,6 +203,7 @@ def pair_distances(relative: Float[Array, "n nt 3"], pairs=None) -> tuple[Array,
 
     **Returns:** `(distances (n_pairs, nt), pairs)`.
     """
+    check_x64()
     rel = jnp.asarray(relative)
     if rel.ndim != 3 or rel.shape[-1] != 3:
         raise JaxffInputError(f"relative must be (n_deputies, nt, 3); got shape {rel.shape}")
@@ -234,6 +236,7 @@ def formation_plane(relative: Float[Array, "n nt 3"]) -> FormationPlane:
 
     **Returns:** a `FormationPlane`.
     """
+    check_x64()
     rel = jnp.asarray(relative)
     if rel.ndim != 3 or rel.shape[0] < 3 or rel.shape[-1] != 3:
         raise JaxffInputError(f"relative must be (n >= 3 deputies, nt, 3); got shape {rel.shape}")
@@ -295,6 +298,7 @@ def formation_drift(
 
     **Returns:** a `FormationDrift`.
     """
+    check_x64()
     chief = _as_chief(chief)
     integrator = _check_sampling(integrator)
     if int(n_periods) < 2:

@@ -30,7 +30,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._cr3bp import cr3bp_rhs
-from .._errors import JaxffInputError, is_concrete
+from .._errors import JaxffInputError, check_x64, is_concrete
 from .._systems import CR3BP, SUN_EARTH_THESIS
 from ..ephemeris._de421 import DE421
 from ..ephemeris._mean_elements import MeanElementEphemeris
@@ -81,6 +81,7 @@ class DisturbedModel(eqx.Module):
         printed_sign: bool = False,
         gm_km3_s2=None,
     ):
+        check_x64()
         if planet_form not in _FORMS:
             raise JaxffInputError(f"planet_form must be one of {_FORMS}; got {planet_form!r}")
         self.system = system
@@ -142,6 +143,7 @@ def disturbance_accelerations(t: ArrayLike, state: Float[Array, "6"], model: Dis
 
     Per planet: `planet_accelerations`.
     """
+    check_x64()
     mu = model.system.mu
     r = state[:3] + jnp.array([mu, 0.0, 0.0])  # Sun→spacecraft, nondimensional
     acc_unit = model.system.length_km * 1e3 / model.system.time_s**2  # m/s² per unit
@@ -164,6 +166,7 @@ def disturbance_accelerations(t: ArrayLike, state: Float[Array, "6"], model: Dis
 def planet_accelerations(t: ArrayLike, state: Float[Array, "6"], model: DisturbedModel) -> Float[Array, "n 3"]:
     """Direct attraction of each planet of `model.planets` separately, `(n, 3)`,
     nondimensional (eq. 3-31 with the model's sign; thesis Fig. 3-30 to 3-36)."""
+    check_x64()
     r = state[:3] + jnp.array([model.system.mu, 0.0, 0.0])
     mup = model.gm_km3_s2 / _gm_unit(model.system)
     return model.planet_sign * _attractions(mup, model.planet_positions(t), r)
@@ -171,6 +174,7 @@ def planet_accelerations(t: ArrayLike, state: Float[Array, "6"], model: Disturbe
 
 def disturbed_rhs(t: ArrayLike, state: Float[Array, "6"], model: DisturbedModel) -> Float[Array, "6"]:
     """Disturbed CR3BP vector field f(t, y, args=model), nondimensional (thesis eq. 3-33)."""
+    check_x64()
     a_srp, a_pl = disturbance_accelerations(t, state, model)
     f = cr3bp_rhs(t, state, model.system.mu)
     return f.at[3:].add(a_srp + a_pl)

@@ -51,6 +51,7 @@ def jacobi_band_exit(
 
     **Returns:** `(t_exit, c_low, c_up)`; `t_exit` is NaN if C stays in the band.
     """
+    check_x64()
     ts, c = np.asarray(ts), np.asarray(jacobi)
     c0 = c[0]
     ref = ts <= t_ref
@@ -243,4 +244,5 @@ def keep_halo(
 
 def jacobi_history(result: HaloKeepingResult, mu) -> Array:
     """C(t) along a `HaloKeepingResult` trajectory (thesis Fig. 3-44, 3-45)."""
+    check_x64()
     return jax.vmap(lambda y: jacobi_constant(y, mu))(jnp.asarray(result.ys))

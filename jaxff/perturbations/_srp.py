@@ -15,10 +15,12 @@ from __future__ import annotations
 from typing import overload
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._errors import JaxffInputError, is_concrete
+from .._errors import JaxffInputError, check_x64, is_concrete
 
 __all__ = [
     "SRP",
@@ -40,9 +42,17 @@ THESIS_P_L2 = 4.45054e-6
 @overload
 def _as_array(v: None) -> None: ...
 @overload
-def _as_array(v: ArrayLike) -> Array: ...
+def _as_array(v: ArrayLike) -> Array | np.ndarray: ...
 def _as_array(v):
-    return None if v is None else jnp.asarray(v, dtype=float)
+    # Python and NumPy numbers become float64 NumPy arrays, not jnp arrays: the default
+    # `SRP()` is built when jaxff is imported, possibly before the user enables x64, and a
+    # jnp array made then would be float32 for good (and refused by `flow`'s args check).
+    # JAX arrays and tracers (a sweep or a gradient over a field) are kept as they are.
+    if v is None:
+        return None
+    if isinstance(v, jax.Array):
+        return v
+    return np.asarray(v, dtype=np.float64)
 
 
 class SRP(eqx.Module):
@@ -55,11 +65,11 @@ class SRP(eqx.Module):
     """
 
     # Values are stored as arrays, so a sweep over them reuses one compiled solve.
-    area_m2: Array = eqx.field(default=30.0, converter=_as_array)
-    mass_kg: Array = eqx.field(default=1800.0, converter=_as_array)
-    cr: Array = eqx.field(default=1.0, converter=_as_array)
-    luminosity_w: Array = eqx.field(default=SOLAR_LUMINOSITY_W, converter=_as_array)
-    pressure_n_m2: Array | None = eqx.field(default=None, converter=_as_array)
+    area_m2: Array | np.ndarray = eqx.field(default=30.0, converter=_as_array)
+    mass_kg: Array | np.ndarray = eqx.field(default=1800.0, converter=_as_array)
+    cr: Array | np.ndarray = eqx.field(default=1.0, converter=_as_array)
+    luminosity_w: Array | np.ndarray = eqx.field(default=SOLAR_LUMINOSITY_W, converter=_as_array)
+    pressure_n_m2: Array | np.ndarray | None = eqx.field(default=None, converter=_as_array)
 
     def __check_init__(self):
         for name in ("area_m2", "mass_kg"):
@@ -72,14 +82,16 @@ class SRP(eqx.Module):
 
 def srp_pressure(distance_m: ArrayLike, srp: SRP = SRP()) -> Array:
     """P_SR = L/(4π r² c) in N/m² at `distance_m` from the Sun (or the fixed value)."""
+    check_x64()
     if srp.pressure_n_m2 is not None:
         return jnp.asarray(srp.pressure_n_m2, dtype=float) + 0.0 * jnp.asarray(distance_m, dtype=float)
     r = jnp.asarray(distance_m, dtype=float)
-    return srp.luminosity_w / (4.0 * jnp.pi * r**2 * SPEED_OF_LIGHT_M_S)
+    return jnp.asarray(srp.luminosity_w) / (4.0 * jnp.pi * r**2 * SPEED_OF_LIGHT_M_S)
 
 
 def srp_acceleration(r_sun_sc_m: Float[Array, "... 3"], srp: SRP = SRP()) -> Float[Array, "... 3"]:
     """a_SRP = P_SR C_R S/m · r̂ in m/s², for the Sun→spacecraft vector `r_sun_sc_m` [m]."""
+    check_x64()
     r_vec = jnp.asarray(r_sun_sc_m, dtype=float)
     r = jnp.linalg.norm(r_vec, axis=-1, keepdims=True)
     return srp_pressure(r, srp) * srp.cr * srp.area_m2 / srp.mass_kg * r_vec / r
@@ -89,4 +101,5 @@ def thesis_cr(
     a_x: float = 7.5996e-8, pressure: float = THESIS_P_L1, area_m2: float = 30.0, mass_kg: float = 1800.0
 ) -> float:
     """The C_R implied by the thesis's quoted mean SRP acceleration: a/(P S/m)."""
+    check_x64()
     return a_x / (pressure * area_m2 / mass_kg)
