@@ -117,7 +117,16 @@ def check_mu(mu) -> None:
 
 
 def check_point(point) -> int:
-    """Check a libration point index is one of 1..5 and return it as `int`."""
+    """Check a libration point index is one of 1..5 and return it as `int`.
+
+    The index selects code paths, so it must be a Python int, also under `jit`
+    (`jax.jit(f, static_argnums=...)` or a closure), never a traced array."""
+    if isinstance(point, Tracer):
+        raise JaxffInputError(
+            "the libration point index is traced (passed through jit/vmap as an array); it selects code "
+            "paths and must be a Python int 1..5: mark it static, e.g. jax.jit(libration_eigenvalues, "
+            "static_argnums=1), or close over it (jax.jit(lambda mu: libration_eigenvalues(mu, 1)))."
+        )
     try:
         p = int(point)
     except (TypeError, ValueError):

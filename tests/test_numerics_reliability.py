@@ -125,6 +125,13 @@ def test_libration_eigenvalues_under_jit_and_vmap(point):
         np.testing.assert_allclose(batch[i], jaxff.libration_eigenvalues(float(m), point), rtol=0, atol=1e-14)
 
 
+@pytest.mark.ill_typed  # a traced point violates `point: int`; this is what a user without the checks meets
+def test_traced_point_index_gets_a_clear_error():
+    # Before: "unknown libration point Traced<...>", which hid the fix (make it static).
+    with pytest.raises(jaxff.JaxffInputError, match="static_argnums"):
+        jax.jit(jaxff.libration_eigenvalues)(EM_MU, 1)
+
+
 # ---- item 10 --------------------------------------------------------------------------
 
 
