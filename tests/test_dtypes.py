@@ -129,3 +129,14 @@ def test_low_precision_state_refused_by_jacobi_constant():
 def test_float64_and_python_numbers_still_accepted():
     y = _flow(state0=np.asarray(HALO_L1_TABLE_3_3), t1=3, args=float(MU))
     assert y.dtype == jnp.float64 and np.all(np.isfinite(np.asarray(y)))
+
+
+@pytest.mark.parametrize("dtype", [jnp.bfloat16, jnp.float16], ids=lambda d: np.dtype(d).name)
+def test_low_precision_state_refused_by_solvers_through_the_shared_check(dtype):
+    # The solvers of other modules call the same check_state: bfloat16/float16 states were
+    # accepted there too (only float32/float16 NumPy dtypes were compared before).
+    s = S0.astype(dtype)
+    with pytest.raises(jaxff.JaxffInputError, match=rf"was given as {np.dtype(dtype).name}"):
+        jaxff.correct_halo(MU, s, HALO_PERIOD_APPROX / 2)
+    with pytest.raises(jaxff.JaxffInputError, match=rf"was given as {np.dtype(dtype).name}"):
+        jaxff.first_crossing(jaxff.cr3bp_rhs, s, MU, t_max=3.0)
