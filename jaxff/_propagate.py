@@ -254,8 +254,12 @@ class Integrator(eqx.Module):
     def flow(self, vector_field: Callable, state0: Array, t0: ArrayLike, t1: ArrayLike, args=None) -> Array:
         """φ(t₁; t₀, X₀), forward-mode differentiable, never raising: a failed adaptive
         solve (max steps, step-size collapse) returns non-finite values, which solvers
-        report as `Status.NONFINITE`."""
+        report as `Status.NONFINITE`. Every solver integrates through here, so a
+        low-precision state, time or `args` leaf (a float32 μ in a `Chief`'s args) is
+        refused here too, at trace time (`JaxffInputError`)."""
         check_x64()
+        check_precision((state0, t0, t1), "state0/t0/t1")
+        check_precision(args, "args")
         if self.steps is None:
             sol = _solve(
                 vector_field,
@@ -371,7 +375,8 @@ def propagate(
     - `max_steps`: step limit (default 200 000, or enough for `"rk4"`).
     - `dense`: keep the dense interpolant (`Trajectory.evaluate`).
     - `throw`: raise if the solver fails (max steps reached, step-size collapse);
-      with `throw=False` the failure is reported in `Trajectory.successful`.
+      with `throw=False` the failure is reported in `Trajectory.successful` and
+      `Trajectory.status` (`Status.NONFINITE`), and `ts[-1]` is where it stopped.
     - `integrator`: an adaptive `Integrator`; when given, its `method`, `rtol`, `atol`
       and `max_steps` replace the four arguments of those names.
 

@@ -140,3 +140,11 @@ def test_low_precision_state_refused_by_solvers_through_the_shared_check(dtype):
         jaxff.correct_halo(MU, s, HALO_PERIOD_APPROX / 2)
     with pytest.raises(jaxff.JaxffInputError, match=rf"was given as {np.dtype(dtype).name}"):
         jaxff.first_crossing(jaxff.cr3bp_rhs, s, MU, t_max=3.0)
+
+
+def test_float32_mu_in_a_chiefs_args_refused_by_optics():
+    # Every solver integrates through Integrator.flow, which checks its args' leaves: a
+    # float32 μ handed to a Chief is refused at trace time, before any Newton step.
+    chief = jaxff.Chief(S0, HALO_PERIOD_APPROX, args=np.float32(MU))
+    with pytest.raises(jaxff.JaxffInputError, match=r"args was given as float32"):
+        jaxff.optics(chief, np.array([1e-8, 0.0, 0.0]))
