@@ -18,9 +18,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Float, Int
 
-from ._errors import JaxffInputError, check_finite_scalar, check_state, check_x64
+from ._errors import JaxffInputError, check_finite_scalar, check_precision, check_state, check_x64
+from ._status import Status
 
 __all__ = [
     "Integrator",
@@ -62,7 +63,8 @@ class Trajectory(eqx.Module):
     - `ts`: sample times `(n,)`, in the vector field's time unit.
     - `ys`: states `(n, d)` at `ts`.
     - `num_steps`: number of integrator steps taken.
-    - `successful`: False if the solve stopped early (max steps, step collapse).
+    - `successful`: False if the solve stopped early (max steps, step collapse); then
+      `ts[-1]` is the time reached, not `t1`, and `status` is `Status.NONFINITE`.
     - `solution`: the diffrax `Solution` (holds the dense interpolant when
       `dense=True`, then `evaluate(t)` works).
     """
@@ -72,6 +74,12 @@ class Trajectory(eqx.Module):
     num_steps: Array
     successful: Array
     solution: diffrax.Solution
+
+    @property
+    def status(self) -> Array:
+        """`Status.CONVERGED` (0) where the solve reached `t1`, else `Status.NONFINITE` (2):
+        the integration stopped early (max steps, step-size collapse at a primary)."""
+        return jnp.where(self.successful, int(Status.CONVERGED), int(Status.NONFINITE))
 
     def evaluate(self, t):
         """Dense-output state at time `t` (needs `propagate(..., dense=True)`)."""
@@ -346,7 +354,12 @@ class Integrator(eqx.Module):
     def flow(self, vector_field: Callable, state0: Array, t0: ArrayLike, t1: ArrayLike, args=None) -> Array:
         """φ(t₁; t₀, X₀), forward-mode differentiable, never raising: a failed adaptive
         solve (max steps, step-size collapse) returns non-finite values, which solvers
-        report as `Status.NONFINITE`."""
+        report as `Status.NONFINITE`. Every solver integrates through here, so a
+        low-precision state, time or `args` leaf (a float32 μ in a `Chief`'s args) is
+        refused here too, at trace time (`JaxffInputError`)."""
+        check_x64()
+        check_precision((state0, t0, t1), "state0/t0/t1")
+        check_precision(args, "args")
         if self.steps is None and self.method == "dopri8":
             return _dopri8_adaptive(vector_field, state0, t0, t1, args, self.rtol, self.atol, self.max_steps)
         if self.steps is None:
@@ -372,11 +385,14 @@ class Integrator(eqx.Module):
         return _rk8_fixed(vector_field, state0, t0, (jnp.asarray(t1, dtype=float) - t0) / self.steps, self.steps, args)
 
 
-def _check_common(state0, t0, t1, method, dt):
+def _check_common(state0, t0, t1, method, dt, args=None, ts=None):
     check_x64()
     check_state(state0, None, "state0")
     check_finite_scalar(t0, "t0")
     check_finite_scalar(t1, "t1")
+    check_precision(args, "args")  # a float32 μ inside args is as bad as a float32 state
+    if ts is not None:
+        check_state(ts, None, "ts")  # before any conversion: a float32 ts is refused, not upcast
     if method not in _METHODS:
         raise JaxffInputError(f"unknown method {method!r}; choose one of {_METHODS}")
     if method == "rk4":
@@ -405,10 +421,9 @@ def _as_arrays(args):
 
 
 def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_steps, dense, adjoint, throw):
-    _check_common(state0, t0, t1, method, dt)
+    _check_common(state0, t0, t1, method, dt, args, ts)
     if ts is not None:
         ts = jnp.asarray(ts, dtype=float)
-        check_state(ts, None, "ts")
     return _solve(
         vector_field,
         jnp.asarray(state0, dtype=float),
@@ -462,7 +477,8 @@ def propagate(
     - `max_steps`: step limit (default 200 000, or enough for `"rk4"`).
     - `dense`: keep the dense interpolant (`Trajectory.evaluate`).
     - `throw`: raise if the solver fails (max steps reached, step-size collapse);
-      with `throw=False` the failure is reported in `Trajectory.successful`.
+      with `throw=False` the failure is reported in `Trajectory.successful` and
+      `Trajectory.status` (`Status.NONFINITE`), and `ts[-1]` is where it stopped.
     - `integrator`: an adaptive `Integrator`; when given, its `method`, `rtol`, `atol`
       and `max_steps` replace the four arguments of those names.
 
@@ -515,7 +531,8 @@ def flow(
     max_steps: int | None = None,
     throw: bool = True,
     integrator: Integrator | None = None,
-) -> Float[Array, "*shape"]:
+    return_status: bool = False,
+) -> Float[Array, "*shape"] | tuple[Float[Array, "*shape"], Int[Array, ""]]:
     """The flow map φ(t₁; t₀, X₀): the state at `t1` (forward-mode differentiable).
 
     Same arguments as `propagate`. Uses diffrax's `ForwardMode` adjoint, so
@@ -523,11 +540,21 @@ def flow(
     `integrator`, its settings replace `method`, `rtol`, `atol`, `max_steps`; an
     `Integrator(steps=n)` takes n fixed Dopri8 steps over [t0, t1] (no failure is
     possible there, so `throw` does not apply).
+
+    A solve that stops before `t1` (max steps, or the step size collapsing at a primary)
+    raises with `throw=True`. With `throw=False` the returned state is NaN (never the
+    state at the time where the solver stopped), and `return_status=True` also returns
+    the `Status`: `CONVERGED` (0) when `t1` was reached, `NONFINITE` (2) when not.
+
+    **Returns:** the state at `t1`, shape of `state0`; with `return_status`, the pair
+    `(state1, status)` (`status` an integer array, a `jaxff.Status` code).
     """
+    if integrator is not None and integrator.steps is not None:
+        _check_common(state0, t0, t1, "dopri8", None, args)
+        y1 = integrator.flow(vector_field, jnp.asarray(state0, dtype=float), t0, t1, _as_arrays(args))
+        status = jnp.where(jnp.all(jnp.isfinite(y1)), int(Status.CONVERGED), int(Status.NONFINITE))
+        return (y1, status) if return_status else y1
     if integrator is not None:
-        if integrator.steps is not None:
-            _check_common(state0, t0, t1, "dopri8", None)
-            return integrator.flow(vector_field, jnp.asarray(state0, dtype=float), t0, t1, _as_arrays(args))
         method, rtol, atol, max_steps = integrator.method, integrator.rtol, integrator.atol, integrator.max_steps
     sol = _run(
         vector_field,
@@ -545,7 +572,11 @@ def flow(
         adjoint=diffrax.ForwardMode(),
         throw=throw,
     )
-    return _ys(sol)[-1]
+    ok = sol.result == diffrax.RESULTS.successful
+    y1 = jnp.where(ok, _ys(sol)[-1], jnp.nan)
+    if return_status:
+        return y1, jnp.where(ok, int(Status.CONVERGED), int(Status.NONFINITE))
+    return y1
 
 
 def flow_stm(
@@ -563,7 +594,9 @@ def flow_stm(
 
     **Returns:** `(state1, stm)` with shapes `(d,)` and `(d, d)`.
     """
-    _check_common(state0, t0, t1, kwargs.get("method", "dopri8"), kwargs.get("dt"))
+    _check_common(state0, t0, t1, kwargs.get("method", "dopri8"), kwargs.get("dt"), args)
+    if kwargs.get("return_status"):
+        raise JaxffInputError("flow_stm does not take return_status; a failed solve gives a NaN state and STM")
 
     def f(s):
         y = flow(vector_field, s, t0, t1, args, **kwargs)
@@ -579,6 +612,7 @@ def variational_rhs(t, y, args):
     `y` is `(d + d²,)`: the state followed by Φ row-major. `args` is
     `(vector_field, inner_args)`; A = ∂f/∂X comes from `jax.jacfwd` of the field.
     """
+    check_x64()
     vector_field, inner = args
     d = int(round((-1 + math.sqrt(1 + 4 * y.shape[0])) / 2))
     x, phi = y[:d], y[d:].reshape(d, d)
@@ -600,6 +634,7 @@ def flow_stm_variational(
     integrate); an independent check of `flow_stm`. Keyword arguments go to
     `propagate`.
     """
+    check_x64()
     state0 = jnp.asarray(state0, dtype=float)
     d = state0.shape[0]
     y0 = jnp.concatenate([state0, jnp.eye(d).reshape(-1)])
