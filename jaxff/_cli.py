@@ -1090,7 +1090,7 @@ def _design(opts, log, ctx):
         tolerances=dict(
             optics_tol=1e-13,
             optics_integrator=dict(rtol=chief.integrator.rtol, atol=chief.integrator.atol),
-            metrics_integrator=dict(rtol=1e-12, atol=1e-12),
+            metrics_integrator=dict(rtol=1e-13, atol=1e-13),
         ),
         runtime_s=time.perf_counter() - t_start,
     )

@@ -11,11 +11,14 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from ._errors import check_x64
+
 __all__ = ["synodic_to_inertial", "inertial_to_synodic", "rotation_z"]
 
 
 def rotation_z(theta: ArrayLike) -> Float[Array, "... 3 3"]:
     """C_s^i: rotation about z by θ, mapping synodic axes to inertial axes."""
+    check_x64()
     theta = jnp.asarray(theta)
     c, s = jnp.cos(theta), jnp.sin(theta)
     zero, one = jnp.zeros_like(c), jnp.ones_like(c)
@@ -47,6 +50,7 @@ def inertial_to_synodic(
     state: Float[ArrayLike, "... 6"], t: ArrayLike, t_ref: ArrayLike = 0.0, omega: ArrayLike = 1.0
 ) -> Float[Array, "... 6"]:
     """Inverse of `synodic_to_inertial`: r = Cᵀ R, v = Cᵀ V − ω ẑ × r."""
+    check_x64()
     state = jnp.asarray(state)
     ct = jnp.swapaxes(rotation_z(omega * (jnp.asarray(t) - t_ref)), -1, -2)
     w = jnp.array([0.0, 0.0, 1.0]) * omega

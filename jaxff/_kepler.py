@@ -12,6 +12,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike
 
+from ._errors import check_x64
+
 __all__ = ["kepler_eccentric_anomaly"]
 
 #: Newton iterations: from the starting values below, 12 reach float64 round-off for
@@ -44,6 +46,7 @@ def kepler_eccentric_anomaly(mean_anomaly: ArrayLike, e: ArrayLike) -> Array:
     theorem, not through the iterations: dE = (dM + sin E de) / (1 − e cos E).
     jit/vmap/grad-able.
     """
+    check_x64()
     return _kepler_newton(jnp.asarray(mean_anomaly, dtype=float), jnp.asarray(e, dtype=float))
 
 

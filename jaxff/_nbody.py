@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._errors import check_x64
 from ._frames import inertial_to_synodic, synodic_to_inertial
 
 __all__ = [
@@ -44,6 +45,7 @@ def three_body_rhs(t: ArrayLike, y: Float[ArrayLike, "3 6"], args) -> Float[Arra
     **Arguments:** `t` (unused), `y` the `(3, 6)` state, `args = (G, masses)` with
     `masses` of shape `(3,)`.
     """
+    check_x64()
     del t
     G, masses = args
     y = jnp.asarray(y)
@@ -71,6 +73,7 @@ def three_body_rotating_rhs(t: ArrayLike, y: Float[ArrayLike, "3 6"], args) -> F
 
 def center_of_mass(y: Float[ArrayLike, "... 3 6"], masses) -> Float[Array, "... 6"]:
     """Centre-of-mass position and velocity `[r_CoM, v_CoM]` (thesis eq. 2-4)."""
+    check_x64()
     masses = jnp.asarray(masses)
     return jnp.einsum("...ij,i->...j", y, masses) / jnp.sum(masses)
 

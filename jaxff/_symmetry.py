@@ -12,6 +12,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._cr3bp import cr3bp_rhs
+from ._errors import check_x64
 from ._propagate import propagate
 
 __all__ = ["mirror_state", "symmetric_pair"]
@@ -21,6 +22,7 @@ _S = jnp.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 
 def mirror_state(state: Float[ArrayLike, "... 6"]) -> Float[Array, "... 6"]:
     """S X = (x, −y, z, −ẋ, ẏ, −ż): the mirror image in the x–z plane (eq. 3-7)."""
+    check_x64()
     return jnp.asarray(state) * _S
 
 

@@ -182,3 +182,19 @@ def test_optics_tolerance_scales_with_rho_and_unresolved_offsets_are_refused(chi
         jaxff.optics(chief, jaxff.formation_offset(0.5 * RESOLVED_OFFSET, 0.3, 0.0))
     # The chief itself (zero offset) is still corrected with the absolute tol.
     assert bool(jaxff.optics(chief, jnp.zeros(3)).converged)
+
+
+def test_newton_scan_refuses_an_unresolved_rho_and_the_linear_scan_takes_it(chief):
+    # Issue 22 item 2, the scan: below RESOLVED_OFFSET the Newton scan would report rounding
+    # noise as converged; the linear scan's ρ(t)² = δrᵀH(t)δr scales exactly with ρ².
+    from jaxff.formation._optics import RESOLVED_OFFSET
+
+    a, b = np.radians([10.0, 40.0]), np.radians([0.0])
+    with pytest.raises(jaxff.JaxffInputError, match="below 5e-11"):
+        jaxff.formation_scan(chief, 0.5 * RESOLVED_OFFSET, a, b, n_samples=20, progress=False)
+    small = jaxff.formation_scan(chief, 0.5 * RESOLVED_OFFSET, a, b, n_samples=20, method="linear", progress=False)
+    big = jaxff.formation_scan(chief, 1.0 / KM, a, b, n_samples=20, method="linear", progress=False)
+    # σ/ρ of the linear scan is independent of ρ to rounding (1e-12 relative).
+    np.testing.assert_allclose(
+        np.asarray(small.sigma) / (0.5 * RESOLVED_OFFSET), np.asarray(big.sigma) * KM, rtol=1e-10
+    )

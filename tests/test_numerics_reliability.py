@@ -157,3 +157,10 @@ def test_richardson_poor_range_warns_and_good_range_is_silent():
         s0, t = jaxff.richardson_halo(EM_MU, 2, 0.3 * gamma)
         jaxff.richardson_halo(MU, 1, 110000.0 / jaxff.SUN_EARTH_THESIS.length_km)  # Richardson's example
     assert np.all(np.isfinite(np.asarray(s0))) and float(t) > 0
+
+
+def test_halo_family_richardson_checks_the_expansion_range():
+    # Item 10 for the family builder: the same range rule as richardson_halo (A_z ≥ γ_L refused).
+    gamma = float(jaxff.periodic._richardson._coefficients(jnp.asarray(MU), 0).gamma)
+    with pytest.raises(jaxff.JaxffInputError, match="beyond the range"):
+        jaxff.halo_family_richardson(MU, 1, jnp.array([0.1 * gamma, 2.0 * gamma]))

@@ -111,20 +111,7 @@ OTHERS = {
     "ephemeris.kepler_eccentric_anomaly": "jaxff.ephemeris.kepler_eccentric_anomaly(0.5, 0.1)",
     "formation.orbital_frame": "jaxff.formation.orbital_frame(S)",
 }
-PENDING = {
-    "formation_offset": "jaxff/formation/_optics.py (lead)",
-    "Chief": "jaxff/formation/_optics.py (lead)",
-    "leo.ChiefOrbit": "jaxff/leo/_elements.py",
-    "leo.elements_to_state": "jaxff/leo/_elements.py",
-    "leo.cw_stm": "jaxff/leo/_design.py",
-    "mirror_state": "jaxff/_symmetry.py",
-    "inertial_to_synodic": "jaxff/_frames.py",
-    "rotation_z": "jaxff/_frames.py",
-    "center_of_mass": "jaxff/_nbody.py",
-    "three_body_rhs": "jaxff/_nbody.py",
-    "ephemeris.kepler_eccentric_anomaly": "jaxff/_kepler.py",
-    "formation.orbital_frame": "jaxff/formation/_relative.py",
-}
+PENDING: dict[str, str] = {}
 
 # Not entry points: errors, enumerations, result containers (built by a checked solver),
 # settings objects, module-level constants' types, and save/load (file I/O; no floats made).

@@ -166,7 +166,7 @@ def formation_metrics(
     rho_req: ArrayLike,
     *,
     n_samples: int = N_SAMPLES,
-    integrator: Integrator = Integrator(rtol=1e-12, atol=1e-12),
+    integrator: Integrator = Integrator(),
 ) -> FormationMetrics:
     """ρ(t) over one chief period for deputies `(6,)` or `(n, 6)`, and its statistics.
 
@@ -174,7 +174,8 @@ def formation_metrics(
     `design_formation(...).state0`); `rho_req` the required distance, scalar or per
     deputy (same units as the offsets: nondimensional); `n_samples` per period
     (default 4 000 ≈ hourly for Sun–Earth); `integrator` of the sampled chief and
-    deputy trajectories (adaptive; default Dopri8 at rtol = atol = 1e-12). A failed
+    deputy trajectories (adaptive; default Dopri8 at rtol = atol = 1e-13: at 1e-12 the
+    difference of two absolute trajectories misses ρ(t) by ~1 % at 10 m for Sun–Earth). A failed
     integration gives non-finite statistics, never an exception.
 
     **Returns:** a `FormationMetrics`; all deputies are one `vmap` batch.

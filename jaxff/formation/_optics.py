@@ -144,6 +144,7 @@ class Chief(eqx.Module):
         stm=None,
         integrator: Integrator = Integrator(),
     ):
+        check_x64()
         check_state(state0, 6, "chief state0")
         if not isinstance(integrator, Integrator):
             raise JaxffInputError(f"integrator must be a jaxff Integrator; got {type(integrator).__name__}")
@@ -210,6 +211,7 @@ def formation_offset(rho: ArrayLike, alpha: ArrayLike, beta: ArrayLike) -> Float
 
     **Returns:** `(..., 3)` offsets, in the unit of `rho`.
     """
+    check_x64()
     rho, a, b = (jnp.asarray(v, dtype=float) for v in (rho, alpha, beta))
     if is_concrete(rho) and np.any(np.asarray(rho) <= 0):
         raise JaxffInputError(f"rho must be > 0; got {np.asarray(rho)}")

@@ -20,12 +20,14 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._cr3bp import cr3bp_rhs
+from .._errors import check_x64
 
 __all__ = ["orbital_frame", "orbital_frame_rates", "relative_rhs", "to_orbital", "from_orbital"]
 
 
 def orbital_frame(chief_state: Float[Array, "6"]) -> Float[Array, "3 3"]:
     """C (eq. 4-14): columns e_x, e_y, e_z of the chief's orbital frame in synodic axes."""
+    check_x64()
     r, v = chief_state[:3], chief_state[3:]
     ex = r / jnp.linalg.norm(r)
     h = jnp.cross(r, v)

@@ -58,7 +58,7 @@ from ._metrics import (
     _samples,
     _stats,
 )
-from ._optics import Chief, _first_guess, _offset, _solve_one, _warn_degrees, _warn_rho
+from ._optics import Chief, _check_resolved, _first_guess, _offset, _solve_one, _warn_degrees, _warn_rho
 
 __all__ = ["FormationScan", "checkpoint_key", "formation_scan"]
 
@@ -613,6 +613,8 @@ def formation_scan(
         raise JaxffInputError(f"chunk must be >= 1; got {chunk!r}")
     if method not in ("newton", "linear"):
         raise JaxffInputError(f"method must be 'newton' or 'linear'; got {method!r}")
+    if method == "newton":  # the linearised scan is exact in ρ at any size
+        _check_resolved(rho, "rho")
     mesh = _mesh(devices)
     n_dev = 1 if mesh is None else mesh.devices.size
     chunk = -(-int(chunk) // n_dev) * n_dev

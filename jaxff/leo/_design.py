@@ -69,6 +69,7 @@ def cw_stm(n: ArrayLike, t: ArrayLike) -> Float[Array, "6 6"]:
 
     `n` mean motion (rad/s), `t` time (s). State (x, y, z, ẋ, ẏ, ż) in LVLH.
     """
+    check_x64()
     n, t = jnp.asarray(n, dtype=float), jnp.asarray(t, dtype=float)
     s, c = jnp.sin(n * t), jnp.cos(n * t)
     return jnp.array(

@@ -79,6 +79,7 @@ class ChiefOrbit(eqx.Module):
     j2: Array
 
     def __init__(self, a, e, i, raan, argp, mean_anomaly, *, mu=MU_EARTH, r_earth=R_EARTH, j2=J2_EARTH):
+        check_x64()
         values = dict(a=a, e=e, i=i, raan=raan, argp=argp, mean_anomaly=mean_anomaly, mu=mu, r_earth=r_earth, j2=j2)
         if all(is_concrete(v) for v in values.values()):
             _check_chief(**{k: np.asarray(v) for k, v in values.items()})
@@ -163,6 +164,7 @@ def elements_to_state(elements: Float[Array, "6"], mu: ArrayLike = MU_EARTH) -> 
     (thesis eq. 6-2, A-51) and velocity √(μa)/r (−sin E, √(1−e²) cos E, 0), rotated by
     `perifocal_to_eci`. Differentiable in all elements.
     """
+    check_x64()
     a, e, i, raan, argp, m = jnp.asarray(elements, dtype=float)
     E = kepler_eccentric_anomaly(m, e)
     eta = jnp.sqrt(1 - e**2)

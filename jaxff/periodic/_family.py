@@ -49,7 +49,7 @@ from ._correct import (
     _orbit_status,
     _symmetric_residual,
 )
-from ._richardson import _coefficients, _point_index, _state_and_period
+from ._richardson import _coefficients, _point_index, _state_and_period, check_range
 from ._stability import _monodromy, _pair
 
 __all__ = [
@@ -436,6 +436,8 @@ def halo_family_richardson(
     if is_concrete(azs) and (not np.all(np.isfinite(azs)) or np.any(np.asarray(azs) < 0)):
         raise JaxffInputError(f"azs must be finite and >= 0; got {np.asarray(azs)}")
     mu_arr = jnp.asarray(mu, dtype=float)
+    if is_concrete(azs):  # the expansion's range (refused at A ≥ γ_L, warned above γ_L/2)
+        check_range(_coefficients(mu_arr, _point_index(point)), azs, what="halo_family_richardson")
     o = _richardson_batch(
         mu_arr,
         _point_index(point),
