@@ -2,6 +2,7 @@
 
 import pathlib
 
+import jax
 import nbformat
 import pytest
 from nbclient import NotebookClient
@@ -13,6 +14,12 @@ NOTEBOOKS = sorted(pathlib.Path(__file__).resolve().parent.parent.joinpath("note
 def test_notebook_executes(path, monkeypatch):
     monkeypatch.setenv("JAXFF_FAST", "1")
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    # The kernel shares the suite's persistent compilation cache (tests/conftest.py), so the
+    # programs the tests compiled (and a rerun's) are not compiled again.
+    cache = jax.config.jax_compilation_cache_dir
+    if cache:
+        monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", cache)
+        monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}})
     client.execute()  # raises CellExecutionError on the first failing cell
