@@ -39,6 +39,8 @@ import threading
 import time
 from typing import Any
 
+from ._io import _fsync_folder, _pid_alive
+
 __all__ = ["main"]
 
 # The thesis's chiefs (Table 4.1 at L1, Table 4.14 at L2), nondimensional synodic, and their
@@ -752,25 +754,6 @@ def _exchange(a: str, b: str) -> bool:
     raise OSError(err, os.strerror(err), b)
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _fsync_dir(path: str):
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
 class _Output:
     """A command's output folder, checked before any computation and written at the end
     through a staging folder.
@@ -947,7 +930,7 @@ class _Output:
     def commit(self):
         """Put the staging folder in place of `--out` (see the class docstring)."""
         assert self.staging is not None
-        _fsync_dir(self.staging)
+        _fsync_folder(self.staging)
         held = {signal.SIGINT, signal.SIGTERM}
         old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, held)
         try:
@@ -971,7 +954,7 @@ class _Output:
                 ck = os.path.join(old, "checkpoint")
                 if os.path.lexists(ck):
                     os.rename(ck, os.path.join(self.path, "checkpoint"))
-            _fsync_dir(self.parent)
+            _fsync_folder(self.parent)
             self.committed = True
             if old is not None:
                 top = old if os.path.dirname(old) == self.parent else os.path.dirname(old)

@@ -43,6 +43,16 @@ def is_concrete(x) -> bool:
     return not any(isinstance(leaf, Tracer) for leaf in leaves)
 
 
+def dynamic(value, dtype=float):
+    """A jitted solver's numeric argument as an array, so that changing it reuses the
+    compiled solver instead of recompiling (`eqx.filter_jit` treats Python numbers as
+    static). NumPy where concrete: it is traced like a JAX array, without the ~0.1 ms an
+    eager `jnp.asarray` dispatch costs per argument."""
+    if is_concrete(value):
+        return np.asarray(value, dtype=dtype)
+    return jnp.asarray(value, dtype=dtype)
+
+
 def check_x64() -> None:
     """Raise `RuntimeError` with the one line to add when x64 is disabled."""
     if not jax.config.read("jax_enable_x64"):

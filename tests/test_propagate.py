@@ -23,21 +23,26 @@ def test_jacobi_conserved_ten_periods_eq_2_67():
     assert np.max(np.abs(c - c[0])) <= 1e-11
 
 
-def test_matches_scipy_dop853():
-    # Independent integrator: scipy's DOP853 at rtol = atol = 1e-13 over one period.
-    # The halo's unstable mode amplifies errors by ~1.6e3 per period, so agreement to
-    # 1e-9 means both solutions are accurate to about 1e-12 per unit time.
-    T = HALO_PERIOD_APPROX
-    ref = solve_ivp(
+def _scipy_dop853(t1):
+    """X(t1) from X0 by scipy's DOP853 at rtol = atol = 1e-13 (the independent reference)."""
+    sol = solve_ivp(
         lambda t, y: np.asarray(jaxff.cr3bp_rhs(t, y, MU)),
-        (0, T),
+        (0.0, t1),
         np.asarray(X0),
         method="DOP853",
         rtol=1e-13,
         atol=1e-13,
     )
+    return sol.y[:, -1]
+
+
+def test_matches_scipy_dop853():
+    # Independent integrator: scipy's DOP853 at rtol = atol = 1e-13 over one period.
+    # The halo's unstable mode amplifies errors by ~1.6e3 per period, so agreement to
+    # 1e-9 means both solutions are accurate to about 1e-12 per unit time.
+    T = HALO_PERIOD_APPROX
     y1 = jaxff.propagate(jaxff.cr3bp_rhs, X0, 0.0, T, MU).ys[-1]
-    np.testing.assert_allclose(y1, ref.y[:, -1], atol=1e-9)
+    np.testing.assert_allclose(y1, _scipy_dop853(T), atol=1e-9)
 
 
 def test_stm_matches_variational_equations():
@@ -203,14 +208,7 @@ def test_integrator_flow_adaptive_dopri8_against_scipy_and_diffrax():
     T = HALO_PERIOD_APPROX
     integ = jaxff.Integrator()
     ours = np.asarray(integ.flow(jaxff.cr3bp_rhs, X0, 0.0, T, MU))
-    ref = solve_ivp(
-        lambda t, y: np.asarray(jaxff.cr3bp_rhs(t, y, MU)),
-        (0.0, T),
-        np.asarray(X0),
-        method="DOP853",
-        rtol=1e-13,
-        atol=1e-13,
-    ).y[:, -1]
+    ref = _scipy_dop853(T)
     assert np.max(np.abs(ours - ref)) <= 1e-9
     dfx = np.asarray(jaxff.flow(jaxff.cr3bp_rhs, X0, 0.0, T, MU, rtol=1e-13, atol=1e-13))
     assert np.max(np.abs(ours - dfx)) <= 1e-10

@@ -89,9 +89,7 @@ OWNED = {
     "perturbations.thesis_cr": "jaxff.perturbations.thesis_cr()",
 }
 
-# Public names in modules other helpers (or the lead) own, called the same way. Those in
-# PENDING do not raise yet: they are expected to fail (strict xfail, so a fix shows up) and
-# are listed in the numerics report as changes needed in files it does not own.
+# Public names in the other modules, called the same way.
 OTHERS = {
     "formation_offset": "jaxff.formation_offset(1e-8, 0.1, 0.2)",
     "leo.ChiefOrbit": "jaxff.leo.ChiefOrbit(7000.0, 0.001, 1.7, 0.1, 0.2, 0.3)",
@@ -111,7 +109,6 @@ OTHERS = {
     "ephemeris.kepler_eccentric_anomaly": "jaxff.ephemeris.kepler_eccentric_anomaly(0.5, 0.1)",
     "formation.orbital_frame": "jaxff.formation.orbital_frame(S)",
 }
-PENDING: dict[str, str] = {}
 
 # Not entry points: errors, enumerations, result containers (built by a checked solver),
 # settings objects, module-level constants' types, and save/load (file I/O; no floats made).
@@ -199,15 +196,7 @@ def test_x64_disabled_raises_clear_error(outcomes, name):
     assert outcomes[name] == "x64", f"{name}: {outcomes[name]}"
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=f"needs check_x64() in {PENDING[n]}"))
-        if n in PENDING
-        else n
-        for n in sorted(OTHERS)
-    ],
-)
+@pytest.mark.parametrize("name", sorted(OTHERS))
 def test_x64_disabled_raises_clear_error_elsewhere(outcomes, name):
     assert outcomes[name] == "x64", f"{name}: {outcomes[name]}"
 

@@ -27,7 +27,7 @@ from jax.custom_derivatives import SymbolicZero
 from jaxtyping import Array, ArrayLike, Float
 
 from .._cr3bp import cr3bp_rhs
-from .._errors import JaxffInputError, JaxffWarning, check_state, check_x64, is_concrete
+from .._errors import JaxffInputError, JaxffWarning, check_state, check_x64, dynamic, is_concrete
 from .._propagate import Integrator
 from .._root import Newton, newton_solve
 from .._solution import SolverResult
@@ -414,9 +414,7 @@ def optics(
         norms = np.linalg.norm(np.asarray(offset), axis=-1)
         _warn_rho(norms, "|offset|")
         _check_resolved(norms, "|offset|")
-    # NumPy scalars (not eager jnp.asarray, ~20 µs each) where concrete; they stay dynamic.
-    as_array = lambda x, dtype: np.asarray(x, dtype=dtype) if is_concrete(x) else jnp.asarray(x, dtype=dtype)  # noqa: E731
-    design = _optics_design(chief, offset, velocity_guess, as_array(tol, float), as_array(max_iter, int))
+    design = _optics_design(chief, offset, velocity_guess, dynamic(tol), dynamic(max_iter, int))
     concrete = is_concrete((tol, max_iter))
     detail = (
         f"residual is max|r(t0 + T) - r(t0)| (nondimensional), tol = min({tol:.1e}, {OPTICS_RTOL:g} |offset|)"

@@ -29,6 +29,7 @@ from .._errors import (
     check_x64,
     is_concrete,
 )
+from .._errors import dynamic as _dyn
 from .._propagate import Integrator
 from .._root import Newton, newton_solve
 from .._sections import _first_crossing
@@ -193,16 +194,6 @@ def _make_orbit(mu, state0, period, sol, status, closure):
         condition=sol.condition,
         closure=closure,
     )
-
-
-def _dyn(value, dtype=float):
-    """A jitted solver's numeric argument as an array, so that changing it reuses the
-    compiled solver instead of recompiling (eqx.filter_jit treats Python numbers as
-    static). NumPy where concrete: it is traced like a JAX array, without the ~0.1 ms
-    an eager `jnp.asarray` dispatch costs per argument."""
-    if is_concrete(value):
-        return np.asarray(value, dtype=dtype)
-    return jnp.asarray(value, dtype=dtype)
 
 
 def _check_common(mu, state0_guess, tol, max_iter, closure_tol=CLOSURE_TOL):
@@ -552,11 +543,14 @@ def _correct_full(mu, guess, period, tol, max_iter, closure_tol, *, fix, integra
             param = x0[i] - guess[i]
         r = jnp.concatenate([xf - x0, jnp.stack([jnp.dot(f_hat, x0 - guess), param])])
         ok = (t > DEGENERATE_FRACTION * period) & _clear_of_primaries(x0, mu)
-        return jnp.where(ok, r, jnp.inf)
+        return jnp.where(ok, r, jnp.inf), xf
 
-    sol = newton_solve(residual, jnp.concatenate([guess, period[None]]), solver=Newton(tol=tol, max_iter=max_iter))
+    sol = newton_solve(
+        residual, jnp.concatenate([guess, period[None]]), solver=Newton(tol=tol, max_iter=max_iter), has_aux=True
+    )
     state0, t = sol.value[:6], sol.value[6]
+    # The full-period propagation of the answer is the residual's own, at the answer (aux).
     degenerate, closure, not_closed = _orbit_checks(
-        (cr3bp_rhs, mu, mu), state0, t, period, closure_tol, True, integrator
+        (cr3bp_rhs, mu, mu), state0, t, period, closure_tol, True, final_state=sol.aux
     )
     return _make_orbit(mu, state0, t, sol, _orbit_status(sol, degenerate, not_closed), closure)

@@ -33,6 +33,7 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import JaxffInputError, check_mu, check_x64, is_concrete
+from .._errors import dynamic as _dyn
 from .._propagate import Integrator, _sampled, _ys
 from .._root import newton_solve
 from .._solution import SolverResult
@@ -44,7 +45,6 @@ from ._correct import (
     PeriodicOrbit,
     _closing_newton,
     _correct,
-    _dyn,
     _orbit_checks,
     _orbit_status,
     _symmetric_residual,
