@@ -21,6 +21,9 @@ theme:
       toggle: {icon: material/brightness-4, name: light mode}
 
 # notebooks/*.ipynb and the README's tour and command sections become pages here
+extra_css:
+  - stylesheets/extra.css
+
 hooks:
   - tools/mkdocs_hooks.py
 
@@ -55,6 +58,7 @@ plugins:
       include: ["*.ipynb"]   # only notebooks (the default also takes *.py and jupytext *.md)
       execute: false         # rendered with the outputs stored in notebooks/ (the tests run them)
       include_source: true   # a download link to the .ipynb
+      ignore_h1_titles: true # the page title from the nav below, not the notebook's long h1
       cache: false
   - mkdocstrings:
       default_handler: python
