@@ -81,7 +81,7 @@ plugins:
             members_order: source
             filters: ["!^_"]
             merge_init_into_class: true
-            show_if_no_docstring: true
+            show_if_no_docstring: false  # the fields are listed in each class docstring
             heading_level: 3
 
 nav:
