@@ -178,3 +178,18 @@ def test_design_notes_and_thesis_reference_live_in_the_repo():
         text = (DOCS / page).read_text(encoding="utf-8")
         assert "../shared" not in text and "formation-flight-thesis.md" not in text, page
     assert "Formation Flight Design Using Natural Dynamics" in (DOCS / "thesis.md").read_text(encoding="utf-8")
+
+
+def test_getting_started_code_runs_and_prints_what_it_says():
+    # the "First Python lines" of docs/index.md, run as written; the values its comments
+    # show are checked to the digits they print
+    page = (DOCS / "index.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", page, flags=re.DOTALL)
+    assert len(blocks) == 1
+    namespace: dict = {"print": lambda *a: None}
+    exec(compile(blocks[0], "docs/index.md", "exec"), namespace)
+    sys_, halo, deputy = namespace["sys"], namespace["halo"], namespace["deputy"]
+    assert bool(halo.converged) and bool(deputy.converged)
+    assert f"{float(sys_.to_days(halo.period)):.2f}" == "177.72"
+    dv = sys_.to_kms(deputy.state0[3:] - halo.state0[3:])
+    assert [f"{v:.1e}" for v in dv.tolist()] == ["7.1e-08", "3.5e-08", "-1.5e-07"]
