@@ -37,6 +37,7 @@ import sys
 import tempfile
 import threading
 import time
+import warnings
 from typing import Any
 
 from ._io import _fsync_folder, _pid_alive
@@ -68,13 +69,13 @@ DESIGN_DEFAULTS = dict(
     alpha_deg=None,
     beta_deg=0.0,
     samples=2000,
-    out="jaxff-design",
+    out="jaxff-out/design",
 )
 SCAN_DEFAULTS = dict(
     point="L1",
     chief=None,
     amplitude_km=None,
-    epoch="2018-06-01T12:00",
+    epoch=None,  # DEFAULT_EPOCH for the disturbed model
     model="cr3bp",
     planets="complete",
     ephemeris="mean",
@@ -84,7 +85,8 @@ SCAN_DEFAULTS = dict(
     chunk=64,
     samples=2000,
     method="newton",
-    out="jaxff-scan",
+    fresh=False,
+    out="jaxff-out/scan",
 )
 #: The epoch of the cr3bp and disturbed models when none is given (UTC).
 DEFAULT_EPOCH = "2018-06-01T12:00"
@@ -110,7 +112,7 @@ LEO_DEFAULTS = dict(
     orbits=30,
     j2=True,
     samples_per_orbit=60,
-    out="jaxff-leo",
+    out="jaxff-out/leo",
 )
 
 
@@ -123,86 +125,203 @@ class _Parser(argparse.ArgumentParser):
         raise CLIError(message)
 
 
+#: What the formation names of `jaxff design --formation` stand for (thesis 4.3, 4.4;
+#: jaxff/formation/_formations.py): deputies at (ρ, α, β) from the chief.
+FORMATION_HELP = {
+    "isf": "inclined square: 4 deputies at ρ, a square in the plane tilted by α from the x–y plane (thesis Table 4.6)",
+    "sf": "square: 4 deputies at ρ, a square in the y–z plane (Table 4.4)",
+    "etf": "equilateral triangle: 3 deputies at ρ in the y–z plane (Table 4.2)",
+    "uaf": "uniform aligned: 4 deputies on one line at ρ, 2ρ, 3ρ, 4ρ in the direction (α, β) (Table 4.10)",
+    "single": "one deputy at ρ in the direction (α, β)",
+}
+
+
+def _plural(n: int, word: str, plural: str | None = None) -> str:
+    """`1 deputy`, `4 deputies`: the count with the word's singular or plural."""
+    if n == 1:
+        return f"1 {word}"
+    return f"{n} {plural or (word[:-1] + 'ies' if word.endswith('y') else word + 's')}"
+
+
+def _show_default(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float) and v.is_integer():
+        return f"{v:g}"
+    return str(v)
+
+
+def _add_defaults(sub: argparse.ArgumentParser, defaults: dict, shown: dict | None = None):
+    """Append the effective default to every option's help: options default to None on the
+    command line (so that a --config file can set them), so argparse's own
+    `ArgumentDefaultsHelpFormatter` would show "None". `shown` overrides the text of a
+    default (one that depends on other options)."""
+    shown = shown or {}
+    for action in sub._actions:
+        key = action.dest
+        if key not in defaults or action.help in (None, argparse.SUPPRESS):
+            continue
+        if key in shown:
+            text = shown[key]
+        elif defaults[key] is None:
+            continue
+        else:
+            text = _show_default(defaults[key])
+        action.help = f"{action.help} (default: {text})".replace("%", "%%")
+
+
 def _parser():
-    p = _Parser(prog="jaxff", description="Differentiable formation-flight design (halo orbits and LEO).")
+    from . import __version__
+
+    p = _Parser(
+        prog="jaxff",
+        description="Differentiable formation-flight design (halo orbits and LEO). "
+        "Every option can also be set in a TOML file (--config); the command line wins.",
+    )
+    p.add_argument("--version", action="version", version=f"jaxff {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def common_halo(s):
-        s.add_argument("--config", help="TOML file; its [design]/[scan] table sets defaults")
-        s.add_argument("--point", choices=["L1", "L2"], default=None, help="libration point (default L1)")
-        s.add_argument("--chief", default=None, help="chief guess 'x,y,z,vx,vy,vz' (nondimensional, x-z plane)")
+    def common_halo(s, table):
+        s.add_argument("--config", help=f"TOML file; its top-level keys and [{table}] table set the options")
+        s.add_argument("--point", choices=["L1", "L2"], default=None, help="Sun–Earth libration point")
+        s.add_argument(
+            "--chief", default=None, help="chief guess 'x,y,z,vx,vy,vz' (nondimensional synodic, y = 0: x–z plane)"
+        )
         s.add_argument(
             "--amplitude-km", type=float, default=None, help="Richardson halo of this A_z (km) as the chief guess"
         )
         s.add_argument(
             "--epoch",
             default=None,
-            help="epoch of a disturbed model, UTC: YYYY-MM-DD[THH:MM[:SS]][Z|±HH:MM] (default 2018-06-01T12:00); "
-            "an offset is converted to UTC, a time without one is UTC; the disturbed model reads the Julian date "
-            "as TDB (TDB − UTC ≈ 69 s, not applied); design --model ephemeris: the first patch's epoch "
-            "(required; TDB = UTC + 69.184 s)",
+            help="UTC date YYYY-MM-DD[THH:MM[:SS]][Z|±HH:MM] (an offset is converted to UTC); --model disturbed: the "
+            "planets' date, read as TDB (TDB − UTC ≈ 69 s, not applied)"
+            + (
+                "; --model ephemeris: the first patch's epoch (required; TDB = UTC + 69.184 s)"
+                if table == "design"
+                else ""
+            )
+            + "; refused with --model cr3bp (autonomous: it has no date)",
         )
         s.add_argument(
             "--model",
-            choices=["cr3bp", "disturbed", "ephemeris"],
+            choices=["cr3bp", "disturbed", "ephemeris"] if table == "design" else ["cr3bp", "disturbed"],
             default=None,
-            help="dynamics (default cr3bp); ephemeris (design only): the chief converged in DE421 (Sun, Earth, Moon)",
+            help="dynamics: cr3bp; disturbed: CR3BP + SRP + planets at --epoch"
+            + ("; ephemeris: the chief converged in DE421 (Sun, Earth, Moon)" if table == "design" else ""),
         )
         s.add_argument(
-            "--planets", choices=["direct", "complete", "none"], default=None, help="planet model (disturbed)"
+            "--planets",
+            choices=["direct", "complete", "none"],
+            default=None,
+            help="planet perturbation of --model disturbed: direct, complete (direct + indirect) or none",
         )
-        s.add_argument("--ephemeris", choices=["mean", "de421"], default=None, help="planet ephemeris (disturbed)")
-        s.add_argument("--rho-km", type=float, default=None, help="deputy distance ρ (km, default 1)")
-        s.add_argument("--samples", type=int, default=None, help="ρ(t) samples per period (default 2000)")
-        s.add_argument("--out", default=None, help="output folder")
+        s.add_argument(
+            "--ephemeris",
+            choices=["mean", "de421"],
+            default=None,
+            help="planet positions of --model disturbed: mean (thesis Table A.1, 1900–2100) or de421 (1900–2050)",
+        )
+        s.add_argument(
+            "--rho-km", type=float, default=None, help="required deputy distance ρ from the chief (km, not m or AU)"
+        )
+        s.add_argument("--samples", type=int, default=None, help="ρ(t) samples per chief period (>= 10)")
+        s.add_argument("--out", default=None, help="output folder (created; replaced as a whole on success)")
 
-    d = sub.add_parser("design", help="chief halo, deputies by OPTICs, ρ(t) statistics, figures")
-    common_halo(d)
+    d = sub.add_parser(
+        "design",
+        help="chief halo, deputies by OPTICs, ρ(t) statistics, figures",
+        description="Correct the chief halo, design the formation's deputies by OPTICs (periodic relative orbits), "
+        "and write their ρ(t) statistics and figures. Formations: "
+        + "; ".join(f"{k}: {v}" for k, v in FORMATION_HELP.items())
+        + ".",
+    )
+    common_halo(d, "design")
     d.add_argument(
         "--formation",
-        choices=["isf", "sf", "etf", "uaf", "single"],
+        choices=list(FORMATION_HELP),
         default=None,
-        help="formation type (default isf: the thesis's optimum inclined square)",
-    )
-    d.add_argument("--alpha-deg", type=float, default=None, help="elevation α (deg); default the thesis's optimum")
-    d.add_argument("--beta-deg", type=float, default=None, help="azimuth β (deg, single/uaf)")
-    d.add_argument("--revs", type=int, default=None, help="revolutions of the ephemeris chief (default 4, >= 1)")
-    d.add_argument(
-        "--patches-per-rev", type=int, default=None, help="multiple-shooting patches per revolution (default 8, >= 3)"
+        help="formation type: isf inclined square, sf square, etf equilateral triangle, uaf uniform aligned, "
+        "single one deputy (see above)",
     )
     d.add_argument(
-        "--rev", type=int, default=None, help="the revolution the deputies are designed over (default 0, < --revs)"
+        "--alpha-deg", type=float, default=None, help="elevation α from the x–y plane (deg; isf, uaf, single)"
+    )
+    d.add_argument("--beta-deg", type=float, default=None, help="azimuth β from +x toward +y (deg; uaf, single)")
+    d.add_argument("--revs", type=int, default=None, help="--model ephemeris: revolutions of the chief (>= 1)")
+    d.add_argument(
+        "--patches-per-rev",
+        type=int,
+        default=None,
+        help="--model ephemeris: multiple-shooting patches per revolution (>= 3)",
+    )
+    d.add_argument(
+        "--rev",
+        type=int,
+        default=None,
+        help="--model ephemeris: the revolution the deputies are designed over (< --revs)",
+    )
+    _add_defaults(
+        d,
+        DESIGN_DEFAULTS,
+        dict(
+            alpha_deg="the thesis's optimum, 102.5 at L1, 110.5 at L2",
+            epoch=f"{DEFAULT_EPOCH} for --model disturbed; required for --model ephemeris",
+        ),
     )
 
-    s = sub.add_parser("scan", help="α×β scan of one deputy, chunked and resumable")
-    common_halo(s)
-    s.add_argument("--alpha-step-deg", type=float, default=None, help="α grid step over [0°, 180°] (default 10)")
-    s.add_argument("--beta-step-deg", type=float, default=None, help="β grid step over [0°, 180°] (default 10)")
-    s.add_argument("--chunk", type=int, default=None, help="grid points per batch (default 64)")
+    s = sub.add_parser(
+        "scan",
+        help="α×β scan of one deputy, chunked and resumable",
+        description="Scan one deputy's direction (α, β) over [0°, 180°]² and map its ρ(t) statistics. Finished "
+        "chunks are kept in OUT/checkpoint/: rerun the same command to resume; a different scan into the same "
+        "--out is refused before any computation (give another --out, or --fresh).",
+    )
+    common_halo(s, "scan")
+    s.add_argument("--alpha-step-deg", type=float, default=None, help="α grid step over [0°, 180°] (deg)")
+    s.add_argument("--beta-step-deg", type=float, default=None, help="β grid step over [0°, 180°] (deg)")
+    s.add_argument("--chunk", type=int, default=None, help="grid points per compiled batch (memory ∝ chunk × samples)")
     s.add_argument(
         "--method",
         choices=["newton", "linear"],
         default=None,
-        help="newton: OPTICs + nonlinear ρ(t) per deputy (default); linear: about the chief's STM, ~50× faster",
+        help="newton: OPTICs + nonlinear ρ(t) per deputy; linear: about the chief's STM, ~50× faster",
     )
+    s.add_argument(
+        "--fresh",
+        action="store_true",
+        default=None,
+        help="discard the checkpoint of a previous scan in --out (its finished chunks) instead of resuming it",
+    )
+    _add_defaults(s, SCAN_DEFAULTS, dict(epoch=f"{DEFAULT_EPOCH} for --model disturbed"))
 
-    le = sub.add_parser("leo", help="LEO design and comparison: PCO, GROM, OPTICs")
-    le.add_argument("--config", help="TOML file; its [leo] table sets defaults")
-    for name, unit in [
-        ("a-km", "km"),
-        ("e", "-"),
-        ("i-deg", "deg"),
-        ("raan-deg", "deg"),
-        ("argp-deg", "deg"),
-        ("m-deg", "deg"),
+    le = sub.add_parser(
+        "leo",
+        help="LEO design and comparison: PCO, GROM, OPTICs",
+        description="A LEO formation (thesis ch. 8): the PCO, GROM and OPTICs designs of one deputy, their ρ(t) "
+        "over the flown orbits, and the energy-matching ΔV of formation keeping.",
+    )
+    le.add_argument("--config", help="TOML file; its top-level keys and [leo] table set the options")
+    for name, what, unit in [
+        ("a-km", "semi-major axis", "km"),
+        ("e", "eccentricity", "-"),
+        ("i-deg", "inclination", "deg"),
+        ("raan-deg", "right ascension of the ascending node", "deg"),
+        ("argp-deg", "argument of perigee", "deg"),
+        ("m-deg", "mean anomaly", "deg"),
     ]:
-        le.add_argument(f"--{name}", type=float, default=None, help=f"chief element ({unit}); default Table 8.1")
-    le.add_argument("--phase-deg", type=float, default=None, help="PCO phase angle (deg, default 30)")
-    le.add_argument("--rho-km", type=float, default=None, help="formation size (km, default 1)")
-    le.add_argument("--orbits", type=int, default=None, help="chief orbits to fly (default 30)")
-    le.add_argument("--no-j2", dest="j2", action="store_false", default=None, help="Keplerian dynamics")
-    le.add_argument("--samples-per-orbit", type=int, default=None)
-    le.add_argument("--out", default=None, help="output folder")
+        le.add_argument(f"--{name}", type=float, default=None, help=f"chief's {what} ({unit}; thesis Table 8.1)")
+    le.add_argument("--phase-deg", type=float, default=None, help="PCO phase angle (deg)")
+    le.add_argument("--rho-km", type=float, default=None, help="formation size ρ (km)")
+    le.add_argument("--orbits", type=int, default=None, help="chief orbits to fly (>= 1)")
+    le.add_argument("--no-j2", dest="j2", action="store_false", default=None, help="Keplerian dynamics (no J2)")
+    le.add_argument(
+        "--samples-per-orbit",
+        type=int,
+        default=None,
+        help="ρ(t) samples per chief orbit (>= 2), and of each formation-keeping orbit",
+    )
+    le.add_argument("--out", default=None, help="output folder (created; replaced as a whole on success)")
+    _add_defaults(le, LEO_DEFAULTS, dict(j2="J2 on"))
     return p
 
 
@@ -241,6 +360,7 @@ OPTION_TYPES = dict(
     orbits="int",
     j2="bool",
     samples_per_orbit="int",
+    fresh="bool",
 )
 _TYPE_WORDS = dict(
     number="a number",
@@ -525,6 +645,49 @@ def _e(v, digits=2) -> str:
     return "nan" if v is None else f"{v:.{digits}e}"
 
 
+#: `--rho-km` at or above this (km) warns: a halo formation of the thesis is 1–4 km across
+#: (LEO: 1 km); 1 000 "km" is more likely metres typed as km.
+RHO_KM_PLAUSIBLE_BELOW = 1000.0
+#: A design whose deputy strays from ρ_req by more than this multiple of ρ_req over one period
+#: (ρ leaves (0, 2 ρ_req)) has an implausible ρ band: warned. Measured: at most 0.99 ρ_req (ρ ≤
+#: 1.72 ρ_req) over the whole L1 α×β grid of one deputy at 5° steps (linear scan, ρ = 1 km);
+#: 0.46 for the default ISF in the disturbed model; the broken disturbed chief of issue 20 gave
+#: 3 503 (ρ from 1 to 3 504 km).
+RHO_BAND_MAX_DEV = 1.0
+
+
+def _warn(message: str) -> None:
+    """A plausibility warning of the command: a `JaxffWarning`, shown by `main` as one
+    `jaxff: warning: ...` line on stderr and listed in results.json's `warnings`."""
+    from ._errors import JaxffWarning
+
+    warnings.warn(message, JaxffWarning, stacklevel=2)
+
+
+def _check_rho_km(rho_km: float) -> None:
+    if rho_km >= RHO_KM_PLAUSIBLE_BELOW:
+        _warn(
+            f"rho-km {rho_km:g} is {rho_km:g} km (--rho-km is in kilometres): did you give metres? "
+            f"({rho_km:g} m is --rho-km {rho_km / 1e3:g})"
+        )
+
+
+def _check_degrees(opts, *keys) -> None:
+    """Warn where an angle option (degrees) looks like radians: 0 < |v| ≤ 2π, not a multiple
+    of 0.5, and its value read as radians within 0.05° of a multiple of 0.5° (1.789 is
+    102.50° in radians; 0.1745 is 10.00°)."""
+    for key in keys:
+        v = opts.get(key)
+        if v is None or isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            continue
+        a, d = abs(float(v)), math.degrees(abs(float(v)))
+        if 0 < a <= 2 * math.pi and (2 * a) % 1 != 0 and abs(d - round(2 * d) / 2) <= 0.05:
+            _warn(
+                f"{key.replace('_', '-')} {v:g} is in degrees ({v:g}°); if you meant {v:g} rad, give "
+                f"--{key.replace('_', '-')} {math.copysign(round(2 * d) / 2, float(v)):g}"
+            )
+
+
 def _jd_utc_text(jd_tdb: float) -> str:
     """The UTC date-time (ISO, to the second) of a TDB Julian date (`TDB_MINUS_UTC_S`)."""
     t = _dt.datetime(2000, 1, 1, 12) + _dt.timedelta(days=jd_tdb - 2451545.0, seconds=0.5 - TDB_MINUS_UTC_S)
@@ -555,6 +718,31 @@ def _ephemeris_inputs(opts, epoch, jd_utc: float, half: float) -> dict:
     return dict(revs=revs, patches_per_rev=ppr, rev=rev, jd_tdb=jd_tdb, days=days)
 
 
+def _check_disturbed_epoch(epoch, jd: float, ephemeris: str):
+    """Refuse (CLIError) a disturbed model's epoch outside its planet ephemeris's span, naming
+    the date as typed and its UTC reading (not only the Julian date), before any integration."""
+    from .ephemeris._de421 import JD_MAX, JD_MIN
+    from .perturbations._disturbed import MEAN_ELEMENTS_JD_SPAN
+
+    mean_lo, mean_hi = MEAN_ELEMENTS_JD_SPAN
+    if ephemeris == "de421":
+        lo, hi, what = JD_MIN, JD_MAX, "DE421's span in jaxff (1900-01-01 to 2050-12-31)"
+        hint = "give an --epoch inside it" + (
+            ", or --ephemeris mean (the thesis's mean elements, 1900-2100)" if mean_lo <= jd <= mean_hi else ""
+        )
+    else:
+        lo, hi = mean_lo, mean_hi
+        what = (
+            "the span of the thesis's mean elements (--ephemeris mean, Table A.1: fitted 1950-2050, accepted 1900-2100)"
+        )
+        hint = "give an --epoch inside it"
+    if not lo <= jd <= hi:
+        typed = str(epoch).strip()
+        utc = _utc(epoch).isoformat(sep=" ")
+        shown = typed if utc.startswith(typed.replace("T", " ")) else f"{typed} ({utc} UTC)"
+        raise CLIError(f"--epoch {shown} is outside {what}: {hint}")
+
+
 def _chief_inputs(opts, models=("cr3bp", "disturbed")) -> dict:
     """Check the chief's options (no integration): the libration point, the model, the
     epoch, the guess (--chief, --amplitude-km or the thesis's), the model's planets and
@@ -570,16 +758,29 @@ def _chief_inputs(opts, models=("cr3bp", "disturbed")) -> dict:
         raise CLIError("--model ephemeris is for `jaxff design`; this command has --model cr3bp or disturbed")
     model = _choice(opts, "model", models)
     epoch = opts["epoch"]
+    planets = _choice(opts, "planets", ("direct", "complete", "none"))
+    ephemeris = _choice(opts, "ephemeris", ("mean", "de421"))
     if epoch is None:
         if model == "ephemeris":
             raise CLIError(
                 "--model ephemeris needs --epoch YYYY-MM-DD[THH:MM] (UTC), the date of the chief's first patch "
                 "(DE421: 1900-01-01 to 2050-12-31)"
             )
-        epoch = DEFAULT_EPOCH
-    jd = _jd(epoch)  # validated even when the model does not use it
-    planets = _choice(opts, "planets", ("direct", "complete", "none"))
-    ephemeris = _choice(opts, "ephemeris", ("mean", "de421"))
+        epoch = None if model == "cr3bp" else DEFAULT_EPOCH
+        jd = None if epoch is None else _jd(epoch)
+    else:
+        jd = _jd(epoch)  # its form is checked first
+        if model == "cr3bp":
+            # Refused, not ignored: the CR3BP is autonomous, so a date typed with it would silently do nothing
+            # (a warning would scroll past with the progress lines); the check costs no computation.
+            raise CLIError(
+                f"--epoch {epoch} has no effect with --model cr3bp (autonomous: no date); drop --epoch, or give "
+                "--model disturbed (planets and SRP at that date)"
+                + (" or --model ephemeris (DE421)" if "ephemeris" in models else "")
+            )
+    if model == "disturbed":
+        assert jd is not None
+        _check_disturbed_epoch(epoch, jd, ephemeris)
     if opts["chief"] is not None and opts["amplitude_km"] is not None:
         raise CLIError("give either --chief or --amplitude-km, not both")
     if opts["amplitude_km"] is not None:
@@ -880,13 +1081,42 @@ def _closure(chief, sysm):
     return closure, traj
 
 
+#: results.json's floats are display values, rounded to this many significant digits (no
+#: `29.999999999999996`), except `JSON_EXACT_KEYS` and Julian dates (keys with "jd"): those
+#: load back bit for bit, as every array in arrays.npz does.
+JSON_DIGITS = 12
+JSON_EXACT_KEYS = ("options", "mu", "chief_state0", "chief_period", "chief_t0")
+
+
+def _display_floats(v, key: str = ""):
+    """`v` (a JSON-ready value) with its floats rounded to `JSON_DIGITS` significant digits,
+    except under the keys of `JSON_EXACT_KEYS` and those holding "jd"."""
+    if key in JSON_EXACT_KEYS or "jd" in key:
+        return v
+    if isinstance(v, float):
+        return float(f"{v:.{JSON_DIGITS}g}") if math.isfinite(v) else v
+    if isinstance(v, dict):
+        return {k: _display_floats(x, str(k)) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_display_floats(x) for x in v]
+    return v
+
+
 def _write(output: _Output, results, arrays, report_lines, figures):
     """Write results.json, arrays.npz, the figures and report.md into the staging folder of
     `output`, then put it in place (`_Output.commit`)."""
     from . import __version__
 
-    results = dict(
-        results, jaxff_version=__version__, created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    results = _display_floats(
+        dict(
+            results,
+            jaxff_version=__version__,
+            created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            json_floats=(
+                f"display values rounded to {JSON_DIGITS} significant digits; exact (load back bit for bit): "
+                f"{', '.join(JSON_EXACT_KEYS)} and every key with 'jd' in its name; every array in arrays.npz is exact"
+            ),
+        )
     )
     output.write_text("results.json", json.dumps(results, indent=2))
     output.write_npz("arrays.npz", arrays)
@@ -1182,16 +1412,18 @@ def _design(opts, log, ctx):
     point = inp["point"]
     alpha_deg = THESIS_OPTIMUM_DEG[point] if opts["alpha_deg"] is None else _finite(opts, "alpha_deg")
     beta_deg = _finite(opts, "beta_deg")
+    _check_rho_km(rho_km)
+    _check_degrees(opts, "alpha_deg", "beta_deg")
     n_dep = {"single": 1, "etf": 3}.get(kind, 4)
     estimate = _check_size(
-        f"a design of {n_dep} deputies at {samples} samples",
+        f"a design of {_plural(n_dep, 'deputy')} at {samples} samples",
         BASE_MEMORY + (n_dep + 1) * samples * DESIGN_BYTES_PER_SAMPLE,
         None,
         "lower --samples",
     )
     plt = _plt()
     output = ctx["output"] = _Output(opts["out"], "design")
-    log(f"design: {n_dep} deputies, {samples} samples per period, {estimate}")
+    log(f"design: {_plural(n_dep, 'deputy')}, {samples} samples per period, {estimate}")
     t_start = time.perf_counter()
     chief, meta, traj = _chief(inp, log)
     sysm = jaxff.SUN_EARTH_THESIS
@@ -1208,7 +1440,7 @@ def _design(opts, log, ctx):
     form = forms[kind]()
     design = jaxff.design_formation(chief, form)
     log(
-        f"deputies: {len(form)} by OPTICs, iterations {np.asarray(design.iterations).astype(int).tolist()}, "
+        f"OPTICs: {_plural(len(form), 'deputy')} designed, iterations {np.asarray(design.iterations).astype(int).tolist()}, "
         f"worst residual {float(jnp.max(design.residual)) * km * 1e3:.2e} m"
     )
     rho_req = np.asarray(form.rho)
@@ -1259,8 +1491,17 @@ def _design(opts, log, ctx):
         figures["formation_planes.png"] = ax.figure
 
     stats = {k: v.tolist() for k, v in m.statistics(km).items()}
+    band = [float(np.nanmin(stats["rho_min"])), float(np.nanmax(stats["rho_max"]))]
+    band_check = _band_check(stats, rho_req * km, band)
+    log(
+        f"ρ(t) band over one period {band[0]:.4f} – {band[1]:.4f} km (ρ_req {', '.join(f'{r:.3g}' for r in rho_req * km)}"
+        f" km), largest max|ρ − ρ_req| / ρ_req = {_e(band_check['worst_max_dev_over_rho_req'])}"
+    )
+    if not band_check["plausible"]:
+        _warn(band_check["warning"])
     results: dict[str, Any] = dict(
         command="design",
+        warnings=ctx["warnings"],
         options=opts,
         **meta,
         formation=dict(
@@ -1277,7 +1518,8 @@ def _design(opts, log, ctx):
             residual_m=(np.asarray(design.residual) * km * 1e3).tolist(),
         ),
         statistics_km=stats,
-        rho_band_km=[float(np.min(stats["rho_min"])), float(np.max(stats["rho_max"]))],
+        rho_band_km=band,
+        rho_band_check=band_check,
         n_samples=samples,
         tolerances=dict(
             optics_tol=1e-13,
@@ -1288,6 +1530,7 @@ def _design(opts, log, ctx):
     )
     arrays = dict(
         chief_state0=np.asarray(chief.state0),
+        chief_period=np.asarray(float(chief.period)),
         deputy_state0=np.asarray(design.state0),
         ts=np.asarray(m.ts),
         relative=rel,
@@ -1321,11 +1564,13 @@ def _design(opts, log, ctx):
         f"# jaxff design — {form.name} formation at {meta['point']}",
         "",
         *chief_lines,
-        f"- formation: {len(form)} deputies, ρ = {', '.join(f'{r:.3g}' for r in rho_req * km)} km, α = "
+        f"- formation: {_plural(len(form), 'deputy')}, ρ = {', '.join(f'{r:.3g}' for r in rho_req * km)} km, α = "
         f"{', '.join(f'{a:.2f}' for a in np.degrees(np.asarray(form.alpha)))}°, β = {', '.join(f'{b:.2f}' for b in np.degrees(np.asarray(form.beta)))}°",
         f"- OPTICs: all converged = {bool(np.all(np.asarray(design.converged)))}, worst return residual "
         f"{float(np.max(np.asarray(design.residual))) * km * 1e3:.2e} m",
-        f"- ρ(t) band over one period: {results['rho_band_km'][0]:.4f} – {results['rho_band_km'][1]:.4f} km",
+        *[f"- **WARNING: {w}**" for w in ctx["warnings"]],  # the band's, and the plausibility checks
+        f"- ρ(t) band over one period: {results['rho_band_km'][0]:.4f} – {results['rho_band_km'][1]:.4f} km "
+        f"({'plausible' if band_check['plausible'] else 'IMPLAUSIBLE'}: {band_check['rule']})",
         "",
         "| deputy | ρ min [km] | ρ max [km] | σ [km] | σ_req [km] | max dev [km] |",
         "|---|---|---|---|---|---|",
@@ -1344,6 +1589,38 @@ def _design(opts, log, ctx):
     _write(output, results, arrays, report, figures)
     log(
         f"wrote {opts['out']}/ (results.json, arrays.npz, report.md, {len(figures)} figures) in {results['runtime_s']:.1f} s"
+    )
+
+
+def _band_check(stats, rho_req_km, band) -> dict[str, Any]:
+    """Is the design's ρ(t) band plausible? Each deputy's max|ρ − ρ_req| over one period is
+    compared with its ρ_req: beyond `RHO_BAND_MAX_DEV` × ρ_req (ρ outside (0, 2 ρ_req)) the
+    band is implausible — a chief that does not close, a wrong unit — and `warning` says so.
+    Deputies whose statistics are NaN (not converged) are not judged here."""
+    import numpy as np
+
+    ratio = np.asarray(stats["max_dev"], dtype=float) / np.asarray(rho_req_km, dtype=float)
+    finite = np.isfinite(ratio)
+    worst = int(np.argmax(np.where(finite, ratio, -np.inf))) if finite.any() else None
+    bad = [int(k) for k in np.flatnonzero(finite & (ratio > RHO_BAND_MAX_DEV))]
+    rule = f"max|ρ − ρ_req| ≤ {RHO_BAND_MAX_DEV:g} ρ_req for every deputy"
+    warning = None
+    if bad:
+        k = int(bad[int(np.argmax(ratio[bad]))])
+        warning = (
+            f"implausible ρ band {band[0]:.4g} – {band[1]:.4g} km: deputy {k + 1} strays max|ρ − ρ_req| = "
+            f"{stats['max_dev'][k]:.4g} km from ρ_req = {rho_req_km[k]:.4g} km ({ratio[k]:.3g} ρ_req; a sound design "
+            f"keeps it within {RHO_BAND_MAX_DEV:g} ρ_req, at most 0.99 over the L1 α×β grid); check the chief's "
+            "closure and the units"
+        )
+    return dict(
+        plausible=not bad,
+        rule=rule,
+        threshold_over_rho_req=RHO_BAND_MAX_DEV,
+        max_dev_over_rho_req=[float(r) if math.isfinite(r) else None for r in ratio],
+        worst_max_dev_over_rho_req=None if worst is None else float(ratio[worst]),
+        implausible_deputies=[k + 1 for k in bad],
+        warning=warning,
     )
 
 
@@ -1422,27 +1699,45 @@ def _scan(opts, log, ctx):
         n / SCAN_RATE[method] * max(1.0, samples / 2000),
         "use larger --alpha-step-deg/--beta-step-deg, a smaller --chunk or fewer --samples",
     )
+    if not isinstance(opts["fresh"], bool):
+        raise CLIError(f"fresh must be true or false; got {opts['fresh']!r}")
+    _check_rho_km(rho_km)
+    _check_degrees(opts, "alpha_step_deg", "beta_step_deg")
     plt = _plt()
     output = ctx["output"] = _Output(opts["out"], "scan")
-    t_start = time.perf_counter()
-    chief, meta, _ = _chief(inp, log)
     sysm = jaxff.SUN_EARTH_THESIS
     km = sysm.length_km
     alphas = np.arange(0.0, 180.0 + 1e-9, da)
     betas = np.arange(0.0, 180.0 + 1e-9, db)
+    alphas_rad, betas_rad = np.asarray(jnp.radians(alphas)), np.asarray(jnp.radians(betas))
     ckpt = os.path.join(output.path, "checkpoint")
+    # The checkpoint of a previous scan in --out is checked before the chief is computed (seconds).
+    cli_key = _scan_cli_key(inp, opts, chunk)
+    grid_key = _scan_grid_key(inp, rho_km / km, alphas_rad, betas_rad, samples, chunk, method)
+    _check_checkpoint(opts["out"], ckpt, cli_key, grid_key, opts["fresh"], log)
+    t_start = time.perf_counter()
+    chief, meta, _ = _chief(inp, log)
     log(f"scan: {len(betas)}×{len(alphas)} = {n} deputies, chunks of {chunk}, checkpoint {ckpt}/, {estimate}")
-    scan = jaxff.formation_scan(
-        chief,
-        rho_km / km,
-        jnp.radians(alphas),
-        jnp.radians(betas),
-        chunk=chunk,
-        n_samples=samples,
-        checkpoint=ckpt,
-        progress=True,
-        method=method,
-    )
+    from ._io import atomic_write_bytes
+
+    os.makedirs(ckpt, exist_ok=True)
+    atomic_write_bytes(os.path.join(ckpt, CLI_CHECKPOINT_KEY), (json.dumps(cli_key, indent=1) + "\n").encode())
+    try:
+        scan = jaxff.formation_scan(
+            chief,
+            rho_km / km,
+            alphas_rad,
+            betas_rad,
+            chunk=chunk,
+            n_samples=samples,
+            checkpoint=ckpt,
+            progress=True,
+            method=method,
+        )
+    except jaxff.JaxffInputError as e:
+        if "holds a different scan" not in str(e):
+            raise
+        raise CLIError(f"{e}; --out {opts['out']}: give another --out, or --fresh to discard its checkpoint") from None
     figures = {}
     for stat in ("sigma", "sigma_req", "max_dev"):
         ax = plotting.plot_scan_heatmap(scan, stat, scale=km)
@@ -1453,6 +1748,7 @@ def _scan(opts, log, ctx):
     arrays["status"] = np.asarray(scan.status)
     results = dict(
         command="scan",
+        warnings=ctx["warnings"],
         options=opts,
         **meta,
         rho_km=rho_km,
@@ -1469,6 +1765,7 @@ def _scan(opts, log, ctx):
         f"- chief: {meta['chief_source']}, model {meta['model']}, corrected by {meta['chief_correction']}; "
         f"after one period |r(T) − r(0)| = {meta['chief_closure']['position_km']:.2e} km, "
         f"|v(T) − v(0)| = {meta['chief_closure']['velocity_m_s']:.2e} m/s",
+        *[f"- **WARNING: {w}**" for w in ctx["warnings"]],
         f"- grid: α 0–180° step {da}°, β 0–180° step {db}° ({arrays['sigma'].size} points, {results['n_failed']} failed), method {method}",
         f"- minimum σ_req = {arrays['sigma_req'][i, j] * km:.4f} km at α = {alphas[j]:.1f}°, β = {betas[i]:.1f}°",
         "",
@@ -1482,6 +1779,114 @@ def _scan(opts, log, ctx):
     _write(output, results, arrays, report, figures)
     log(f"wrote {opts['out']}/ in {results['runtime_s']:.1f} s")
     del plt
+
+
+#: The command's own key of a scan's checkpoint (in OUT/checkpoint/ beside the library's
+#: key.json): the options that make the scan, compared before the chief is computed.
+CLI_CHECKPOINT_KEY = "cli.json"
+#: The fields of `formation_scan`'s checkpoint key that do not depend on the chief: compared
+#: before it is computed where a checkpoint has no cli.json (one written by a library call).
+_GRID_KEY_FIELDS = (
+    "checkpoint_version",
+    "jaxff_version",
+    "method",
+    "rho",
+    "tol",
+    "max_iter",
+    "n_samples",
+    "chunk",
+    "grid",
+    "alphas",
+    "betas",
+    "integrator",
+)
+
+
+def _scan_cli_key(inp, opts, chunk: int) -> dict:
+    """The options that determine a `jaxff scan`'s chunks, as they read back from JSON."""
+    from . import __version__
+
+    disturbed = inp["model"] == "disturbed"
+    key = {
+        "jaxff_version": __version__,
+        "point": f"L{inp['point']}",
+        "chief guess": [float(v) for v in inp["guess"]],
+        "model": inp["model"],
+        "epoch": _utc(inp["epoch"]).isoformat() if disturbed else None,
+        "planets": inp["planets"] if disturbed else None,
+        "ephemeris": inp["ephemeris"] if disturbed else None,
+        "rho-km": float(opts["rho_km"]),
+        "alpha-step-deg": float(opts["alpha_step_deg"]),
+        "beta-step-deg": float(opts["beta_step_deg"]),
+        "samples": int(opts["samples"]),
+        "chunk": int(chunk),
+        "method": opts["method"],
+    }
+    return json.loads(json.dumps(key))
+
+
+def _scan_grid_key(inp, rho, alphas, betas, samples, chunk, method) -> dict:
+    """`formation_scan`'s checkpoint key, but for `_GRID_KEY_FIELDS` only (a placeholder
+    chief: those fields do not depend on it)."""
+    import jax
+    import jax.numpy as jnp
+
+    import jaxff
+    from jaxff.formation._scan import checkpoint_key
+
+    n_dev = max(1, len(jax.local_devices()))
+    placeholder = jaxff.Chief(jnp.asarray(inp["guess"]), 2.0 * inp["half"])
+    key = checkpoint_key(
+        placeholder, rho, alphas, betas, samples, -(-chunk // n_dev) * n_dev, 1e-13, 30, jaxff.Integrator(), method
+    )
+    return json.loads(json.dumps({k: key[k] for k in _GRID_KEY_FIELDS}))
+
+
+def _check_checkpoint(out, ckpt: str, cli_key: dict, grid_key: dict, fresh: bool, log) -> None:
+    """A previous scan's checkpoint in `ckpt` (OUT/checkpoint/), before any computation:
+    with `fresh`, discarded (under the folder's lock: not while another scan uses it);
+    without finished chunks, its key files are removed (nothing to resume); else it must be
+    this scan's (its cli.json, or where there is none the chief-independent fields of its
+    key.json), or CLIError names what differs, `--out` and `--fresh`."""
+    from ._io import folder_lock
+
+    if not os.path.isdir(ckpt):
+        return
+    names = [n for n in os.listdir(ckpt) if n != "jaxff.lock"]
+    chunks = [n for n in names if n.startswith("chunk_") and n.endswith(".npz")]
+    if not names:
+        return
+    if fresh or not chunks:
+        with folder_lock(ckpt, "checkpoint folder"):
+            for n in names:
+                p = os.path.join(ckpt, n)
+                if os.path.isdir(p) and not os.path.islink(p):
+                    shutil.rmtree(p)
+                else:
+                    os.remove(p)
+        if fresh:
+            log(f"--fresh: discarded the previous checkpoint in {ckpt}/ ({_plural(len(chunks), 'finished chunk')})")
+        return
+    diffs = None
+    for name, ours in ((CLI_CHECKPOINT_KEY, cli_key), ("key.json", grid_key)):
+        try:
+            with open(os.path.join(ckpt, name)) as f:
+                theirs = json.load(f)
+        except (OSError, ValueError):
+            continue
+        if not isinstance(theirs, dict):
+            continue
+        diffs = [
+            f"{k} {theirs.get(k)!r} there, {ours[k]!r} here" if k not in ("alphas", "betas") else k
+            for k in ours
+            if theirs.get(k) != ours[k]
+        ]
+        break
+    if diffs:
+        raise CLIError(
+            f"--out {out} holds the checkpoint of a different scan ({'; '.join(diffs)}; "
+            f"{_plural(len(chunks), 'finished chunk')} in {ckpt}/): give another --out, or add --fresh to discard it"
+        )
 
 
 def _leo(opts, log, ctx):
@@ -1500,6 +1905,8 @@ def _leo(opts, log, ctx):
         raise CLIError(f"j2 must be true or false; got {opts['j2']!r}")
     j2 = opts["j2"]
     chief = leo.ChiefOrbit.from_degrees(*elements)
+    _check_rho_km(rho)
+    _check_degrees(opts, "phase_deg")
     n_samples = orbits * spo + 1
     estimate = _check_size(
         f"{orbits} orbits at {spo} samples per orbit",
@@ -1509,7 +1916,7 @@ def _leo(opts, log, ctx):
     )
     plt = _plt()
     output = ctx["output"] = _Output(opts["out"], "leo")
-    log(f"leo: {orbits} orbits, {n_samples} samples, {estimate}")
+    log(f"leo: {_plural(orbits, 'orbit')}, {n_samples} samples, {estimate}")
     t_start = time.perf_counter()
     phase = math.radians(phase_deg)
     T = float(chief.period)
@@ -1521,11 +1928,23 @@ def _leo(opts, log, ctx):
     xz_pos = jnp.array([0.0, 2 * rho / math.sqrt(5), rho / math.sqrt(5)])
     xz = leo.optics(chief, xz_pos, j2=j2, velocity_guess=leo.cw_velocity_guess(chief, xz_pos, "xz"))
     designs = {"PCO": pco, "GROM": grom, "OPTICs pure": pure.state0, "OPTICs XZ": xz.state0}
+    log(
+        f"designs: PCO, GROM, OPTICs pure ({int(pure.iterations)} iterations), OPTICs XZ "
+        f"({int(xz.iterations)} iterations), T = {T / 60:.2f} min, in {time.perf_counter() - t_start:.1f} s"
+    )
     ts = jnp.linspace(0.0, orbits * T, orbits * spo + 1)
-    runs = {k: leo.propagate_relative(chief, s0, orbits, j2=j2, ts=ts) for k, s0 in designs.items()}
-    keep = {
-        k: leo.formation_keeping(chief, designs[k], orbits, j2=j2, samples_per_orbit=spo) for k in ("PCO", "OPTICs XZ")
-    }
+    runs = {}
+    for k, s0 in designs.items():
+        runs[k] = leo.propagate_relative(chief, s0, orbits, j2=j2, ts=ts)
+        r = np.asarray(runs[k].rho)
+        log(f"{k}: flown {_plural(orbits, 'orbit')}, ρ {r.min():.3f} – {r.max():.3f} km")
+    keep = {}
+    for k in ("PCO", "OPTICs XZ"):
+        keep[k] = leo.formation_keeping(chief, designs[k], orbits, j2=j2, samples_per_orbit=spo)
+        log(
+            f"{k}: formation keeping, {_plural(orbits, 'firing')}, total ΔV {float(keep[k].total_dv) * 1e3:.3e} m/s "
+            f"over {_plural(orbits, 'orbit')}"
+        )
     summary = {}
     for k, tr in runs.items():
         r = np.asarray(tr.rho)
@@ -1538,6 +1957,7 @@ def _leo(opts, log, ctx):
     for k, kr in keep.items():
         summary[k]["keeping_total_dv_m_s"] = float(kr.total_dv) * 1e3
         summary[k]["keeping_max_dv_m_s"] = float(kr.dv_norm.max()) * 1e3
+        summary[k]["keeping_orbits"] = orbits  # the total is over this many orbits (one firing at the end of each)
     figures = {}
     fig, ax = plt.subplots(figsize=(9, 4))
     plotting.plot_leo_rho(
@@ -1558,6 +1978,7 @@ def _leo(opts, log, ctx):
     figures["dv.png"] = fig
     results = dict(
         command="leo",
+        warnings=ctx["warnings"],
         options=opts,
         chief_elements_deg=dict(
             a_km=opts["a_km"],
@@ -1583,7 +2004,9 @@ def _leo(opts, log, ctx):
         "",
         f"Chief: a = {opts['a_km']} km, e = {opts['e']}, i = {opts['i_deg']}°, Ω = {opts['raan_deg']}°, T = {T / 60:.2f} min.",
         "",
-        "| design | x0, y0, z0 [m] | ẋ0, ẏ0, ż0 [m/s] | ρ range [km] | drift [km] | keeping ΔV [m/s] |",
+        *[f"**WARNING: {w}**\n" for w in ctx["warnings"]],
+        f"| design | x0, y0, z0 [m] | ẋ0, ẏ0, ż0 [m/s] | ρ range [km] | drift [km] | keeping ΔV, total over "
+        f"{_plural(orbits, 'orbit')} [m/s] |",
         "|---|---|---|---|---|---|",
     ]
     for k, s in summary.items():
@@ -1595,7 +2018,9 @@ def _leo(opts, log, ctx):
         )
     report += [
         "",
-        "Drift = max ρ in the last orbit − in the first. Dynamics: two-body + J2 in ECI, differenced in the chief's LVLH frame.",
+        "Drift = max ρ in the last orbit − in the first. Keeping ΔV = the sum of the energy-matching firings' |ΔV|, "
+        f"one at the end of each of the {_plural(orbits, 'flown orbit')} (App. F; — : not flown with keeping). "
+        "Dynamics: two-body + J2 in ECI, differenced in the chief's LVLH frame.",
         f"Figures: {', '.join(figures)}. Runtime {results['runtime_s']:.1f} s.",
     ]
     _write(output, results, arrays, report, figures)
@@ -1629,7 +2054,7 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the CLI, like the tests, runs in float64
-    from ._errors import ConvergenceError, JaxffInputError
+    from ._errors import ConvergenceError, JaxffInputError, JaxffWarning
 
     def log(msg):
         # One write of the whole line: a signal handled between print's pieces would leave
@@ -1637,19 +2062,36 @@ def main(argv=None) -> int:
         sys.stderr.write(f"jaxff: {msg}\n")
         sys.stderr.flush()
 
-    ctx: dict[str, Any] = {}
+    ctx: dict[str, Any] = dict(warnings=[])
     command = None
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        # A warning (the command's plausibility checks, the library's JaxffWarnings) as one
+        # line on stderr, and in results.json's `warnings`; others as Python shows them.
+        if not issubclass(category, JaxffWarning):
+            return default_show(message, category, filename, lineno, file, line)
+        text = " ".join(str(message).split())
+        ctx["warnings"].append(text)
+        log(f"WARNING: {text}")
+
+    default_show = warnings.showwarning
     try:
-        ns = _parser().parse_args(argv)
-        command = ns.command
-        if ns.command == "design":
-            _design(_options(ns, DESIGN_DEFAULTS, "design"), log, ctx)
-        elif ns.command == "scan":
-            _scan(_options(ns, SCAN_DEFAULTS, "scan"), log, ctx)
-        else:
-            _leo(_options(ns, LEO_DEFAULTS, "leo"), log, ctx)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", JaxffWarning)
+            # The library's "did you pass km?" (ρ ≥ 1e-3 nondimensional) is about its own unit; the
+            # command takes --rho-km in km and warns in its own words (RHO_KM_PLAUSIBLE_BELOW).
+            warnings.filterwarnings("ignore", message=r"(rho|\|offset\|) = .*did you pass km", category=JaxffWarning)
+            warnings.showwarning = show
+            ns = _parser().parse_args(argv)
+            command = ns.command
+            if ns.command == "design":
+                _design(_options(ns, DESIGN_DEFAULTS, "design"), log, ctx)
+            elif ns.command == "scan":
+                _scan(_options(ns, SCAN_DEFAULTS, "scan"), log, ctx)
+            else:
+                _leo(_options(ns, LEO_DEFAULTS, "leo"), log, ctx)
     except (CLIError, JaxffInputError) as e:
         print(f"jaxff: error: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2
