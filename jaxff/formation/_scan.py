@@ -556,7 +556,7 @@ def formation_scan(
     *,
     chunk: int = 64,
     n_samples: int = N_SAMPLES,
-    progress: bool = True,
+    progress: bool = False,
     checkpoint: str | os.PathLike | None = None,
     devices=None,
     tol: float = 1e-13,
@@ -575,7 +575,8 @@ def formation_scan(
       a multiple of the device count. The last chunk is padded, so every chunk reuses
       one compilation.
     - `n_samples`: ρ(t) samples per period (4 000 ≈ hourly for Sun–Earth).
-    - `progress`: a progress line on stderr per chunk.
+    - `progress`: a progress line on stderr per chunk (default off: the library is quiet;
+      the `jaxff scan` command turns it on).
     - `checkpoint`: folder for finished chunks; a rerun of the same scan (equal
       `checkpoint_key`) skips them. A folder that holds another scan's key or chunks is
       refused (`JaxffInputError` naming what differs); a truncated or corrupt chunk or
