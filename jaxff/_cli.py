@@ -1909,7 +1909,7 @@ def _leo(opts, log, ctx):
     _check_degrees(opts, "phase_deg")
     n_samples = orbits * spo + 1
     estimate = _check_size(
-        f"{orbits} orbits at {spo} samples per orbit",
+        f"{_plural(orbits, 'orbit')} at {spo} samples per orbit",
         BASE_MEMORY + n_samples * LEO_BYTES_PER_SAMPLE,
         orbits * LEO_SECONDS_PER_ORBIT + n_samples * LEO_SECONDS_PER_SAMPLE,
         "fly fewer --orbits or lower --samples-per-orbit",
@@ -2000,7 +2000,7 @@ def _leo(opts, log, ctx):
         **{f"dv_{k.replace(' ', '_')}": np.asarray(kr.dv) for k, kr in keep.items()},
     )
     report = [
-        f"# jaxff leo — phase {opts['phase_deg']}°, ρ = {rho} km, {orbits} orbits, J2 = {j2}",
+        f"# jaxff leo — phase {opts['phase_deg']}°, ρ = {rho} km, {_plural(orbits, 'orbit')}, J2 = {j2}",
         "",
         f"Chief: a = {opts['a_km']} km, e = {opts['e']}, i = {opts['i_deg']}°, Ω = {opts['raan_deg']}°, T = {T / 60:.2f} min.",
         "",
@@ -2018,9 +2018,9 @@ def _leo(opts, log, ctx):
         )
     report += [
         "",
-        "Drift = max ρ in the last orbit − in the first. Keeping ΔV = the sum of the energy-matching firings' |ΔV|, "
-        f"one at the end of each of the {_plural(orbits, 'flown orbit')} (App. F; — : not flown with keeping). "
-        "Dynamics: two-body + J2 in ECI, differenced in the chief's LVLH frame.",
+        f"Drift = max ρ in the last orbit − in the first. Keeping ΔV = the total over the {_plural(orbits, 'orbit')} "
+        "flown: the sum of the energy-matching firings' |ΔV|, one at the end of each orbit (App. F); — : not flown "
+        "with formation keeping. Dynamics: two-body + J2 in ECI, differenced in the chief's LVLH frame.",
         f"Figures: {', '.join(figures)}. Runtime {results['runtime_s']:.1f} s.",
     ]
     _write(output, results, arrays, report, figures)
