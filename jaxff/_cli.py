@@ -826,7 +826,10 @@ def _chief_inputs(opts, models=("cr3bp", "disturbed")) -> dict:
                 f"centre, radius {radius:g} km); give a state near L{point} (x ≈ "
                 f"{float(jaxff.libration_points(sysm.mu)[point - 1, 0]):.6f})"
             )
-    ephemeris_inputs = _ephemeris_inputs(opts, epoch, jd, half) if model == "ephemeris" else None
+    ephemeris_inputs = None
+    if model == "ephemeris":
+        assert jd is not None  # --model ephemeris requires --epoch (above)
+        ephemeris_inputs = _ephemeris_inputs(opts, epoch, jd, half)
     return dict(
         point=point,
         epoch=epoch,
