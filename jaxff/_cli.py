@@ -204,10 +204,11 @@ def _parser():
         )
         s.add_argument(
             "--model",
-            choices=["cr3bp", "disturbed", "ephemeris"] if table == "design" else ["cr3bp", "disturbed"],
+            choices=["cr3bp", "disturbed", "ephemeris"],  # ephemeris for a scan: refused with a message saying why
             default=None,
             help="dynamics: cr3bp; disturbed: CR3BP + SRP + planets at --epoch"
-            + ("; ephemeris: the chief converged in DE421 (Sun, Earth, Moon)" if table == "design" else ""),
+            + ("; ephemeris: the chief converged in DE421 (Sun, Earth, Moon)" if table == "design" else "")
+            + ("" if table == "design" else " (ephemeris: `jaxff design` only)"),
         )
         s.add_argument(
             "--planets",

@@ -55,7 +55,8 @@ def test_files_and_the_chief_in_the_report(run):
         assert needle in report, needle
     # The saved chief loads back, and is the one reported.
     e = jaxff.load(out / "chief_ephemeris.npz")
-    assert e.max_defect == (ec["max_defect_km"], ec["max_defect_km_s"])
+    # results.json's display floats are rounded to 12 significant digits (issue 20): 5e-12 relative.
+    np.testing.assert_allclose(e.max_defect, (ec["max_defect_km"], ec["max_defect_km_s"]), rtol=5e-12, atol=0)
 
 
 def test_the_chief_against_an_independent_scipy_propagation(run):
