@@ -261,14 +261,6 @@ def _parser():
         default=None,
         help="--model ephemeris: the revolution the deputies are designed over (< --revs)",
     )
-    _add_defaults(
-        d,
-        DESIGN_DEFAULTS,
-        dict(
-            alpha_deg="the thesis's optimum, 102.5 at L1, 110.5 at L2",
-            epoch=f"{DEFAULT_EPOCH} for --model disturbed; required for --model ephemeris",
-        ),
-    )
 
     s = sub.add_parser(
         "scan",
@@ -293,7 +285,6 @@ def _parser():
         default=None,
         help="discard the checkpoint of a previous scan in --out (its finished chunks) instead of resuming it",
     )
-    _add_defaults(s, SCAN_DEFAULTS, dict(epoch=f"{DEFAULT_EPOCH} for --model disturbed"))
 
     le = sub.add_parser(
         "leo",
@@ -322,6 +313,16 @@ def _parser():
         help="ρ(t) samples per chief orbit (>= 2), and of each formation-keeping orbit",
     )
     le.add_argument("--out", default=None, help="output folder (created; replaced as a whole on success)")
+    # Last, so that every option added above (and any added to a command later) shows its default.
+    _add_defaults(
+        d,
+        DESIGN_DEFAULTS,
+        dict(
+            alpha_deg="the thesis's optimum, 102.5 at L1, 110.5 at L2",
+            epoch=f"{DEFAULT_EPOCH} for --model disturbed; required for --model ephemeris",
+        ),
+    )
+    _add_defaults(s, SCAN_DEFAULTS, dict(epoch=f"{DEFAULT_EPOCH} for --model disturbed"))
     _add_defaults(le, LEO_DEFAULTS, dict(j2="J2 on"))
     return p
 
