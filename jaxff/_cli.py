@@ -1499,7 +1499,7 @@ def _design(opts, log, ctx):
     band = [float(np.nanmin(stats["rho_min"])), float(np.nanmax(stats["rho_max"]))]
     band_check = _band_check(stats, rho_req * km, band)
     log(
-        f"ρ(t) band over one period {band[0]:.4f} – {band[1]:.4f} km (ρ_req {', '.join(f'{r:.3g}' for r in rho_req * km)}"
+        f"ρ(t) band over one period {band[0]:.4f} – {band[1]:.4f} km (ρ_req {', '.join(dict.fromkeys(f'{r:.3g}' for r in rho_req * km))}"
         f" km), largest max|ρ − ρ_req| / ρ_req = {_e(band_check['worst_max_dev_over_rho_req'])}"
     )
     if not band_check["plausible"]:
