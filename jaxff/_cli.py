@@ -1,9 +1,12 @@
 """The `jaxff` command: `jaxff design`, `jaxff scan`, `jaxff leo`.
 
-Each command writes into its output folder: `results.json` (scalars and metadata),
-`arrays.npz` (grids and trajectories, float64, loads back bit for bit), PNG figures and a
-short Markdown `report.md`. Options come from the command line or a TOML file
-(`--config`: top-level keys and a table named after the command; the command line wins).
+Each command writes into its output folder (default `jaxff-out/design`, `jaxff-out/scan`,
+`jaxff-out/leo`: one folder to ignore or delete): `results.json` (metadata and display
+values rounded to 12 significant digits; `json_floats` names the exact ones), `arrays.npz`
+(grids and trajectories, float64, loads back bit for bit), PNG figures and a short
+Markdown `report.md`. Options come from the command line or a TOML file (`--config`:
+top-level keys and a table named after the command; the command line wins); `--help`
+shows each option's effective default, `jaxff --version` the version.
 
 What the command guarantees (docs/reliability.md):
 
@@ -19,6 +22,11 @@ What the command guarantees (docs/reliability.md):
   a previous run's extra files go with it. A scan's `checkpoint/` is carried over.
 - SIGINT (Ctrl-C) exits with 130 and SIGTERM with 143, each with one message; `--out` is
   left as it was (a scan keeps its finished chunks for a resume).
+- A scan's `checkpoint/` holding a different scan is refused before the chief is computed,
+  naming what differs, `--out` and `--fresh` (which discards it).
+- Plausibility warnings (a `--rho-km` of 1 000 km or more, an angle in degrees that looks
+  like radians, a design's ρ band beyond 2 ρ_req) and the library's `JaxffWarning`s are one
+  `jaxff: WARNING: ...` line each on stderr, and listed in results.json's `warnings`.
 """
 
 from __future__ import annotations
