@@ -661,8 +661,8 @@ RHO_KM_PLAUSIBLE_BELOW = 1000.0
 #: A design whose deputy strays from ρ_req by more than this multiple of ρ_req over one period
 #: (ρ leaves (0, 2 ρ_req)) has an implausible ρ band: warned. Measured: at most 0.99 ρ_req (ρ ≤
 #: 1.72 ρ_req) over the whole L1 α×β grid of one deputy at 5° steps (linear scan, ρ = 1 km);
-#: 0.46 for the default ISF in the disturbed model; the disturbed chief corrected by symmetry (before issue 16) gave
-#: 3 503 (ρ from 1 to 3 504 km).
+#: 0.46 for the default ISF in the disturbed model; the disturbed chief corrected by symmetry
+#: (before issue 16) gave 3 503 (ρ from 1 to 3 504 km).
 RHO_BAND_MAX_DEV = 1.0
 
 
