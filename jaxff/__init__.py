@@ -50,6 +50,10 @@ from ._nbody import sun_bary_satellite_case as sun_bary_satellite_case
 from ._nbody import three_body_rhs as three_body_rhs
 from ._nbody import three_body_rotating_rhs as three_body_rotating_rhs
 from ._nbody import to_center_of_mass_frame as to_center_of_mass_frame
+from ._oem import OEM_CENTERS as OEM_CENTERS  # noqa: E402
+from ._oem import OEM_FRAMES as OEM_FRAMES  # noqa: E402
+from ._oem import export_formation_oem as export_formation_oem  # noqa: E402
+from ._oem import export_oem as export_oem  # noqa: E402
 from ._persist import FORMAT_VERSION as FORMAT_VERSION
 from ._persist import load as load
 from ._persist import load_metadata as load_metadata

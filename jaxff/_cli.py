@@ -69,6 +69,7 @@ DESIGN_DEFAULTS = dict(
     beta_deg=0.0,
     samples=2000,
     out="jaxff-design",
+    oem=False,
 )
 SCAN_DEFAULTS = dict(
     point="L1",
@@ -173,6 +174,7 @@ def _parser():
     d.add_argument(
         "--rev", type=int, default=None, help="the revolution the deputies are designed over (default 0, < --revs)"
     )
+    d.add_argument("--oem", action="store_true", default=None, help=OEM_HELP)
 
     s = sub.add_parser("scan", help="α×β scan of one deputy, chunked and resumable")
     common_halo(s)
@@ -241,6 +243,7 @@ OPTION_TYPES = dict(
     orbits="int",
     j2="bool",
     samples_per_orbit="int",
+    oem="bool",
 )
 _TYPE_WORDS = dict(
     number="a number",
@@ -1038,7 +1041,9 @@ class _Output:
         if not names:
             return
         foreign = [
-            n for n in names if n not in OUTPUT_NAMES and not n.endswith(".png") and not n.startswith(".jaxff-probe-")
+            n
+            for n in names
+            if n not in OUTPUT_NAMES and not n.endswith((".png", ".oem")) and not n.startswith(".jaxff-probe-")
         ]
         if foreign:
             raise CLIError(
@@ -1177,6 +1182,7 @@ def _design(opts, log, ctx):
     for key, lo in (("revs", 1), ("patches_per_rev", 3), ("rev", 0)):  # used by --model ephemeris
         _at_least(opts, key, lo)
     inp = _chief_inputs(opts, models=("cr3bp", "disturbed", "ephemeris"))
+    oem_epoch = _oem_epoch(opts, inp)  # --oem checked before any computation
     opts = dict(opts, epoch=inp["epoch"])  # the epoch used (the default one where none was given)
     ephemeris_model = inp["model"] == "ephemeris"
     point = inp["point"]
@@ -1341,10 +1347,59 @@ def _design(opts, log, ctx):
         + ("; the chief: chief_ephemeris.npz (jaxff.load)" if ephemeris_model else "")
         + f". Runtime {results['runtime_s']:.1f} s.",
     ]
+    if oem_epoch is not None:
+        report[-1] += " OEM (CCSDS 502.0-B-3, TDB, ICRF, Earth-centred): " + ", ".join(
+            _write_oem(output, chief, design, traj, oem_epoch)
+        )
     _write(output, results, arrays, report, figures)
     log(
         f"wrote {opts['out']}/ (results.json, arrays.npz, report.md, {len(figures)} figures) in {results['runtime_s']:.1f} s"
     )
+
+
+OEM_HELP = (
+    "also write one CCSDS OEM 2.0 file per spacecraft (chief.oem, deputy_1.oem, ...; Earth-centred ICRF, TDB) over "
+    "the deputies' period; --model cr3bp needs --epoch (the date of t = 0), ephemeris adds chief_quasi_halo.oem"
+)
+
+
+def _oem_epoch(opts, inp) -> float | None:
+    """The TDB Julian date of t = 0 for --oem (None without --oem): the --epoch date (UTC)
+    + `TDB_MINUS_UTC_S`. A CR3BP design has no date of its own, so --oem needs --epoch there
+    (exit 2 before any computation); the disturbed model uses its own (default) epoch."""
+    if not opts.get("oem"):
+        return None
+    if inp["model"] == "cr3bp" and opts["epoch"] is None:
+        raise CLIError(
+            "--oem with --model cr3bp needs --epoch YYYY-MM-DD[THH:MM] (UTC): the date the CR3BP chief's t = 0 is "
+            "placed at in the inertial frame (DE421: 1900-01-01 to 2050-12-31)"
+        )
+    return inp["jd"] + TDB_MINUS_UTC_S / 86400.0
+
+
+def _write_oem(output, chief, design, traj, epoch_tdb: float) -> list[str]:
+    """`jaxff.export_formation_oem` into the staging folder: chief.oem and deputy_k.oem over
+    the deputies' period (samples every ~4 h), and for --model ephemeris the whole quasi-halo
+    (chief_quasi_halo.oem, 20 samples per arc). Returns the file names."""
+    import jaxff
+
+    assert output.staging is not None
+    orbit = getattr(traj, "orbit", None)
+    if orbit is None:  # CR3BP or disturbed: placed at the epoch in DE421's Sun–EMB frame
+        paths = jaxff.export_formation_oem(
+            output.staging, chief, design, epoch=epoch_tdb, system=jaxff.SUN_EARTH_THESIS
+        )
+    else:
+        paths = jaxff.export_formation_oem(output.staging, chief, design)
+        paths.append(
+            jaxff.export_oem(
+                orbit,
+                os.path.join(output.staging, "chief_quasi_halo.oem"),
+                object_name="CHIEF",
+                object_id="JAXFF-CHIEF",
+            )
+        )
+    return [os.path.basename(p) for p in paths]
 
 
 def _ephemeris_report_lines(meta) -> list[str]:

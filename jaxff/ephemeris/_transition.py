@@ -238,6 +238,13 @@ def _sample_jit(model, states_c, times, per_arc, integrator):
 
 
 def _sample(orbit: EphemerisOrbit, per_arc, integrator):
+    dt_s, ys = _sample_offsets(orbit, per_arc, integrator)
+    return orbit.epoch0 + dt_s / SECONDS_PER_DAY, ys
+
+
+def _sample_offsets(orbit: EphemerisOrbit, per_arc, integrator):
+    """`_sample` with the dates as seconds after `epoch0` (exact to the integration's own
+    clock, unlike a float64 Julian date; `jaxff.export_oem` prints them)."""
     model = orbit.model()
     eph = model.ephemeris
     e0 = jnp.asarray(orbit.epoch0, dtype=float) - eph.jalpha
@@ -248,7 +255,7 @@ def _sample(orbit: EphemerisOrbit, per_arc, integrator):
     ys, ts = _sample_jit(model, states_c, orbit.times_s / T, per_arc, integrator)
     dt_s = ts * T
     ys = ys * scale + jax.vmap(lambda s: _center_state(eph, e0, s, orbit.center))(dt_s)
-    return orbit.epoch0 + dt_s / SECONDS_PER_DAY, ys
+    return dt_s, ys
 
 
 #: Patches are shifted off a close approach when the orbit's nearest distance to the
