@@ -1363,9 +1363,9 @@ OEM_HELP = (
 )
 
 
-def _oem_epoch(opts, inp) -> float | None:
-    """The TDB Julian date of t = 0 for --oem (None without --oem): the --epoch date (UTC)
-    + `TDB_MINUS_UTC_S`. A CR3BP design has no date of its own, so --oem needs --epoch there
+def _oem_epoch(opts, inp) -> tuple[float, float] | None:
+    """The TDB date of t = 0 for --oem (None without --oem), as (Julian date, seconds): the
+    --epoch date (UTC) and `TDB_MINUS_UTC_S` (kept apart: a float64 JD resolves only 40 µs). A CR3BP design has no date of its own, so --oem needs --epoch there
     (exit 2 before any computation); the disturbed model uses its own (default) epoch."""
     if not opts.get("oem"):
         return None
@@ -1374,10 +1374,10 @@ def _oem_epoch(opts, inp) -> float | None:
             "--oem with --model cr3bp needs --epoch YYYY-MM-DD[THH:MM] (UTC): the date the CR3BP chief's t = 0 is "
             "placed at in the inertial frame (DE421: 1900-01-01 to 2050-12-31)"
         )
-    return inp["jd"] + TDB_MINUS_UTC_S / 86400.0
+    return inp["jd"], TDB_MINUS_UTC_S
 
 
-def _write_oem(output, chief, design, traj, epoch_tdb: float) -> list[str]:
+def _write_oem(output, chief, design, traj, epoch_tdb: tuple[float, float]) -> list[str]:
     """`jaxff.export_formation_oem` into the staging folder: chief.oem and deputy_k.oem over
     the deputies' period (samples every ~4 h), and for --model ephemeris the whole quasi-halo
     (chief_quasi_halo.oem, 20 samples per arc). Returns the file names."""

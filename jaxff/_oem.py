@@ -22,6 +22,7 @@ import datetime as _dt
 import math
 import os
 import pathlib
+import warnings
 from collections.abc import Sequence
 from fractions import Fraction
 
@@ -32,8 +33,9 @@ import numpy as np
 from jaxtyping import ArrayLike, Float
 
 from ._cr3bp import cr3bp_rhs
-from ._errors import JaxffInputError, check_x64
+from ._errors import JaxffInputError, JaxffWarning, check_x64
 from ._propagate import Integrator, Trajectory, propagate
+from ._status import Status
 from ._systems import CR3BP
 from .ephemeris._model import SynodicEphemerisModel, _series, _state_to_icrf, frame_primaries, shared_de421
 from .ephemeris._transition import EphemerisOrbit, _sample_offsets
@@ -166,20 +168,13 @@ def _check_dates(jd, dt_s):
 def _cr3bp_to_icrf(ts, ys, epoch, system, synodic_frame):
     """Synodic nondimensional states at times ts (system units after `epoch`, TDB JD) →
     Earth-centred ICRF (`synodic_to_icrf`'s map, vectorised). Returns (jd, dt_s, states)."""
-    epoch = _check_epoch_arg(epoch)
-    if not isinstance(system, CR3BP):
-        raise JaxffInputError(
-            "a CR3BP trajectory needs system= (the CR3BP preset it was computed in, e.g. jaxff.SUN_EARTH_THESIS); "
-            f"got {type(system).__name__}"
-        )
-    if synodic_frame not in _SYNODIC_FRAMES:
-        raise JaxffInputError(f"synodic_frame must be one of {_SYNODIC_FRAMES}; got {synodic_frame!r}")
+    epoch, offset_s = _check_cr3bp_args(epoch, system, synodic_frame)
     ts, ys = np.asarray(ts, dtype=float), np.asarray(ys, dtype=float)
     if ys.ndim != 2 or ys.shape[1] != 6 or ts.shape != (ys.shape[0],):
         raise JaxffInputError(f"the trajectory must be ts (n,) and ys (n, 6); got {ts.shape} and {ys.shape}")
     _check_finite(ts[:, None], None, "time")
     _check_finite(ys, ts, "synodic state")
-    dt_s = ts * system.time_s
+    dt_s = offset_s + ts * system.time_s
     jd = np.full(ts.shape, epoch)
     _check_dates(jd, dt_s)
     eph = shared_de421()
@@ -191,18 +186,38 @@ def _cr3bp_to_icrf(ts, ys, epoch, system, synodic_frame):
     return jd, dt_s, np.asarray(states)
 
 
-def _check_epoch_arg(epoch) -> float:
+def _check_cr3bp_args(epoch, system, synodic_frame) -> tuple[float, float]:
+    epoch_s = _check_epoch_arg(epoch)
+    if not isinstance(system, CR3BP):
+        raise JaxffInputError(
+            "a CR3BP trajectory needs system= (the CR3BP preset it was computed in, e.g. jaxff.SUN_EARTH_THESIS); "
+            f"got {type(system).__name__}"
+        )
+    if synodic_frame not in _SYNODIC_FRAMES:
+        raise JaxffInputError(f"synodic_frame must be one of {_SYNODIC_FRAMES}; got {synodic_frame!r}")
+    from .ephemeris._de421 import JD_MAX, JD_MIN
+
+    if not JD_MIN <= epoch_s[0] + epoch_s[1] / SECONDS_PER_DAY <= JD_MAX:
+        raise JaxffInputError(
+            f"epoch {epoch!r} is outside DE421's range in jaxff ({JD_MIN}, 1900-01-01, to {JD_MAX}, 2050-12-31)"
+        )
+    return epoch_s
+
+
+def _check_epoch_arg(epoch) -> tuple[float, float]:
+    """`epoch` (a TDB JD, or a pair (TDB JD, seconds after it)) → (jd, seconds)."""
     if epoch is None:
         raise JaxffInputError(
             "a CR3BP trajectory needs epoch= (the TDB Julian date of t = 0, e.g. jaxff.ephemeris.julian_date(2027, 1, 1)) "
             "to place it in an inertial frame"
         )
-    if isinstance(epoch, bool) or np.ndim(epoch) != 0:
-        raise JaxffInputError(f"epoch must be a scalar TDB Julian date; got {epoch!r}")
-    e = float(np.asarray(epoch))
-    if not math.isfinite(e):
-        raise JaxffInputError(f"epoch must be a finite TDB Julian date; got {epoch!r}")
-    return e
+    parts = tuple(epoch) if isinstance(epoch, (tuple, list)) else (epoch, 0.0)
+    if len(parts) != 2 or any(isinstance(p, bool) or np.ndim(p) != 0 for p in parts):
+        raise JaxffInputError(f"epoch must be a scalar TDB Julian date or a pair (TDB JD, seconds); got {epoch!r}")
+    e, s = (float(np.asarray(p)) for p in parts)
+    if not (math.isfinite(e) and math.isfinite(s)):
+        raise JaxffInputError(f"epoch must be finite; got {epoch!r}")
+    return e, s
 
 
 def _check_finite(states, ts, what):
@@ -227,16 +242,27 @@ def _resolve(trajectory, epoch, system, samples, synodic_frame):
                 "an EphemerisOrbit carries its own epochs and frame: do not pass epoch= or system= with it"
             )
         per_arc = 20 if samples is None else _count(samples, "samples (per arc)", 1)
+        if not bool(np.asarray(trajectory.converged)):
+            dr, dv = trajectory.max_defect
+            warnings.warn(
+                f"the EphemerisOrbit did not converge ({Status(int(trajectory.status)).name}): its arcs miss the next "
+                f"patch by up to {dr:.3g} km and {dv:.3g} km/s, so the exported trajectory jumps there",
+                JaxffWarning,
+                stacklevel=3,
+            )
         dt_s, states = _sample_offsets(trajectory, per_arc, Integrator())
         dt_s, states = np.asarray(dt_s), np.asarray(states)
         _check_finite(states, dt_s, "state")
         jd = np.full(dt_s.shape, float(trajectory.epoch0))
         bodies = ", ".join(trajectory.bodies) + (" + SRP" if trajectory.srp is not None else "")
         comments = [
-            f"jaxff EphemerisOrbit: {trajectory.n_revs} revolution(s) converged in the DE421 point-mass model "
+            f"jaxff EphemerisOrbit: {trajectory.n_revs} revolution(s) "
+            f"{'converged' if bool(np.asarray(trajectory.converged)) else 'NOT converged'} in the DE421 point-mass model "
             f"({bodies}) by to_ephemeris; {per_arc} samples per arc, each integrated from its patch"
         ]
         return jd, dt_s, states, comments
+    if isinstance(trajectory, (PeriodicOrbit, Trajectory)):  # refused before any integration
+        _check_cr3bp_args(epoch, system, synodic_frame)
     if isinstance(trajectory, PeriodicOrbit):
         n = 1000 if samples is None else _count(samples, "samples", 2)
         if isinstance(system, CR3BP) and not math.isclose(system.mu, float(trajectory.mu), rel_tol=1e-12):
@@ -266,7 +292,8 @@ def _resolve(trajectory, epoch, system, samples, synodic_frame):
         if jd.ndim != 1 or states.shape != (jd.shape[0], 6):
             raise JaxffInputError(f"(epochs, states) must be (N,) and (N, 6); got {jd.shape} and {states.shape}")
         if epoch is not None:
-            dt_s, jd = jd, np.full(jd.shape, _check_epoch_arg(epoch))
+            e, s = _check_epoch_arg(epoch)
+            dt_s, jd = s + jd, np.full(jd.shape, e)
         else:
             dt_s = np.zeros(jd.shape)
         _check_finite(np.stack([jd, dt_s], axis=1), None, "epoch")
@@ -369,7 +396,7 @@ def export_oem(
     *,
     frame: str = "ICRF",
     center: str = "EARTH",
-    epoch: float | None = None,
+    epoch: float | tuple[float, float] | None = None,
     system: CR3BP | None = None,
     object_name: str = "JAXFF SPACECRAFT",
     object_id: str = "JAXFF-1",
@@ -403,7 +430,8 @@ def export_oem(
       the ICRF rotated by the IAU 2000 frame bias, `FRAME_BIAS`, ≈ 23 mas).
     - `center`: `CENTER_NAME`, one of `OEM_CENTERS` (DE421 gives the other bodies'
       geocentric states; "EARTH BARYCENTER" is the Earth–Moon barycentre).
-    - `epoch`: TDB Julian date of t = 0 of a CR3BP input (required there).
+    - `epoch`: TDB Julian date of t = 0 of a CR3BP input (required there), or a pair
+      (TDB JD, seconds after it) for a date finer than a float64 JD's 40 µs.
     - `system`: the `CR3BP` of a CR3BP input (e.g. `SUN_EARTH_THESIS`; required there).
     - `synodic_frame`: the map of a CR3BP input to the ICRF, at each epoch, by the
       instantaneous frame of the DE421 primaries (Sun–EMB for a Sun–Earth system, Earth–Moon
@@ -466,7 +494,7 @@ def export_formation_oem(
     chief: Chief,
     deputy_state0: Float[ArrayLike, "n 6"] | FormationDesign,
     *,
-    epoch: float | None = None,
+    epoch: float | tuple[float, float] | None = None,
     system: CR3BP | None = None,
     samples: int = 1000,
     frame: str = "ICRF",
@@ -512,6 +540,14 @@ def export_formation_oem(
     folder = pathlib.Path(folder)
     if not folder.is_dir():
         raise JaxffInputError(f"folder {str(folder)!r} is not a directory")
+    args = chief.args
+    if isinstance(args, SynodicEphemerisModel):
+        if epoch is not None or system is not None:
+            raise JaxffInputError("a DE421-model chief carries its epoch and frame: do not pass epoch= or system=")
+    else:  # checked before any integration
+        if epoch is None and hasattr(args, "epoch_jd"):
+            epoch = float(np.asarray(args.epoch_jd))
+        _check_cr3bp_args(epoch, system, synodic_frame)
     t0, period = float(chief.t0), float(chief.period)
     ts = np.linspace(t0, t0 + period, n)
     states0 = np.concatenate([np.asarray(chief.state0)[None], deps])
@@ -523,22 +559,18 @@ def export_formation_oem(
             raise JaxffInputError("a spacecraft's integration over the chief period stopped early: nothing to export")
         syn.append(np.asarray(tr.ys))
     syn = np.stack(syn)  # (n_sc, n, 6)
-    args = chief.args
     if isinstance(args, SynodicEphemerisModel):
-        if epoch is not None or system is not None:
-            raise JaxffInputError("a DE421-model chief carries its epoch and frame: do not pass epoch= or system=")
         m, s = args.model, args.system
         to_icrf = jax.jit(jax.vmap(args.to_icrf))
         icrf = np.stack([np.asarray(to_icrf(jnp.asarray(ts), jnp.asarray(y))) for y in syn])
-        jd = np.full(ts.shape, float(m.epoch))
+        jd = np.full(ts.shape, float(np.asarray(m.epoch)))
         dt_s = ts * s.time_s
         if m.center == "moon":  # the model's states are Moon-centred: back to the Earth
             eph = shared_de421()
             icrf = icrf + np.asarray(_center_states(eph, jnp.asarray(jd - eph.jalpha), jnp.asarray(dt_s), "moon"))
         how = f"mapped by the DE421 model's own frame map (SynodicEphemerisModel.to_icrf, frame={args.frame!r})"
     else:
-        if epoch is None and hasattr(args, "epoch_jd"):
-            epoch = float(np.asarray(args.epoch_jd))
+        assert system is not None
         jd, dt_s, chief_icrf = _cr3bp_to_icrf(ts, syn[0], epoch, system, synodic_frame)
         eph = shared_de421()
         prim = frame_primaries(system)
