@@ -506,7 +506,7 @@ def export_formation_oem(
     """One OEM per spacecraft of a formation: `folder/chief.oem`, `folder/deputy_1.oem`, …
 
     **Arguments:** `chief` a formation `Chief` (`Chief.from_orbit`, a disturbed chief, or
-    `EphemerisOrbit.chief`); `deputy_state0` `(n, 6)` the deputies' synodic states at
+    `EphemerisOrbit.chief`); `folder` (created if missing); `deputy_state0` `(n, 6)` the deputies' synodic states at
     `chief.t0` (`design_formation(...).state0` or a `FormationDesign`); `samples` equal
     steps over one chief period from `chief.t0` (each spacecraft integrated with the
     chief's field and args, Dopri8 at rtol = atol = 1e-13); `frame`, `center` and `**kwargs`
@@ -538,15 +538,15 @@ def export_formation_oem(
     n = _count(samples, "samples", 2)
     prefix = _text(object_prefix, "object_prefix")
     folder = pathlib.Path(folder)
-    if not folder.is_dir():
-        raise JaxffInputError(f"folder {str(folder)!r} is not a directory")
+    if folder.exists() and not folder.is_dir():
+        raise JaxffInputError(f"folder {str(folder)!r} exists and is not a directory")
     args = chief.args
     if isinstance(args, SynodicEphemerisModel):
         if epoch is not None or system is not None:
             raise JaxffInputError("a DE421-model chief carries its epoch and frame: do not pass epoch= or system=")
     else:  # checked before any integration
         if epoch is None and hasattr(args, "epoch_jd"):
-            epoch = float(np.asarray(args.epoch_jd))
+            epoch = float(np.asarray(getattr(args, "epoch_jd")))
         _check_cr3bp_args(epoch, system, synodic_frame)
     t0, period = float(chief.t0), float(chief.period)
     ts = np.linspace(t0, t0 + period, n)
@@ -587,6 +587,7 @@ def export_formation_oem(
             f"(synodic_to_icrf, frame={synodic_frame!r}); deputies = chief + their offsets in the fixed-unit frame"
         )
     extra = list(kwargs.pop("comments", ()))
+    folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for k in range(len(icrf)):
         if k == 0:
