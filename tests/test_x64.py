@@ -122,6 +122,8 @@ OTHERS = {
     "perturbations.station_keeping_mc": "jaxff.perturbations.station_keeping_mc(jaxff.cr3bp_rhs, MU, X, np.tile(S, (3, 1)), key=jax.random.PRNGKey(0))",
     "station_keeping_mc": "jaxff.station_keeping_mc(jaxff.cr3bp_rhs, MU, X, np.tile(S, (3, 1)), key=jax.random.PRNGKey(0))",
     "ephemeris.to_ephemeris": "jaxff.ephemeris.to_ephemeris(ORBIT, JD, 1, system=jaxff.SUN_EARTH_THESIS)",
+    "export_oem": "jaxff.export_oem((np.array([JD]), S[None]), '/nonexistent/x.oem')",
+    "export_formation_oem": "jaxff.export_formation_oem('/nonexistent', CHIEF, S[None], epoch=JD, system=jaxff.SUN_EARTH_THESIS)",
 }
 
 # Not entry points: errors, enumerations, result containers (built by a checked solver),
