@@ -22,6 +22,7 @@ import datetime as _dt
 import math
 import os
 import pathlib
+import textwrap
 import warnings
 from collections.abc import Sequence
 from fractions import Fraction
@@ -309,7 +310,7 @@ def _resolve(trajectory, epoch, system, samples, synodic_frame):
         what,
         f"mapped from the {system.name or 'CR3BP'} synodic frame to Earth-centred ICRF by the DE421 rotating"
         f"{'-pulsating' if synodic_frame == 'pulsating' else ''} frame of the primaries at each epoch "
-        f"(jaxff.ephemeris.synodic_to_icrf, frame={synodic_frame!r}); t = 0 at TDB JD {float(jd[0])!r}",
+        f"(jaxff.ephemeris.synodic_to_icrf, frame={synodic_frame!r}); t = 0 at {tdb_iso(*_check_epoch_arg(epoch))} TDB",
     ]
     return jd, dt_s, states, comments
 
@@ -368,7 +369,7 @@ def _write(path, jd, dt_s, states, *, frame, center, object_name, object_id, ori
         f"ORIGINATOR = {originator}",
         "",
         "META_START",
-        *(f"COMMENT {c}" for c in comments),
+        *(f"COMMENT {line}" for c in comments for line in (textwrap.wrap(c, 100) or [""])),
         f"OBJECT_NAME = {object_name}",
         f"OBJECT_ID = {object_id}",
         f"CENTER_NAME = {center}",

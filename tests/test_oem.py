@@ -126,7 +126,7 @@ def test_round_trip_through_the_oem_package_bit_for_bit(tmp_path):
     assert md["START_TIME"] == ep[0] and md["STOP_TIME"] == ep[-1]
     text = p.read_text()
     assert text.startswith("CCSDS_OEM_VERS = 2.0\n") and text.isascii()
-    assert max(len(line) for line in text.splitlines()) <= 254  # a line limit of KVN readers
+    assert max(len(line) for line in text.splitlines()) <= 254  # the KVN line limit readers may apply
 
 
 def test_fewer_digits_are_the_float64_rounded_to_them(tmp_path):
@@ -211,6 +211,7 @@ def test_cr3bp_trajectory_map_is_the_numpy_rederivation(tmp_path, jpl, halo):
     # The dates: t = 0 at the epoch, then ts in the system's time unit.
     assert seg.metadata["START_TIME"].isot == "2027-01-01T00:00:00.000000"
     assert ep[-1].isot == tdb_iso(EPOCH, float(t[-1]) * SE.time_s)
+    assert max(len(line) for line in p.read_text().splitlines()) <= 254  # long COMMENTs are wrapped
     # A Sun–Earth L1 halo: 1.2–1.8 million km from the Earth, all year.
     d = np.linalg.norm(r, axis=1)
     assert 1.2e6 < d.min() and d.max() < 1.8e6
