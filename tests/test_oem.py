@@ -13,12 +13,11 @@ import math
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
+import oem  # the dev extra's independent parser (a missing one fails here, not skips)
 import pytest
 
 import jaxff
 from jaxff._oem import FRAME_BIAS, tdb_iso
-
-oem = pytest.importorskip("oem")
 
 SE = jaxff.SUN_EARTH_THESIS
 EPOCH = 2461406.5  # 2027-01-01T00:00:00 TDB
