@@ -348,3 +348,17 @@ def test_cli_writes_one_oem_per_spacecraft(tmp_path):
     # The file samples every ~4 h, the report's band 10 times a period: the file's band holds it.
     assert rho.min() <= band[0] + 1e-9 and rho.max() >= band[1] - 1e-9 and rho.max() < 1.01
     assert "chief.oem" in (out / "report.md").read_text()
+
+
+def test_a_disturbed_chief_takes_its_model_epoch(tmp_path, halo):
+    from jaxff.perturbations import DisturbedModel, disturbed_rhs
+
+    dm = DisturbedModel(EPOCH + 0.25)
+    chief = jaxff.Chief(halo.state0, halo.period, args=dm, vector_field=disturbed_rhs)
+    paths = jaxff.export_formation_oem(tmp_path, chief, np.asarray(halo.state0)[None], system=SE, samples=N)
+    _, seg, rc, _, ep = _read(paths[0])
+    assert ep[0].isot == "2027-01-01T06:00:00.000000"  # t = 0 at the model's epoch_jd
+    _, _, rd, _, _ = _read(paths[1])
+    assert np.max(np.abs(rd - rc)) < 1e-7  # a deputy at the chief's state stays on it
+    with pytest.raises(jaxff.JaxffInputError, match="needs system="):
+        jaxff.export_formation_oem(tmp_path, chief, np.asarray(halo.state0)[None])
