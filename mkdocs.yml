@@ -97,6 +97,7 @@ nav:
       - The DE421 model and its frames: ephemeris_model.md
       - Station keeping in Monte Carlo: station_keeping.md
       - LEO formation flight: leo.md
+      - "OEM export (GMAT, Orekit, STK)": oem.md
       - "Reliability: what converged promises": reliability.md
       - Basins of convergence: basins.md
       - Checkpoints and saved files: checkpoints.md
