@@ -68,6 +68,7 @@ DESIGN_DEFAULTS = dict(
     alpha_deg=None,
     beta_deg=0.0,
     samples=2000,
+    html=False,
     out="jaxff-design",
 )
 SCAN_DEFAULTS = dict(
@@ -173,6 +174,12 @@ def _parser():
     d.add_argument(
         "--rev", type=int, default=None, help="the revolution the deputies are designed over (default 0, < --revs)"
     )
+    d.add_argument(
+        "--html",
+        action="store_true",
+        default=None,
+        help="also write report.html: the report with interactive 3-D orbits (offline; needs jaxff[report])",
+    )
 
     s = sub.add_parser("scan", help="α×β scan of one deputy, chunked and resumable")
     common_halo(s)
@@ -241,6 +248,7 @@ OPTION_TYPES = dict(
     orbits="int",
     j2="bool",
     samples_per_orbit="int",
+    html="bool",
 )
 _TYPE_WORDS = dict(
     number="a number",
@@ -880,9 +888,12 @@ def _closure(chief, sysm):
     return closure, traj
 
 
-def _write(output: _Output, results, arrays, report_lines, figures):
+def _write(output: _Output, results, arrays, report_lines, figures, html_figures=None):
     """Write results.json, arrays.npz, the figures and report.md into the staging folder of
-    `output`, then put it in place (`_Output.commit`)."""
+    `output`, then put it in place (`_Output.commit`). `figures`: name → `(figure, caption)`
+    (or a bare figure); report.md ends with a "Figures" section that embeds each PNG
+    (`![caption](name.png)`). `html_figures` (plotly figures, `design --html`): also write
+    the self-contained report.html (report.md's text, these interactive figures, the PNGs)."""
     from . import __version__
 
     results = dict(
@@ -890,10 +901,33 @@ def _write(output: _Output, results, arrays, report_lines, figures):
     )
     output.write_text("results.json", json.dumps(results, indent=2))
     output.write_npz("arrays.npz", arrays)
-    for name, fig in list(figures.items()):
-        output.write_figure(name, fig)
-    output.write_text("report.md", "\n".join(report_lines) + "\n")
+    images, captions = {}, {}
+    for name, item in list(figures.items()):
+        fig, caption = item if isinstance(item, tuple) else (item, name)
+        images[name] = output.write_figure(name, fig)
+        captions[name] = caption
+    report_lines = list(report_lines)
+    if images:
+        report_lines += ["", "## Figures", ""]
+        for name in images:
+            report_lines += [f"![{captions[name]}]({name})", ""]
+    output.write_text("report.md", "\n".join(report_lines).rstrip("\n") + "\n")
+    if html_figures is not None:
+        from ._report import report_html
+
+        title = report_lines[0].lstrip("# ").strip() if report_lines else "jaxff report"
+        output.write_text("report.html", report_html(title, report_lines, images, html_figures))
     output.commit()
+
+
+def _plotly_check():
+    """CLIError unless plotly (the `[report]` extra, for report.html) can be imported."""
+    try:
+        from ._report import plotly
+
+        plotly()
+    except ImportError:
+        raise CLIError('--html writes report.html with plotly: pip install "jaxff[report]"') from None
 
 
 def _plt():
@@ -913,7 +947,7 @@ def _plt():
 
 #: Names a jaxff command writes into its output folder (and a scan's `checkpoint/`): a
 #: folder holding anything else is not replaced.
-OUTPUT_NAMES = ("results.json", "arrays.npz", "report.md", "checkpoint", "chief_ephemeris.npz")
+OUTPUT_NAMES = ("results.json", "arrays.npz", "report.md", "report.html", "checkpoint", "chief_ephemeris.npz")
 _STAGING, _OLD = ".jaxff-staging-", ".jaxff-old-"
 _RENAME_EXCHANGE = 2  # linux/fs.h
 
@@ -1107,15 +1141,27 @@ class _Output:
         finally:
             self._finish(f)
 
-    def write_figure(self, name: str, fig):
+    def write_figure(self, name: str, fig) -> bytes:
+        """Save `fig` as the PNG `name` (jaxff's style: `plotting.SAVE`, bbox_inches="tight")
+        and close it; returns the PNG's bytes (report.html embeds them)."""
+        import io
+
         import matplotlib.pyplot as plt
 
+        from .plotting import SAVE
+
+        try:
+            buf = io.BytesIO()
+            fig.savefig(buf, **SAVE)
+        finally:
+            plt.close(fig)  # a long-lived caller (main() in a notebook or tests) must not pile them up
+        png = buf.getvalue()
         f = self._create(name)
         try:
-            fig.savefig(f, format="png", dpi=110)
+            f.write(png)
         finally:
             self._finish(f)
-            plt.close(fig)  # a long-lived caller (main() in a notebook or tests) must not pile them up
+        return png
 
     # -- putting it in place
     def commit(self):
@@ -1190,6 +1236,10 @@ def _design(opts, log, ctx):
         "lower --samples",
     )
     plt = _plt()
+    if not isinstance(opts["html"], bool):
+        raise CLIError(f"html must be true or false; got {opts['html']!r}")
+    if opts["html"]:
+        _plotly_check()
     output = ctx["output"] = _Output(opts["out"], "design")
     log(f"design: {n_dep} deputies, {samples} samples per period, {estimate}")
     t_start = time.perf_counter()
@@ -1215,48 +1265,72 @@ def _design(opts, log, ctx):
     m = jaxff.formation_metrics(chief, design.state0, jnp.asarray(rho_req), n_samples=samples)
     rel = np.asarray(m.relative)
     days = sysm.time_s / 86400
-    ts_d = np.asarray(m.ts) * days
     dist, pairs = jaxff.pair_distances(jnp.asarray(rel))
     plane = jaxff.formation_plane(jnp.asarray(rel)) if len(form) >= 3 else None
 
     figures = {}
-    if ephemeris_model:
-        # Drawn about the libration point's CR3BP place, its offsets from the instantaneous point
-        # (the thesis frame's fixed unit would smear it by the Earth's eccentricity, ±2.5e6 km in x).
-        lpt = np.asarray(jaxff.libration_points(sysm.mu))[point - 1]
-        ax = plotting.plot_orbit_3d(lpt + traj.from_l_km / km, system=sysm, label="chief", mark_points=(point,))
-        ec = meta["ephemeris_chief"]
+    with plotting.style():
+        if ephemeris_model:
+            # Drawn about the libration point's CR3BP place, its offsets from the instantaneous point
+            # (the thesis frame's fixed unit would smear it by the Earth's eccentricity, ±2.5e6 km in x).
+            lpt = np.asarray(jaxff.libration_points(sysm.mu))[point - 1]
+            chief_ys = lpt + traj.from_l_km / km
+            ec = meta["ephemeris_chief"]
+            chief_title = (
+                f"Chief quasi-halo at {meta['point']} (DE421, {ec['revs']} revolutions from {ec['epochs_utc'][0][:10]}), "
+                f"offsets from the instantaneous {meta['point']}; the Earth and the other point at their CR3BP places"
+            )
+            figures["quasi_halo.png"] = (
+                _quasi_halo_figure(plt, traj, meta),
+                f"Quasi-halo in DE421, revolution {ec['rev']} (the deputies' one) drawn thicker",
+            )
+        else:
+            chief_ys = np.asarray(traj.ys)
+            chief_title = (
+                f"Chief halo orbit at {meta['point']} ({meta['model']} model, period "
+                f"{meta['chief_period_days']:.2f} d), synodic frame"
+            )
+        fig = plotting.plot_chief_orbit(chief_ys, sysm, point, title=chief_title)
+        figures["chief_orbit.png"] = (fig, f"Chief orbit about {meta['point']}, 10³ km from the libration point")
+        what = f"{len(form)} deputies" if len(form) > 1 else "the deputy"
+        ax = plotting.plot_relative_3d(rel, scale=km)
         ax.set_title(
-            f"Chief quasi-halo ({meta['point']}, DE421, {ec['revs']} revs from {ec['epochs_utc'][0][:10]}),\n"
-            f"offsets from the instantaneous {meta['point']}"
+            f"{form.name.upper() if len(form) > 1 else 'Single deputy'}: {what} relative to the chief (synodic axes)"
         )
-        figures["quasi_halo.png"] = _quasi_halo_figure(plt, traj, meta)
-    else:
-        ax = plotting.plot_orbit_3d(np.asarray(traj.ys), system=sysm, label="chief", mark_points=(point,))
-        ax.set_title(f"Chief halo orbit ({meta['point']}, {meta['model']})")
-    figures["chief_orbit.png"] = ax.figure
-    ax = plotting.plot_relative_3d(rel, scale=km, labels=[f"deputy {k + 1}" for k in range(len(form))])
-    ax.set_title("Deputies relative to the chief (synodic axes)")
-    figures["relative_3d.png"] = ax.figure
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for k in range(len(form)):
-        ax.plot(ts_d, np.linalg.norm(rel[k], axis=1) * km, label=f"deputy {k + 1}")
-    ax.set_xlabel("t [d]")
-    ax.set_ylabel("ρ [km]")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(
-        "ρ(t) over one chief period" + (f" (revolution {inp['ephemeris_inputs']['rev']})" if ephemeris_model else "")
-    )
-    figures["rho.png"] = fig
-    if len(form) >= 2:
-        ax = plotting.plot_pair_distances(
-            np.asarray(m.ts), np.asarray(dist), pairs, scale=km, time_scale=days, time_unit="[d]"
+        figures["relative_3d.png"] = (ax.figure, f"Relative motion of {what} about the chief over one period [km]")
+        rev = f" (revolution {inp['ephemeris_inputs']['rev']})" if ephemeris_model else ""
+        ax = plotting.plot_rho(
+            np.asarray(m.ts),
+            rel,
+            rho_req,
+            scale=km,
+            time_scale=days,
+            time_unit="[d]",
+            title=f"ρ(t) of each deputy over one chief period{rev}, ρ_req = {_km_text(rho_req * km)}",
         )
-        figures["pair_distances.png"] = ax.figure
-    if plane is not None:
-        ax = plotting.plot_formation_planes(rel, scale=km)
-        figures["formation_planes.png"] = ax.figure
+        figures["rho.png"] = (ax.figure, "Distance ρ(t) of each deputy from the chief, with ρ_req")
+        if len(form) >= 2:
+            ax = plotting.plot_pair_distances(
+                np.asarray(m.ts),
+                np.asarray(dist),
+                pairs,
+                scale=km,
+                time_scale=days,
+                time_unit="[d]",
+                relative=rel,
+                title=f"Distances between the deputies over one chief period{rev}",
+            )
+            figures["pair_distances.png"] = (ax.figure, "Distances between each pair of deputies")
+        if plane is not None:
+            ax = plotting.plot_formation_planes(
+                rel,
+                scale=km,
+                ts=np.asarray(m.ts),
+                time_scale=days,
+                time_unit="[d]",
+                title=f"{form.name.upper()} formation plane at 12 times over one period{rev}",
+            )
+            figures["formation_planes.png"] = (ax.figure, "The deputies' polygon at 12 times, coloured by time")
 
     stats = {k: v.tolist() for k, v in m.statistics(km).items()}
     results: dict[str, Any] = dict(
@@ -1341,9 +1415,26 @@ def _design(opts, log, ctx):
         + ("; the chief: chief_ephemeris.npz (jaxff.load)" if ephemeris_model else "")
         + f". Runtime {results['runtime_s']:.1f} s.",
     ]
-    _write(output, results, arrays, report, figures)
+    html_figures = None
+    if opts["html"]:
+        from ._report import chief_figure, relative_figure
+
+        lall = np.asarray(jaxff.libration_points(sysm.mu))[:2]
+        c = lall[point - 1]
+        marks = {"L1": lall[0] - c, "L2": lall[1] - c, "Earth": np.array([1 - sysm.mu - c[0], 0.0, 0.0])}
+        html_figures = [
+            chief_figure(
+                (chief_ys[:, :3] - c) * km / 1e3,
+                meta["point"],
+                {k: v * km / 1e3 for k, v in marks.items()},
+                chief_title,
+            ),
+            relative_figure(rel * km, f"{len(form)} deputies relative to the chief over one period{rev} [km]"),
+        ]
+    _write(output, results, arrays, report, figures, html_figures)
     log(
-        f"wrote {opts['out']}/ (results.json, arrays.npz, report.md, {len(figures)} figures) in {results['runtime_s']:.1f} s"
+        f"wrote {opts['out']}/ (results.json, arrays.npz, report.md{', report.html' if opts['html'] else ''}, "
+        f"{len(figures)} figures) in {results['runtime_s']:.1f} s"
     )
 
 
@@ -1365,6 +1456,14 @@ def _ephemeris_report_lines(meta) -> list[str]:
         f"- deputies over revolution {ec['rev']}: {ec['rev_epochs_utc'][0]} to {ec['rev_epochs_utc'][1]} UTC "
         f"({ec['rev_days']:.3f} d); OPTICs return relative to the chief, {ec['chief_integrator']}",
     ]
+
+
+def _km_text(values) -> str:
+    """Distinct values in km for a title: "1 km", "1, 2, 3, 4 km"."""
+    import numpy as np
+
+    v = np.unique(np.round(np.atleast_1d(np.asarray(values, dtype=float)), 9))
+    return ", ".join(f"{x:.4g}" for x in v) + " km"
 
 
 def _quasi_halo_figure(plt, traj, meta):
@@ -1444,9 +1543,20 @@ def _scan(opts, log, ctx):
         method=method,
     )
     figures = {}
-    for stat in ("sigma", "sigma_req", "max_dev"):
-        ax = plotting.plot_scan_heatmap(scan, stat, scale=km)
-        figures[f"heatmap_{stat}.png"] = ax.figure
+    with plotting.style():
+        for stat in ("sigma", "sigma_req", "max_dev"):
+            name = plotting.STATISTIC_NAMES[stat]
+            ax = plotting.plot_scan_heatmap(
+                scan,
+                stat,
+                scale=km,
+                title=f"{name}: one deputy at {meta['point']}, ρ = {rho_km:g} km, method {method}\n"
+                f"chief {meta['model']}, {len(betas)}×{len(alphas)} grid, {int(opts['samples'])} samples per period",
+            )
+            figures[f"heatmap_{stat}.png"] = (
+                ax.figure,
+                f"{name} over the α×β grid; open circles: the best α for each β",
+            )
     best = {stat: np.degrees(np.asarray(scan.best_alpha(stat))).tolist() for stat in ("sigma", "sigma_req", "max_dev")}
     arrays = dict(alphas=np.asarray(scan.alphas), betas=np.asarray(scan.betas), **scan.statistics())
     arrays["converged"] = np.asarray(scan.converged)
@@ -1539,23 +1649,33 @@ def _leo(opts, log, ctx):
         summary[k]["keeping_total_dv_m_s"] = float(kr.total_dv) * 1e3
         summary[k]["keeping_max_dv_m_s"] = float(kr.dv_norm.max()) * 1e3
     figures = {}
-    fig, ax = plt.subplots(figsize=(9, 4))
-    plotting.plot_leo_rho(
-        list(runs.items()), ax=ax, period=T, rho_req=rho, title=f"ρ(t), phase {opts['phase_deg']}°, J2={j2}"
-    )
-    figures["rho.png"] = fig
-    figures["projections.png"] = plotting.plot_leo_projections(
-        [(k, runs[k]) for k in ("PCO", "OPTICs XZ")], title="LVLH projections"
-    )
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    for k, kr in keep.items():
-        ax.semilogy(np.arange(1, orbits + 1), np.asarray(kr.dv_norm) * 1e3, "o-", ms=3, label=k)
-    ax.set_xlabel("firing (end of orbit)")
-    ax.set_ylabel("|ΔV| [m/s]")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    ax.set_title("Energy-matching ΔV (App F)")
-    figures["dv.png"] = fig
+    with plotting.style():
+        fig, ax = plt.subplots(figsize=(9, 4))
+        plotting.plot_leo_rho(
+            list(runs.items()),
+            ax=ax,
+            period=T,
+            rho_req=rho,
+            title=f"ρ(t) of the four designs, phase {opts['phase_deg']:g}°, ρ = {rho:g} km, J2 {'on' if j2 else 'off'}",
+        )
+        figures["rho.png"] = (fig, "Distance ρ(t) from the chief of the four designs, no control")
+        shown = ("PCO", "OPTICs XZ")
+        figures["projections.png"] = (
+            plotting.plot_leo_projections(
+                [(k, runs[k]) for k in shown],
+                title=f"LVLH relative orbits of {shown[0]} and {shown[1]} over {orbits} orbits, no control "
+                "(the two designs flown with formation keeping; all four in rho.png)",
+            ),
+            f"LVLH projections of {shown[0]} and {shown[1]} (the designs with formation keeping)",
+        )
+        ax = plotting.plot_leo_keeping_dv(
+            list(keep.items()),
+            title=f"Energy-matching ΔV of each firing, one at the end of each of the {orbits} orbits (App F)",
+        )
+        figures["dv.png"] = (
+            ax.figure,
+            f"ΔV of each formation-keeping firing; totals over the {orbits} orbits in the legend",
+        )
     results = dict(
         command="leo",
         options=opts,

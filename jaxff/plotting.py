@@ -3,6 +3,9 @@
 Every function takes an optional `ax` and returns it, so figures compose.
 Axes are labelled with units: nondimensional CR3BP lengths are "[-]" (units of the
 primaries' distance) unless a `CR3BP` system is passed to convert to km.
+
+`style()` is the one style of jaxff's figures (a matplotlib `rc_context`; build a figure
+inside it), `SAVE` the keywords of `savefig` the `jaxff` command uses (`bbox_inches="tight"`).
 """
 
 from __future__ import annotations
@@ -11,8 +14,38 @@ from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
+from ._style import SAVE, style
+
 if TYPE_CHECKING:
     from mpl_toolkits.mplot3d import Axes3D
+
+
+__all__ = [
+    "COINCIDE_RTOL",
+    "SAVE",
+    "STATISTIC_NAMES",
+    "plot_bodies",
+    "plot_chief_orbit",
+    "plot_eigenvalue_moduli",
+    "plot_family_3d",
+    "plot_force_map",
+    "plot_formation_planes",
+    "plot_integrals",
+    "plot_leo_keeping_dv",
+    "plot_leo_projections",
+    "plot_leo_rho",
+    "plot_manifold",
+    "plot_orbit_3d",
+    "plot_pair_distances",
+    "plot_poincare",
+    "plot_projections",
+    "plot_relative_3d",
+    "plot_relative_components",
+    "plot_rho",
+    "plot_scan_heatmap",
+    "plot_zero_velocity",
+    "style",
+]
 
 
 def _plt():
@@ -235,21 +268,157 @@ def plot_poincare(crossings, *, ax=None, dims=(0, 3), s=2, title="Poincaré map"
     return ax
 
 
+# --- shared helpers ------------------------------------------------------------------------
+
+
+def _locators(ax, nbins=5, axes="xy"):
+    from matplotlib.ticker import MaxNLocator
+
+    for a in axes:
+        getattr(ax, f"{a}axis").set_major_locator(MaxNLocator(nbins))
+
+
+def _equal_3d(ax, points, nbins=5, pad=0.06):
+    """Equal scale on the three axes of a 3-D `ax`: a cube around `points` `(..., 3)`, at
+    most `nbins` ticks an axis (so that the labels do not run into each other)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    mid = (lo + hi) / 2
+    half = max(float((hi - lo).max()) / 2, 1e-12) * (1 + pad)
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    _locators(ax, nbins, "xyz")
+
+
+def _legend_outside(ax, **kw):
+    """A legend to the right of `ax`, off the curves."""
+    return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
+
+
+def _caption(ax, text, offset=-34):
+    """A note under `ax` (below the x label), drawn into the figure (kept by bbox_inches="tight")."""
+    return ax.annotate(
+        text,
+        xy=(0, 0),
+        xycoords="axes fraction",
+        xytext=(0, offset),
+        textcoords="offset points",
+        va="top",
+        ha="left",
+        fontsize=8.5,
+        color="0.25",
+    )
+
+
+def _antipodes(relative, rtol=1e-6) -> list[tuple[int, int]]:
+    """Deputy pairs (i, j), i < j, that start opposite each other: ρ⃗_j(0) = −ρ⃗_i(0)."""
+    r0 = np.asarray(relative)[:, 0, :3]
+    out = []
+    for i in range(len(r0)):
+        for j in range(i + 1, len(r0)):
+            if np.linalg.norm(r0[i] + r0[j]) <= rtol * max(np.linalg.norm(r0[i]), 1e-300):
+                out.append((i, j))
+    return out
+
+
+def _and(items) -> str:
+    items = list(items)
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+# --- the chief's orbit ------------------------------------------------------------------------
+
+
+def plot_chief_orbit(ys, system, point, *, fig=None, label="chief", title=None):
+    """A chief orbit about its libration point, in three panels on one scale: a 3-D view, the
+    x–y projection with L1, L2 and the Earth marked, and the y–z projection (the orbit as
+    seen along the Sun–Earth line). Axes in 10³ km, synodic, relative to L`point`.
+
+    **Arguments:** `ys` `(n, ≥3)` synodic nondimensional states (positions used); `system` a
+    `CR3BP` (μ, length unit); `point` 1 or 2. **Returns:** the figure.
+    """
+    from ._libration import libration_points
+    from ._style import COLORS
+
+    plt = _plt()
+    if point not in (1, 2):
+        from ._errors import JaxffInputError
+
+        raise JaxffInputError(f"point must be 1 or 2; got {point!r}")
+    L = np.asarray(libration_points(system.mu))[:2]
+    c = L[point - 1]
+    s = system.length_km / 1e3
+    r = (np.asarray(ys)[:, :3] - c) * s
+    marks = [
+        ("L1", (L[0] - c) * s, dict(marker="+", color="k", s=70, linewidths=1.6)),
+        ("L2", (L[1] - c) * s, dict(marker="x", color="k", s=45, linewidths=1.4)),
+        ("Earth", np.array([1 - system.mu - c[0], 0.0, 0.0]) * s, dict(marker="o", color="#0072B2", s=40)),
+    ]
+    own = marks[point - 1]
+    unit = "[10³ km]"
+    fig = plt.figure(figsize=(14, 4.8)) if fig is None else fig
+    ax3 = fig.add_subplot(1, 3, 1, projection="3d")
+    ax3.plot(r[:, 0], r[:, 1], r[:, 2], color=COLORS[1], lw=1.5, label=label)
+    ax3.scatter([0.0], [0.0], [0.0], **own[2])
+    _equal_3d(ax3, np.vstack([r, np.zeros((1, 3))]), nbins=5)
+    ax3.set_xlabel(f"x − x_L{point} {unit}", labelpad=6)
+    ax3.set_ylabel(f"y {unit}", labelpad=6)
+    ax3.set_zlabel(f"z {unit}", labelpad=6)
+    ax3.set_title(f"3-D, about L{point}")
+    panels = [(0, 1, marks, "x–y: L1, L2 and the Earth"), (1, 2, [own], "y–z: seen along the Sun–Earth line")]
+    handles = None
+    for k, (i, j, shown, name) in enumerate(panels):
+        ax = fig.add_subplot(1, 3, 2 + k)
+        ax.plot(r[:, i], r[:, j], color=COLORS[1], lw=1.5, label=label)
+        for m, p, kw in shown:
+            ax.scatter([p[i]], [p[j]], label=m, zorder=3, **kw)
+        ax.set_aspect("equal", adjustable="datalim")
+        _locators(ax, 6)
+        ax.set_xlabel(f"x − x_L{point} {unit}" if i == 0 else f"{'xyz'[i]} {unit}")
+        ax.set_ylabel(f"{'xyz'[j]} {unit}")
+        ax.set_title(name)
+        if k == 0:
+            handles = ax.get_legend_handles_labels()
+    assert handles is not None
+    fig.legend(*handles, loc="lower center", ncol=len(handles[0]), bbox_to_anchor=(0.5, -0.04), frameon=False)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 # --- formation figures (thesis ch 4) -------------------------------------------------------
 
 
-def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None):
-    """Deputy trajectories relative to the chief, `(n, nt, 3)` (Fig. 4-4, 4-10, 4-17);
-    multiply by `scale` (e.g. the system's length in km). The chief is the black dot."""
+def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None, legend=True):
+    """Deputy trajectories relative to the chief, `(n, nt, 3)` (Fig. 4-4, 4-10, 4-17), on equal
+    axes; multiply by `scale` (e.g. the system's length in km). Each deputy's start is an open
+    circle of its colour, the chief the black star at the origin; `legend` names them."""
+    from matplotlib.lines import Line2D
+
+    from ._style import COLORS
+
     ax = _ax3d(ax)
     rel = np.asarray(relative).reshape(-1, *np.shape(relative)[-2:]) * scale
     for k, r in enumerate(rel):
-        lab = None if labels is None else labels[k]
-        ax.plot(r[:, 0], r[:, 1], r[:, 2], lw=0.9, label=lab)
-        ax.scatter(*r[0], s=12)
-    ax.scatter([0], [0], 0, c="k", s=20)
+        lab = f"deputy {k + 1}" if labels is None else labels[k]
+        col = COLORS[k % len(COLORS)]
+        ax.plot(r[:, 0], r[:, 1], r[:, 2], lw=1.2, color=col, label=lab)
+        ax.scatter(*r[0], s=30, facecolors="white", edgecolors=col, linewidths=1.4, depthshade=False)
+    ax.scatter([0], [0], [0], c="k", marker="*", s=80, depthshade=False)
+    _equal_3d(ax, np.vstack([rel.reshape(-1, 3), np.zeros((1, 3))]), nbins=5)
     for f, a in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
         f(f"ρ{a} {unit}")
+    if legend:
+        h, lab = ax.get_legend_handles_labels()
+        h += [
+            Line2D([], [], ls="", marker="o", mfc="white", mec="0.2", label="start (t = 0)"),
+            Line2D([], [], ls="", marker="*", color="k", ms=9, label="chief"),
+        ]
+        ax.legend(handles=h, loc="upper left", bbox_to_anchor=(1.08, 1.0), borderaxespad=0.0)
     return ax
 
 
@@ -269,56 +438,205 @@ def plot_relative_components(
     return axes
 
 
-def plot_pair_distances(ts, distances, pairs, *, ax=None, scale=1.0, unit="[km]", time_scale=1.0, time_unit="[-]"):
-    """Distances between deputies over time (Fig. 4-14, 4-22, 4-48); deputies numbered from 1."""
-    ax = _ax(ax)
+#: Curves closer than this fraction of the largest value are "coinciding" on a figure (a line
+#: width is about 1/300 of the axes' height).
+COINCIDE_RTOL = 2e-3
+
+
+def plot_rho(
+    ts,
+    relative,
+    rho_req=None,
+    *,
+    ax=None,
+    scale=1.0,
+    unit="[km]",
+    time_scale=1.0,
+    time_unit="[-]",
+    labels=None,
+    title="ρ(t) = |ρ⃗(t)| of each deputy",
+    note=True,
+):
+    """ρ(t) = |ρ⃗(t)| of each deputy, `relative` `(n, nt, 3)`, with the required distance
+    `rho_req` (scalar or `(n,)`, same unit as `relative`) as dotted lines. Curves that coincide
+    (within `COINCIDE_RTOL` of the largest ρ) are drawn dashed with markers over each other,
+    and `note` explains them under the axes (opposite deputies: ρ⃗_j(0) = −ρ⃗_i(0))."""
+    from ._style import coincident_groups, series_styles
+
+    ax = _ax(ax) if ax is not None else _plt().subplots(figsize=(8.5, 4))[1]
+    rel = np.asarray(relative)
+    r = np.linalg.norm(rel, axis=-1) * scale
     t = np.asarray(ts) * time_scale
-    for d, (i, j) in zip(np.asarray(distances) * scale, pairs):
-        ax.plot(t, d, lw=0.9, label=f"{i + 1}–{j + 1}")
+    groups = coincident_groups(r, COINCIDE_RTOL)
+    for k, kw in enumerate(series_styles(len(r), groups, r.shape[1])):
+        ax.plot(t, r[k], label=f"deputy {k + 1}" if labels is None else labels[k], **kw)
+    if rho_req is not None:
+        for n, v in enumerate(np.unique(np.round(np.atleast_1d(np.asarray(rho_req, dtype=float)) * scale, 12))):
+            ax.axhline(v, color="k", lw=1.0, ls=":", label="ρ_req" if n == 0 else None, zorder=1)
     ax.set_xlabel(f"t {time_unit}")
-    ax.set_ylabel(f"distance {unit}")
-    ax.legend(fontsize=7, ncol=2)
+    ax.set_ylabel(f"ρ {unit}")
+    if title:
+        ax.set_title(title)
+    _legend_outside(ax)
+    if note and groups:
+        anti = set(_antipodes(rel))
+        parts = []
+        for g in groups:
+            d = max(float(np.max(np.abs(r[g[0]] - r[j]))) for j in g[1:])
+            parts.append((" = ".join(str(j + 1) for j in g), d))
+        worst = max(d for _, d in parts)
+        text = (
+            f"Deputies {_and([p for p, _ in parts])} coincide (max difference {worst:.1e} {unit.strip('[]')}); "
+            "the later ones are drawn dashed with markers."
+        )
+        if all(all((g[0], j) in anti for j in g[1:]) for g in groups):
+            text += "\nThey start opposite each other (ρ⃗_j(0) = −ρ⃗_i(0)): to first order in ρ they stay opposite, so |ρ⃗| agrees."
+        _caption(ax, text)
     return ax
 
 
-def plot_formation_planes(relative, *, ax=None, n_planes=12, scale=1.0, unit="[km]"):
-    """The polygon of the deputies at `n_planes` times, green (start) to blue (end) as in
-    Fig. 4-15, 4-24, 4-45; `relative` `(n ≥ 3, nt, 3)`, deputies in polygon order."""
+def plot_pair_distances(
+    ts,
+    distances,
+    pairs,
+    *,
+    ax=None,
+    scale=1.0,
+    unit="[km]",
+    time_scale=1.0,
+    time_unit="[-]",
+    relative=None,
+    title="Distances between deputies",
+    note=True,
+):
+    """Distances between deputies over time (Fig. 4-14, 4-22, 4-48); deputies numbered from 1.
+    Coinciding curves are dashed over each other and named in a note under the axes; with
+    `relative` `(n, nt, 3)` the note says which deputies start opposite each other."""
+    from ._style import coincident_groups, series_styles
+
+    ax = _ax(ax) if ax is not None else _plt().subplots(figsize=(8.5, 4))[1]
+    t = np.asarray(ts) * time_scale
+    d = np.asarray(distances) * scale
+    names = [f"{i + 1}–{j + 1}" for i, j in np.asarray(pairs)]
+    groups = coincident_groups(d, COINCIDE_RTOL)
+    for k, kw in enumerate(series_styles(len(d), groups, d.shape[1])):
+        ax.plot(t, d[k], label=f"deputies {names[k]}", **kw)
+    ax.set_xlabel(f"t {time_unit}")
+    ax.set_ylabel(f"distance {unit}")
+    if title:
+        ax.set_title(title)
+    _legend_outside(ax)
+    if note and groups:
+        worst = max(float(np.max(np.abs(d[g[0]] - d[j]))) for g in groups for j in g[1:])
+        text = (
+            f"Pairs {_and([' and '.join(names[j] for j in g) for g in groups])} coincide "
+            f"(max difference {worst:.1e} {unit.strip('[]')}); the later ones are drawn dashed with markers."
+        )
+        if relative is not None:
+            anti = _antipodes(relative)
+            if anti:
+                text += (
+                    f"\nDeputies {_and([f'{i + 1} and {j + 1}' for i, j in anti])} start opposite each other: "
+                    "the formation is symmetric about the chief."
+                )
+        _caption(ax, text)
+    return ax
+
+
+def plot_formation_planes(
+    relative,
+    *,
+    ax=None,
+    n_planes=12,
+    scale=1.0,
+    unit="[km]",
+    ts=None,
+    time_scale=1.0,
+    time_unit="[-]",
+    title="Formation plane over one period",
+    colorbar=True,
+):
+    """The polygon of the deputies at `n_planes` times spread over the period (its end, equal
+    to the start for a periodic formation, left out), coloured by time, green (start) to blue,
+    as in Fig. 4-15, 4-24, 4-45; the first plane drawn bold. `relative` `(n ≥ 3, nt, 3)`,
+    deputies in polygon order; `ts` `(nt,)` (times of the samples, scaled by `time_scale`)
+    labels the colour bar with each plane's time (sample index without `ts`)."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import BoundaryNorm, LinearSegmentedColormap
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     ax = _ax3d(ax)
     rel = np.asarray(relative) * scale
-    idx = np.linspace(0, rel.shape[1] - 1, n_planes).astype(int)
+    nt = rel.shape[1]
+    idx = np.unique(np.linspace(0, nt - 1, n_planes + 1)[:-1].astype(int))
+    times = idx.astype(float) if ts is None else np.asarray(ts)[idx] * time_scale
+    cmap = LinearSegmentedColormap.from_list("jaxff_planes", [(0.0, 0.75, 0.35), (0.05, 0.45, 0.75), (0.1, 0.1, 0.6)])
+    colors = cmap(np.linspace(0, 1, len(idx)))
     for k, i in enumerate(idx):
-        c = (0.0, 0.6 * (1 - k / max(n_planes - 1, 1)) + 0.2, 0.3 + 0.7 * k / max(n_planes - 1, 1))
-        bold = k in (0, n_planes - 1)
+        bold = k == 0
         ax.add_collection3d(
             Poly3DCollection(
-                [rel[:, i, :]], facecolor=c, alpha=0.5 if bold else 0.15, edgecolor=c, linewidths=2.0 if bold else 0.5
+                [rel[:, i, :]],
+                facecolor=colors[k],
+                alpha=0.45 if bold else 0.12,
+                edgecolor=colors[k],
+                linewidths=2.2 if bold else 0.9,
             )
         )
-    lim = np.max(np.abs(rel)) * 1.05
-    ax.set_xlim(-lim, lim)
-    ax.set_ylim(-lim, lim)
-    ax.set_zlim(-lim, lim)
+    ax.scatter([0], [0], [0], c="k", marker="*", s=60, depthshade=False)
+    _equal_3d(ax, np.vstack([rel.reshape(-1, 3), np.zeros((1, 3))]), nbins=5)
     for f, a in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
         f(f"ρ{a} {unit}")
+    if title:
+        ax.set_title(title)
+    if colorbar:
+        step = times[1] - times[0] if len(times) > 1 else 1.0
+        bounds = np.r_[times - step / 2, times[-1] + step / 2]
+        sm = ScalarMappable(norm=BoundaryNorm(bounds, len(idx)), cmap=cmap)
+        cb = ax.figure.colorbar(sm, ax=ax, ticks=times, shrink=0.75, pad=0.12)
+        cb.ax.set_yticklabels([f"{v:.0f}" if abs(step) >= 5 else f"{v:.3g}" for v in times])
+        cb.set_label(f"time of the plane {time_unit}" if ts is not None else "sample of the plane")
     return ax
 
 
-def plot_scan_heatmap(scan, statistic="sigma_req", *, ax=None, scale=1.0, unit="[km]", mark_best=True):
-    """An α×β scan statistic as a heat map (degrees), the best α per β marked (Tables 4.8, 4.15)."""
+#: Readable names of the scan statistics (colour bars, titles).
+STATISTIC_NAMES = {
+    "sigma": "σ = std ρ(t)",
+    "sigma_req": "σ_req = rms(ρ(t) − ρ_req)",
+    "max_dev": "max |ρ(t) − ρ_req|",
+    "rho_min": "min ρ(t)",
+    "rho_max": "max ρ(t)",
+}
+
+
+def plot_scan_heatmap(scan, statistic="sigma_req", *, ax=None, scale=1.0, unit="[km]", mark_best=True, title=None):
+    """An α×β scan statistic as a heat map (degrees), the best α per β marked by open circles
+    (Tables 4.8, 4.15); the colour bar names the statistic (`STATISTIC_NAMES`), the legend
+    sits under the axes, off the cells."""
     plt = _plt()
-    ax = _ax(ax)
+    ax = _ax(ax) if ax is not None else plt.subplots(figsize=(7, 5.2))[1]
     a, b = np.degrees(np.asarray(scan.alphas)), np.degrees(np.asarray(scan.betas))
     z = np.asarray(getattr(scan, statistic)) * scale
     im = ax.pcolormesh(a, b, z, shading="nearest", cmap="viridis")
-    plt.colorbar(im, ax=ax, label=f"{statistic} {unit}")
+    plt.colorbar(im, ax=ax, label=f"{STATISTIC_NAMES.get(statistic, statistic)} {unit}")
+    ax.grid(False)
     if mark_best:
-        ax.plot(np.degrees(np.asarray(scan.best_alpha(statistic))), b, "r.", ms=6, label="best α per β")
-        ax.legend(fontsize=7, loc="upper right")
+        ax.plot(
+            np.degrees(np.asarray(scan.best_alpha(statistic))),
+            b,
+            ls="",
+            marker="o",
+            ms=7,
+            mfc="none",
+            mec="red",
+            mew=1.5,
+            label="best α for each β",
+        )
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
     ax.set_xlabel("elevation α [deg]")
     ax.set_ylabel("azimuth β [deg]")
+    if title:
+        ax.set_title(title)
     return ax
 
 
@@ -326,49 +644,92 @@ def plot_leo_rho(runs, *, ax=None, period=None, rho_req=1.0, title=None):
     """Relative distance ρ(t) [km] of LEO deputies against chief orbits (Fig. 8-1, 8-9, 8-24).
 
     `runs`: `(label, RelativeTrajectory)` pairs (or `leo.LEOKeepingResult`); `period` (s) scales the
-    time axis to orbits (default: seconds); `rho_req` draws the required distance.
+    time axis to orbits (default: seconds); `rho_req` draws the required distance. The legend sits
+    to the right of the axes.
     """
+    from ._style import COLORS
+
     plt = _plt()
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 3.5))
     scale, unit = (1.0, "t [s]") if period is None else (1.0 / float(period), "chief orbits")
-    for label, tr in runs:
-        ax.plot(np.asarray(tr.ts) * scale, np.asarray(tr.rho), lw=1, label=label)
+    for k, (label, tr) in enumerate(runs):
+        ax.plot(np.asarray(tr.ts) * scale, np.asarray(tr.rho), lw=1.2, color=COLORS[k % len(COLORS)], label=label)
     if rho_req is not None:
-        ax.axhline(rho_req, color="k", lw=0.5, ls=":")
+        ax.axhline(rho_req, color="k", lw=1.0, ls=":", label="ρ_req")
     ax.set_xlabel(unit)
     ax.set_ylabel("ρ [km]")
     if title:
         ax.set_title(title)
-    ax.legend()
+    _legend_outside(ax)
     ax.grid(alpha=0.3)
     return ax
 
 
 def plot_leo_projections(runs, *, fig=None, title=None):
     """LVLH projections x–y, y–z, x–z and the 3-D relative orbit [km] (Fig. 8-2, 8-10):
-    x radial, y along-track, z cross-track. `runs`: `(label, RelativeTrajectory)` pairs."""
+    x radial, y along-track, z cross-track. `runs`: `(label, RelativeTrajectory)` pairs; one
+    legend under the panels, the chief (origin) a black star."""
+    from ._style import COLORS
+
     plt = _plt()
     if fig is None:
-        fig = plt.figure(figsize=(10, 8))
+        fig = plt.figure(figsize=(10, 8.5))
+    names = {"x": "x radial", "y": "y along-track", "z": "z cross-track"}
     for k, (i, j, a, b) in enumerate([(0, 1, "x", "y"), (1, 2, "y", "z"), (0, 2, "x", "z")]):
         ax = fig.add_subplot(2, 2, k + 1)
-        for label, tr in runs:
+        for n, (label, tr) in enumerate(runs):
             s = np.asarray(tr.states)
-            ax.plot(s[:, i], s[:, j], lw=0.6, label=label)
-        ax.set_xlabel(f"{a} [km]")
-        ax.set_ylabel(f"{b} [km]")
+            ax.plot(s[:, i], s[:, j], lw=0.8, color=COLORS[n % len(COLORS)], label=label)
+        ax.plot([0], [0], "k*", ms=8, label="chief")
+        ax.set_xlabel(f"{names[a]} [km]")
+        ax.set_ylabel(f"{names[b]} [km]")
         ax.set_aspect("equal", "datalim")
-        ax.grid(alpha=0.3)
+        _locators(ax, 6)
     ax = fig.add_subplot(2, 2, 4, projection="3d")
-    for label, tr in runs:
+    pts = [np.zeros((1, 3))]
+    for n, (label, tr) in enumerate(runs):
         s = np.asarray(tr.states)
-        ax.plot(s[:, 0], s[:, 1], s[:, 2], lw=0.6, label=label)
+        ax.plot(s[:, 0], s[:, 1], s[:, 2], lw=0.8, color=COLORS[n % len(COLORS)], label=label)
+        pts.append(s[:, :3])
+    ax.scatter([0], [0], [0], c="k", marker="*", s=60, depthshade=False)
+    _equal_3d(ax, np.vstack(pts), nbins=5)
     ax.set_xlabel("x [km]")
     ax.set_ylabel("y [km]")
     ax.set_zlabel("z [km]")
-    ax.legend()
+    h, lab = fig.axes[0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="lower center", ncol=len(h), bbox_to_anchor=(0.5, -0.01), frameon=False)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     return fig
+
+
+def plot_leo_keeping_dv(keeping, *, ax=None, title="Energy-matching ΔV at the end of each orbit (App F)"):
+    """|ΔV| [m/s] of each formation-keeping firing (one at the end of each chief orbit),
+    log scale, integer orbit ticks; `keeping`: `(label, LEOKeepingResult)` pairs (`dv_norm` in km/s)."""
+    from matplotlib.ticker import MaxNLocator
+
+    from ._style import COLORS, MARKERS
+
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(8, 3.8))
+    for n, (label, kr) in enumerate(keeping):
+        dv = np.asarray(kr.dv_norm) * 1e3
+        total = float(np.sum(dv))
+        ax.semilogy(
+            np.arange(1, len(dv) + 1),
+            dv,
+            marker=MARKERS[1 + n % (len(MARKERS) - 1)],
+            ms=4,
+            color=COLORS[n % len(COLORS)],
+            label=f"{label} (total {total:.2e} m/s)",
+        )
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("firing at the end of orbit")
+    ax.set_ylabel("|ΔV| [m/s]")
+    if title:
+        ax.set_title(title)
+    _legend_outside(ax)
+    return ax
