@@ -1306,9 +1306,9 @@ def _design(opts, log, ctx):
             scale=km,
             time_scale=days,
             time_unit="[d]",
-            title=f"ρ(t) of each deputy over one chief period{rev}, ρ_req = {_km_text(rho_req * km)}",
+            title=f"ρ(t) of each deputy over one chief period{rev}, ρ$_{{req}}$ = {_km_text(rho_req * km)}",
         )
-        figures["rho.png"] = (ax.figure, "Distance ρ(t) of each deputy from the chief, with ρ_req")
+        figures["rho.png"] = (ax.figure, "Distance ρ(t) of each deputy from the chief, with the required ρ_req")
         if len(form) >= 2:
             ax = plotting.plot_pair_distances(
                 np.asarray(m.ts),
@@ -1663,8 +1663,8 @@ def _leo(opts, log, ctx):
         figures["projections.png"] = (
             plotting.plot_leo_projections(
                 [(k, runs[k]) for k in shown],
-                title=f"LVLH relative orbits of {shown[0]} and {shown[1]} over {orbits} orbits, no control "
-                "(the two designs flown with formation keeping; all four in rho.png)",
+                title=f"LVLH relative orbits of {shown[0]} and {shown[1]} over {orbits} orbits, no control\n"
+                "(the two designs that are flown with formation keeping in dv.png; all four designs in rho.png)",
             ),
             f"LVLH projections of {shown[0]} and {shown[1]} (the designs with formation keeping)",
         )

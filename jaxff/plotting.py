@@ -324,6 +324,19 @@ def _antipodes(relative, rtol=1e-6) -> list[tuple[int, int]]:
     return out
 
 
+def _sub(n: int) -> str:
+    return str(n).translate(str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉"))
+
+
+def _opposite_text(pairs) -> str:
+    """ "Deputies 3 and 4 start opposite 1 and 2 (ρ⃗₃(0) = −ρ⃗₁(0), ρ⃗₄(0) = −ρ⃗₂(0))"."""
+    pairs = [(int(p[0]) + 1, int(p[1]) + 1) for p in pairs]
+    later, earlier = [str(j) for _, j in pairs], [str(i) for i, _ in pairs]
+    eqs = ", ".join(f"ρ⃗{_sub(j)}(0) = −ρ⃗{_sub(i)}(0)" for i, j in pairs)
+    who = "Deputy" if len(pairs) == 1 else "Deputies"
+    return f"{who} {_and(later)} start{'s' if len(pairs) == 1 else ''} opposite {_and(earlier)} ({eqs})"
+
+
 def _and(items) -> str:
     items = list(items)
     return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
@@ -364,7 +377,7 @@ def plot_chief_orbit(ys, system, point, *, fig=None, label="chief", title=None):
     ax3.plot(r[:, 0], r[:, 1], r[:, 2], color=COLORS[1], lw=1.5, label=label)
     ax3.scatter([0.0], [0.0], [0.0], **own[2])
     _equal_3d(ax3, np.vstack([r, np.zeros((1, 3))]), nbins=5)
-    ax3.set_xlabel(f"x − x_L{point} {unit}", labelpad=6)
+    ax3.set_xlabel(f"x − x$_{{L{point}}}$ {unit}", labelpad=6)
     ax3.set_ylabel(f"y {unit}", labelpad=6)
     ax3.set_zlabel(f"z {unit}", labelpad=6)
     ax3.set_title(f"3-D, about L{point}")
@@ -377,7 +390,7 @@ def plot_chief_orbit(ys, system, point, *, fig=None, label="chief", title=None):
             ax.scatter([p[i]], [p[j]], label=m, zorder=3, **kw)
         ax.set_aspect("equal", adjustable="datalim")
         _locators(ax, 6)
-        ax.set_xlabel(f"x − x_L{point} {unit}" if i == 0 else f"{'xyz'[i]} {unit}")
+        ax.set_xlabel(f"x − x$_{{L{point}}}$ {unit}" if i == 0 else f"{'xyz'[i]} {unit}")
         ax.set_ylabel(f"{'xyz'[j]} {unit}")
         ax.set_title(name)
         if k == 0:
@@ -472,7 +485,7 @@ def plot_rho(
         ax.plot(t, r[k], label=f"deputy {k + 1}" if labels is None else labels[k], **kw)
     if rho_req is not None:
         for n, v in enumerate(np.unique(np.round(np.atleast_1d(np.asarray(rho_req, dtype=float)) * scale, 12))):
-            ax.axhline(v, color="k", lw=1.0, ls=":", label="ρ_req" if n == 0 else None, zorder=1)
+            ax.axhline(v, color="k", lw=1.0, ls=":", label="ρ$_{req}$" if n == 0 else None, zorder=1)
     ax.set_xlabel(f"t {time_unit}")
     ax.set_ylabel(f"ρ {unit}")
     if title:
@@ -480,17 +493,13 @@ def plot_rho(
     _legend_outside(ax)
     if note and groups:
         anti = set(_antipodes(rel))
-        parts = []
-        for g in groups:
-            d = max(float(np.max(np.abs(r[g[0]] - r[j]))) for j in g[1:])
-            parts.append((" = ".join(str(j + 1) for j in g), d))
-        worst = max(d for _, d in parts)
+        worst = max(float(np.max(np.abs(r[g[0]] - r[j]))) for g in groups for j in g[1:])
         text = (
-            f"Deputies {_and([p for p, _ in parts])} coincide (max difference {worst:.1e} {unit.strip('[]')}); "
-            "the later ones are drawn dashed with markers."
+            f"Deputies {_and([' = '.join(str(j + 1) for j in g) for g in groups])} coincide "
+            f"(max difference {worst:.1e} {unit.strip('[]')}); the later ones are drawn dashed with markers."
         )
         if all(all((g[0], j) in anti for j in g[1:]) for g in groups):
-            text += "\nThey start opposite each other (ρ⃗_j(0) = −ρ⃗_i(0)): to first order in ρ they stay opposite, so |ρ⃗| agrees."
+            text += "\n" + _opposite_text(groups) + ": to first order in ρ they stay opposite, so their |ρ⃗| agree."
         _caption(ax, text)
     return ax
 
@@ -529,16 +538,13 @@ def plot_pair_distances(
     if note and groups:
         worst = max(float(np.max(np.abs(d[g[0]] - d[j]))) for g in groups for j in g[1:])
         text = (
-            f"Pairs {_and([' and '.join(names[j] for j in g) for g in groups])} coincide "
+            f"Pairs {_and([' = '.join(names[j] for j in g) for g in groups])} coincide "
             f"(max difference {worst:.1e} {unit.strip('[]')}); the later ones are drawn dashed with markers."
         )
         if relative is not None:
             anti = _antipodes(relative)
             if anti:
-                text += (
-                    f"\nDeputies {_and([f'{i + 1} and {j + 1}' for i, j in anti])} start opposite each other: "
-                    "the formation is symmetric about the chief."
-                )
+                text += f"\n{_opposite_text(anti)}: the formation is symmetric about the chief."
         _caption(ax, text)
     return ax
 
@@ -570,8 +576,10 @@ def plot_formation_planes(
     nt = rel.shape[1]
     idx = np.unique(np.linspace(0, nt - 1, n_planes + 1)[:-1].astype(int))
     times = idx.astype(float) if ts is None else np.asarray(ts)[idx] * time_scale
-    cmap = LinearSegmentedColormap.from_list("jaxff_planes", [(0.0, 0.75, 0.35), (0.05, 0.45, 0.75), (0.1, 0.1, 0.6)])
-    colors = cmap(np.linspace(0, 1, len(idx)))
+    cmap = LinearSegmentedColormap.from_list(
+        "jaxff_planes", [(0.0, 0.75, 0.35), (0.05, 0.45, 0.75), (0.1, 0.1, 0.6)], N=len(idx)
+    )
+    colors = cmap(np.arange(len(idx)))
     for k, i in enumerate(idx):
         bold = k == 0
         ax.add_collection3d(
@@ -602,8 +610,8 @@ def plot_formation_planes(
 #: Readable names of the scan statistics (colour bars, titles).
 STATISTIC_NAMES = {
     "sigma": "σ = std ρ(t)",
-    "sigma_req": "σ_req = rms(ρ(t) − ρ_req)",
-    "max_dev": "max |ρ(t) − ρ_req|",
+    "sigma_req": "σ$_{req}$ = rms(ρ(t) − ρ$_{req}$)",
+    "max_dev": "max |ρ(t) − ρ$_{req}$|",
     "rho_min": "min ρ(t)",
     "rho_max": "max ρ(t)",
 }
@@ -633,6 +641,11 @@ def plot_scan_heatmap(scan, statistic="sigma_req", *, ax=None, scale=1.0, unit="
             label="best α for each β",
         )
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
+    from matplotlib.ticker import MultipleLocator
+
+    for axis, g in ((ax.xaxis, a), (ax.yaxis, b)):
+        if 1 < len(g) <= 13:  # a coarse grid: one tick per cell
+            axis.set_major_locator(MultipleLocator(float(np.round(g[1] - g[0], 9))))
     ax.set_xlabel("elevation α [deg]")
     ax.set_ylabel("azimuth β [deg]")
     if title:
@@ -656,7 +669,7 @@ def plot_leo_rho(runs, *, ax=None, period=None, rho_req=1.0, title=None):
     for k, (label, tr) in enumerate(runs):
         ax.plot(np.asarray(tr.ts) * scale, np.asarray(tr.rho), lw=1.2, color=COLORS[k % len(COLORS)], label=label)
     if rho_req is not None:
-        ax.axhline(rho_req, color="k", lw=1.0, ls=":", label="ρ_req")
+        ax.axhline(rho_req, color="k", lw=1.0, ls=":", label="ρ$_{req}$")
     ax.set_xlabel(unit)
     ax.set_ylabel("ρ [km]")
     if title:
