@@ -1294,9 +1294,13 @@ def _design(opts, log, ctx):
         figures["chief_orbit.png"] = (fig, f"Chief orbit about {meta['point']}, 10³ km from the libration point")
         what = f"{len(form)} deputies" if len(form) > 1 else "the deputy"
         ax = plotting.plot_relative_3d(rel, scale=km)
-        ax.set_title(
-            f"{form.name.upper() if len(form) > 1 else 'Single deputy'}: {what} relative to the chief (synodic axes)"
-        )
+        if len(form) > 1:
+            ax.set_title(f"{form.name.upper()}: {what} relative to the chief (synodic axes)")
+        else:
+            ax.set_title(
+                f"One deputy (α = {math.degrees(float(form.alpha[0])):.1f}°, β = {math.degrees(float(form.beta[0])):.1f}°) "
+                "relative to the chief (synodic axes)"
+            )
         figures["relative_3d.png"] = (ax.figure, f"Relative motion of {what} about the chief over one period [km]")
         rev = f" (revolution {inp['ephemeris_inputs']['rev']})" if ephemeris_model else ""
         ax = plotting.plot_rho(
@@ -1306,7 +1310,8 @@ def _design(opts, log, ctx):
             scale=km,
             time_scale=days,
             time_unit="[d]",
-            title=f"ρ(t) of each deputy over one chief period{rev}, ρ$_{{req}}$ = {_km_text(rho_req * km)}",
+            title=f"ρ(t) of {'each deputy' if len(form) > 1 else 'the deputy'} over one chief period{rev}, "
+            f"ρ$_{{req}}$ = {_km_text(rho_req * km)}",
         )
         figures["rho.png"] = (ax.figure, "Distance ρ(t) of each deputy from the chief, with the required ρ_req")
         if len(form) >= 2:

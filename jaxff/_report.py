@@ -19,7 +19,7 @@ _CODE = re.compile(r"`([^`]+)`")
 def plotly():
     """The plotly package, or ImportError naming the extra."""
     try:
-        import plotly.graph_objects as go
+        import plotly.graph_objects as go  # pyright: ignore[reportMissingImports] (optional extra [report])
     except ImportError as e:
         raise ImportError('report.html needs plotly: pip install "jaxff[report]"') from e
     return go

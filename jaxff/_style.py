@@ -10,6 +10,7 @@ coincide distinct dashes, widths and markers, so that every curve stays visible.
 from __future__ import annotations
 
 import contextlib
+from typing import Any
 
 import numpy as np
 
@@ -44,7 +45,7 @@ DASHES = ("-", (0, (5, 3)), (0, (1.5, 2)), (0, (6, 2, 1.5, 2)))
 MARKERS = (None, "o", "s", "^", "v", "D")
 
 
-def _rc():
+def _rc() -> dict[Any, Any]:
     from cycler import cycler
 
     return dict(RC, **{"axes.prop_cycle": cycler(color=list(COLORS))})

@@ -375,7 +375,7 @@ def plot_chief_orbit(ys, system, point, *, fig=None, label="chief", title=None):
     fig = plt.figure(figsize=(14, 4.8)) if fig is None else fig
     ax3 = fig.add_subplot(1, 3, 1, projection="3d")
     ax3.plot(r[:, 0], r[:, 1], r[:, 2], color=COLORS[1], lw=1.5, label=label)
-    ax3.scatter([0.0], [0.0], [0.0], **own[2])
+    ax3.scatter([0.0], [0.0], 0, **own[2])
     _equal_3d(ax3, np.vstack([r, np.zeros((1, 3))]), nbins=5)
     ax3.set_xlabel(f"x − x$_{{L{point}}}$ {unit}", labelpad=6)
     ax3.set_ylabel(f"y {unit}", labelpad=6)
@@ -421,7 +421,7 @@ def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None, 
         col = COLORS[k % len(COLORS)]
         ax.plot(r[:, 0], r[:, 1], r[:, 2], lw=1.2, color=col, label=lab)
         ax.scatter(*r[0], s=30, facecolors="white", edgecolors=col, linewidths=1.4, depthshade=False)
-    ax.scatter([0], [0], [0], c="k", marker="*", s=80, depthshade=False)
+    ax.scatter([0], [0], 0, c="k", marker="*", s=80, depthshade=False)
     _equal_3d(ax, np.vstack([rel.reshape(-1, 3), np.zeros((1, 3))]), nbins=5)
     for f, a in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
         f(f"ρ{a} {unit}")
@@ -591,7 +591,7 @@ def plot_formation_planes(
                 linewidths=2.2 if bold else 0.9,
             )
         )
-    ax.scatter([0], [0], [0], c="k", marker="*", s=60, depthshade=False)
+    ax.scatter([0], [0], 0, c="k", marker="*", s=60, depthshade=False)
     _equal_3d(ax, np.vstack([rel.reshape(-1, 3), np.zeros((1, 3))]), nbins=5)
     for f, a in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
         f(f"ρ{a} {unit}")
@@ -705,7 +705,7 @@ def plot_leo_projections(runs, *, fig=None, title=None):
         s = np.asarray(tr.states)
         ax.plot(s[:, 0], s[:, 1], s[:, 2], lw=0.8, color=COLORS[n % len(COLORS)], label=label)
         pts.append(s[:, :3])
-    ax.scatter([0], [0], [0], c="k", marker="*", s=60, depthshade=False)
+    ax.scatter([0], [0], 0, c="k", marker="*", s=60, depthshade=False)
     _equal_3d(ax, np.vstack(pts), nbins=5)
     ax.set_xlabel("x [km]")
     ax.set_ylabel("y [km]")
