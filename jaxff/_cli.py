@@ -1424,15 +1424,14 @@ def _design(opts, log, ctx):
     if opts["html"]:
         from ._report import chief_figure, relative_figure
 
-        lall = np.asarray(jaxff.libration_points(sysm.mu))[:2]
-        c = lall[point - 1]
-        marks = {"L1": lall[0] - c, "L2": lall[1] - c, "Earth": np.array([1 - sysm.mu - c[0], 0.0, 0.0])}
+        c = np.asarray(jaxff.libration_points(sysm.mu))[point - 1]
+        earth = (1 - sysm.mu - c[0]) * km / 1e3
         html_figures = [
             chief_figure(
                 (chief_ys[:, :3] - c) * km / 1e3,
                 meta["point"],
-                {k: v * km / 1e3 for k, v in marks.items()},
-                chief_title,
+                {meta["point"]: np.zeros(3)},
+                f"{chief_title}<br>10³ km from {meta['point']}; the Earth at x − x_{meta['point']} = {earth:+.0f}",
             ),
             relative_figure(rel * km, f"{len(form)} deputies relative to the chief over one period{rev} [km]"),
         ]

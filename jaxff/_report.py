@@ -83,6 +83,12 @@ def markdown_to_html(lines, images: dict[str, bytes]) -> str:
     return "\n".join(out)
 
 
+def _layout(title: str, scene: dict) -> dict:
+    from ._style import COLORS
+
+    return dict(title=title, scene=scene, height=600, margin=dict(l=0, r=0, t=70, b=0), colorway=list(COLORS))
+
+
 def _scene(xlabel: str, ylabel: str, zlabel: str) -> dict:
     return dict(
         xaxis_title=xlabel,
@@ -101,26 +107,33 @@ def chief_figure(r_kkm, point: str, marks: dict[str, np.ndarray], title: str):
     fig.add_trace(go.Scatter3d(x=r[:, 0], y=r[:, 1], z=r[:, 2], mode="lines", name="chief", line=dict(width=4)))
     for name, p in marks.items():
         fig.add_trace(
-            go.Scatter3d(x=[p[0]], y=[p[1]], z=[p[2]], mode="markers", name=name, marker=dict(size=4, symbol="cross"))
+            go.Scatter3d(
+                x=[p[0]],
+                y=[p[1]],
+                z=[p[2]],
+                mode="markers",
+                name=name,
+                marker=dict(size=5, symbol="cross", color="black"),
+            )
         )
-    fig.update_layout(
-        title=title,
-        scene=_scene(f"x − x_{point} [10³ km]", "y [10³ km]", "z [10³ km]"),
-        height=600,
-        margin=dict(l=0, r=0, t=60, b=0),
-    )
+    fig.update_layout(**_layout(title, _scene(f"x − x_{point} [10³ km]", "y [10³ km]", "z [10³ km]")))
     return fig
 
 
 def relative_figure(rel_km, title: str, labels=None):
     """Plotly 3-D figure of deputies relative to the chief, `rel_km` `(n, nt, 3)` [km]; each
     start a marker, the chief at the origin."""
+    from ._style import COLORS
+
     go = plotly()
     rel = np.asarray(rel_km)
     fig = go.Figure()
     for k, r in enumerate(rel):
         name = f"deputy {k + 1}" if labels is None else labels[k]
-        fig.add_trace(go.Scatter3d(x=r[:, 0], y=r[:, 1], z=r[:, 2], mode="lines", name=name, line=dict(width=4)))
+        col = COLORS[k % len(COLORS)]
+        fig.add_trace(
+            go.Scatter3d(x=r[:, 0], y=r[:, 1], z=r[:, 2], mode="lines", name=name, line=dict(width=4, color=col))
+        )
         fig.add_trace(
             go.Scatter3d(
                 x=r[:1, 0],
@@ -128,14 +141,12 @@ def relative_figure(rel_km, title: str, labels=None):
                 z=r[:1, 2],
                 mode="markers",
                 name=f"{name} at t = 0",
-                marker=dict(size=4, symbol="circle-open"),
+                marker=dict(size=5, symbol="circle-open", color=col),
                 showlegend=False,
             )
         )
     fig.add_trace(go.Scatter3d(x=[0], y=[0], z=[0], mode="markers", name="chief", marker=dict(size=5, color="black")))
-    fig.update_layout(
-        title=title, scene=_scene("ρx [km]", "ρy [km]", "ρz [km]"), height=600, margin=dict(l=0, r=0, t=60, b=0)
-    )
+    fig.update_layout(**_layout(title, _scene("ρx [km]", "ρy [km]", "ρz [km]")))
     return fig
 
 
