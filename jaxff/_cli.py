@@ -1471,26 +1471,32 @@ def _km_text(values) -> str:
 
 
 def _quasi_halo_figure(plt, traj, meta):
-    """The quasi-halo in the rotating frame, km from the instantaneous libration point: the
-    x–y, x–z and y–z projections, the deputies' revolution drawn thicker."""
+    """The quasi-halo in the rotating frame, 10³ km from the instantaneous libration point:
+    the x–y, x–z and y–z projections on equal axes, the deputies' revolution drawn thicker,
+    one legend under the panels."""
+    from matplotlib.ticker import MaxNLocator
+
     ec = meta["ephemeris_chief"]
     rel = traj.from_l_km / 1e3
     per_rev = ec["patches_per_rev"] * 20  # samples per revolution (20 per arc)
     sel = slice(ec["rev"] * per_rev, (ec["rev"] + 1) * per_rev + 1)
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.6))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.8))
+    p = meta["point"]
     for ax, (i, j) in zip(axes, ((0, 1), (0, 2), (1, 2))):
-        ax.plot(rel[:, i], rel[:, j], lw=0.7, label=f"{ec['revs']} revolutions")
-        ax.plot(rel[sel, i], rel[sel, j], lw=1.8, label=f"revolution {ec['rev']} (deputies)")
-        ax.plot(rel[sel][:1, i], rel[sel][:1, j], "k.", ms=6, label=f"start of revolution {ec['rev']}")
-        ax.plot([0], [0], "k+", ms=8)
-        ax.set_xlabel(f"{'xyz'[i]} − x_{meta['point']} [10³ km]" if i == 0 else f"{'xyz'[i]} [10³ km]")
+        ax.plot(rel[:, i], rel[:, j], lw=0.8, label=f"all {ec['revs']} revolutions")
+        ax.plot(rel[sel, i], rel[sel, j], lw=2.0, label=f"revolution {ec['rev']} (the deputies')")
+        ax.plot(rel[sel][:1, i], rel[sel][:1, j], "ko", ms=5, label=f"start of revolution {ec['rev']}")
+        ax.plot([0], [0], "k+", ms=10, mew=1.6, label=p)
+        ax.set_xlabel(f"x − x$_{{{p}}}$ [10³ km]" if i == 0 else f"{'xyz'[i]} [10³ km]")
         ax.set_ylabel(f"{'xyz'[j]} [10³ km]")
         ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="lower right")
+        ax.xaxis.set_major_locator(MaxNLocator(6))
+        ax.yaxis.set_major_locator(MaxNLocator(6))
+    h, lab = axes[0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="lower center", ncol=len(h), bbox_to_anchor=(0.5, -0.04), frameon=False)
     fig.suptitle(
-        f"Quasi-halo at {meta['point']} in DE421, Sun–EMB rotating frame, km from the instantaneous "
-        f"{meta['point']}: {ec['epochs_utc'][0][:10]} to {ec['epochs_utc'][1][:10]}"
+        f"Quasi-halo at {p} in DE421, Sun–EMB rotating frame, 10³ km from the instantaneous {p}: "
+        f"{ec['epochs_utc'][0][:10]} to {ec['epochs_utc'][1][:10]}"
     )
     fig.tight_layout()
     return fig

@@ -739,7 +739,9 @@ def plot_leo_keeping_dv(keeping, *, ax=None, title="Energy-matching ΔV at the e
             color=COLORS[n % len(COLORS)],
             label=f"{label} (total {total:.2e} m/s)",
         )
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    n = max((len(np.asarray(kr.dv_norm)) for _, kr in keeping), default=1)
+    ax.set_xlim(0.5, n + 0.5)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
     ax.set_xlabel("firing at the end of orbit")
     ax.set_ylabel("|ΔV| [m/s]")
     if title:
