@@ -1333,7 +1333,8 @@ def _design(opts, log, ctx):
                 ts=np.asarray(m.ts),
                 time_scale=days,
                 time_unit="[d]",
-                title=f"{form.name.upper()} formation plane at 12 times over one period{rev}",
+                title=f"{form.name.upper()} formation plane at 12 times over one period{rev}"
+                + ("\n(aligned deputies: the polygon is a segment)" if kind == "uaf" else ""),
             )
             figures["formation_planes.png"] = (ax.figure, "The deputies' polygon at 12 times, coloured by time")
 

@@ -585,10 +585,12 @@ def plot_formation_planes(
         ax.add_collection3d(
             Poly3DCollection(
                 [rel[:, i, :]],
-                facecolor=colors[k],
-                alpha=0.45 if bold else 0.12,
-                edgecolor=colors[k],
-                linewidths=2.2 if bold else 0.9,
+                facecolor=(*colors[k][:3], 0.45 if bold else 0.1),
+                edgecolor=(
+                    *colors[k][:3],
+                    1.0 if bold else 0.55,
+                ),  # edges stay visible (an aligned formation's segment)
+                linewidths=2.2 if bold else 1.0,
             )
         )
     ax.scatter([0], [0], 0, c="k", marker="*", s=60, depthshade=False)
