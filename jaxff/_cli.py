@@ -1562,7 +1562,7 @@ def _scan(opts, log, ctx):
                 stat,
                 scale=km,
                 title=f"{name}: one deputy at {meta['point']}, ρ = {rho_km:g} km, method {method}\n"
-                f"chief {meta['model']}, {len(betas)}×{len(alphas)} grid, {int(opts['samples'])} samples per period",
+                f"{meta['model']} chief, {len(betas)}×{len(alphas)} grid, {int(opts['samples'])} samples per period",
             )
             figures[f"heatmap_{stat}.png"] = (
                 ax.figure,
