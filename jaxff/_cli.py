@@ -1667,6 +1667,7 @@ def _leo(opts, log, ctx):
             ax=ax,
             period=T,
             rho_req=rho,
+            legend_outside=True,
             title=f"ρ(t) of the four designs, phase {opts['phase_deg']:g}°, ρ = {rho:g} km, J2 {'on' if j2 else 'off'}",
         )
         figures["rho.png"] = (fig, "Distance ρ(t) from the chief of the four designs, no control")

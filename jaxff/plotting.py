@@ -4,6 +4,10 @@ Every function takes an optional `ax` and returns it, so figures compose.
 Axes are labelled with units: nondimensional CR3BP lengths are "[-]" (units of the
 primaries' distance) unless a `CR3BP` system is passed to convert to km.
 
+Functions with a `legend_outside` keyword put the legend to the right of the axes, off the
+curves, by default where they made the figure themselves, and inside an `ax` that was passed
+(a neighbouring panel may sit to its right).
+
 `style()` is the one style of jaxff's figures (a matplotlib `rc_context`; build a figure
 inside it), `SAVE` the keywords of `savefig` the `jaxff` command uses (`bbox_inches="tight"`).
 """
@@ -293,8 +297,11 @@ def _equal_3d(ax, points, nbins=5, pad=0.06):
     _locators(ax, nbins, "xyz")
 
 
-def _legend_outside(ax, **kw):
-    """A legend to the right of `ax`, off the curves."""
+def _legend_outside(ax, outside=True, **kw):
+    """A legend to the right of `ax`, off the curves; inside (matplotlib's "best" place) where
+    `outside` is False: in an axes the caller made, a neighbouring panel may sit there."""
+    if not outside:
+        return ax.legend(loc="best", fontsize=8, **kw)
     return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
 
 
@@ -406,7 +413,7 @@ def plot_chief_orbit(ys, system, point, *, fig=None, label="chief", title=None):
 # --- formation figures (thesis ch 4) -------------------------------------------------------
 
 
-def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None, legend=True):
+def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None, legend=True, legend_outside=None):
     """Deputy trajectories relative to the chief, `(n, nt, 3)` (Fig. 4-4, 4-10, 4-17), on equal
     axes; multiply by `scale` (e.g. the system's length in km). Each deputy's start is an open
     circle of its colour, the chief the black star at the origin; `legend` names them."""
@@ -414,6 +421,7 @@ def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None, 
 
     from ._style import COLORS
 
+    outside = ax is None if legend_outside is None else legend_outside
     ax = _ax3d(ax)
     rel = np.asarray(relative).reshape(-1, *np.shape(relative)[-2:]) * scale
     for k, r in enumerate(rel):
@@ -431,7 +439,10 @@ def plot_relative_3d(relative, *, ax=None, scale=1.0, unit="[km]", labels=None, 
             Line2D([], [], ls="", marker="o", mfc="white", mec="0.2", label="start (t = 0)"),
             Line2D([], [], ls="", marker="*", color="k", ms=9, label="chief"),
         ]
-        ax.legend(handles=h, loc="upper left", bbox_to_anchor=(1.08, 1.0), borderaxespad=0.0)
+        if outside:
+            ax.legend(handles=h, loc="upper left", bbox_to_anchor=(1.08, 1.0), borderaxespad=0.0)
+        else:
+            ax.legend(handles=h, loc="upper left", fontsize=7)
     return ax
 
 
@@ -469,6 +480,7 @@ def plot_rho(
     labels=None,
     title="ρ(t) = |ρ⃗(t)| of each deputy",
     note=True,
+    legend_outside=None,
 ):
     """ρ(t) = |ρ⃗(t)| of each deputy, `relative` `(n, nt, 3)`, with the required distance
     `rho_req` (scalar or `(n,)`, same unit as `relative`) as dotted lines. Curves that coincide
@@ -476,6 +488,7 @@ def plot_rho(
     and `note` explains them under the axes (opposite deputies: ρ⃗_j(0) = −ρ⃗_i(0))."""
     from ._style import coincident_groups, series_styles
 
+    outside = ax is None if legend_outside is None else legend_outside
     ax = _ax(ax) if ax is not None else _plt().subplots(figsize=(8.5, 4))[1]
     rel = np.asarray(relative)
     r = np.linalg.norm(rel, axis=-1) * scale
@@ -490,7 +503,7 @@ def plot_rho(
     ax.set_ylabel(f"ρ {unit}")
     if title:
         ax.set_title(title)
-    _legend_outside(ax)
+    _legend_outside(ax, outside)
     if note and groups:
         anti = set(_antipodes(rel))
         worst = max(float(np.max(np.abs(r[g[0]] - r[j]))) for g in groups for j in g[1:])
@@ -517,12 +530,14 @@ def plot_pair_distances(
     relative=None,
     title="Distances between deputies",
     note=True,
+    legend_outside=None,
 ):
     """Distances between deputies over time (Fig. 4-14, 4-22, 4-48); deputies numbered from 1.
     Coinciding curves are dashed over each other and named in a note under the axes; with
     `relative` `(n, nt, 3)` the note says which deputies start opposite each other."""
     from ._style import coincident_groups, series_styles
 
+    outside = ax is None if legend_outside is None else legend_outside
     ax = _ax(ax) if ax is not None else _plt().subplots(figsize=(8.5, 4))[1]
     t = np.asarray(ts) * time_scale
     d = np.asarray(distances) * scale
@@ -534,7 +549,7 @@ def plot_pair_distances(
     ax.set_ylabel(f"distance {unit}")
     if title:
         ax.set_title(title)
-    _legend_outside(ax)
+    _legend_outside(ax, outside)
     if note and groups:
         worst = max(float(np.max(np.abs(d[g[0]] - d[j]))) for g in groups for j in g[1:])
         text = (
@@ -655,7 +670,7 @@ def plot_scan_heatmap(scan, statistic="sigma_req", *, ax=None, scale=1.0, unit="
     return ax
 
 
-def plot_leo_rho(runs, *, ax=None, period=None, rho_req=1.0, title=None):
+def plot_leo_rho(runs, *, ax=None, period=None, rho_req=1.0, title=None, legend_outside=None):
     """Relative distance ρ(t) [km] of LEO deputies against chief orbits (Fig. 8-1, 8-9, 8-24).
 
     `runs`: `(label, RelativeTrajectory)` pairs (or `leo.LEOKeepingResult`); `period` (s) scales the
@@ -665,6 +680,7 @@ def plot_leo_rho(runs, *, ax=None, period=None, rho_req=1.0, title=None):
     from ._style import COLORS
 
     plt = _plt()
+    outside = ax is None if legend_outside is None else legend_outside
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 3.5))
     scale, unit = (1.0, "t [s]") if period is None else (1.0 / float(period), "chief orbits")
@@ -676,7 +692,7 @@ def plot_leo_rho(runs, *, ax=None, period=None, rho_req=1.0, title=None):
     ax.set_ylabel("ρ [km]")
     if title:
         ax.set_title(title)
-    _legend_outside(ax)
+    _legend_outside(ax, outside)
     ax.grid(alpha=0.3)
     return ax
 
@@ -720,7 +736,9 @@ def plot_leo_projections(runs, *, fig=None, title=None):
     return fig
 
 
-def plot_leo_keeping_dv(keeping, *, ax=None, title="Energy-matching ΔV at the end of each orbit (App F)"):
+def plot_leo_keeping_dv(
+    keeping, *, ax=None, title="Energy-matching ΔV at the end of each orbit (App F)", legend_outside=None
+):
     """|ΔV| [m/s] of each formation-keeping firing (one at the end of each chief orbit),
     log scale, integer orbit ticks; `keeping`: `(label, LEOKeepingResult)` pairs (`dv_norm` in km/s)."""
     from matplotlib.ticker import MaxNLocator
@@ -728,6 +746,7 @@ def plot_leo_keeping_dv(keeping, *, ax=None, title="Energy-matching ΔV at the e
     from ._style import COLORS, MARKERS
 
     plt = _plt()
+    outside = ax is None if legend_outside is None else legend_outside
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 3.8))
     for n, (label, kr) in enumerate(keeping):
@@ -748,5 +767,5 @@ def plot_leo_keeping_dv(keeping, *, ax=None, title="Energy-matching ΔV at the e
     ax.set_ylabel("|ΔV| [m/s]")
     if title:
         ax.set_title(title)
-    _legend_outside(ax)
+    _legend_outside(ax, outside)
     return ax

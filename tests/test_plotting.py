@@ -138,6 +138,13 @@ def test_rho_draws_coinciding_deputies_distinctly_and_explains_them():
     leg = ax.get_legend().get_window_extent()
     assert leg.x0 >= ax.get_window_extent().x1  # the legend is off the curves
     matplotlib.pyplot.close(fig)
+    # in a panel the caller made, the legend stays inside (a neighbouring panel may sit to its right)
+    fig, (a1, _) = matplotlib.pyplot.subplots(1, 2)
+    plotting.plot_rho(t, rel, 1.0, ax=a1)
+    fig.canvas.draw()
+    box, leg = a1.get_window_extent(), a1.get_legend().get_window_extent()
+    assert box.x0 <= leg.x0 and leg.x1 <= box.x1
+    matplotlib.pyplot.close(fig)
     # no coincidence, no note
     rel2 = rel.copy()
     rel2[2] *= 1.3
