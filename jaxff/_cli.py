@@ -77,6 +77,7 @@ DESIGN_DEFAULTS = dict(
     alpha_deg=None,
     beta_deg=0.0,
     samples=2000,
+    html=False,
     out="jaxff-out/design",
     oem=False,
 )
@@ -271,6 +272,12 @@ def _parser():
         help="--model ephemeris: the revolution the deputies are designed over (< --revs)",
     )
     d.add_argument("--oem", action="store_true", default=None, help=OEM_HELP)
+    d.add_argument(
+        "--html",
+        action="store_true",
+        default=None,
+        help="also write report.html: the report with interactive 3-D orbits (offline; needs jaxff[report])",
+    )
 
     s = sub.add_parser(
         "scan",
@@ -374,6 +381,7 @@ OPTION_TYPES = dict(
     samples_per_orbit="int",
     fresh="bool",
     oem="bool",
+    html="bool",
 )
 _TYPE_WORDS = dict(
     number="a number",
@@ -1120,9 +1128,12 @@ def _display_floats(v, key: str = ""):
     return v
 
 
-def _write(output: _Output, results, arrays, report_lines, figures):
+def _write(output: _Output, results, arrays, report_lines, figures, html_figures=None):
     """Write results.json, arrays.npz, the figures and report.md into the staging folder of
-    `output`, then put it in place (`_Output.commit`)."""
+    `output`, then put it in place (`_Output.commit`). `figures`: name → `(figure, caption)`
+    (or a bare figure); report.md ends with a "Figures" section that embeds each PNG
+    (`![caption](name.png)`). `html_figures` (plotly figures, `design --html`): also write
+    the self-contained report.html (report.md's text, these interactive figures, the PNGs)."""
     from . import __version__
 
     results = _display_floats(
@@ -1138,10 +1149,33 @@ def _write(output: _Output, results, arrays, report_lines, figures):
     )
     output.write_text("results.json", json.dumps(results, indent=2))
     output.write_npz("arrays.npz", arrays)
-    for name, fig in list(figures.items()):
-        output.write_figure(name, fig)
-    output.write_text("report.md", "\n".join(report_lines) + "\n")
+    images, captions = {}, {}
+    for name, item in list(figures.items()):
+        fig, caption = item if isinstance(item, tuple) else (item, name)
+        images[name] = output.write_figure(name, fig)
+        captions[name] = caption
+    report_lines = list(report_lines)
+    if images:
+        report_lines += ["", "## Figures", ""]
+        for name in images:
+            report_lines += [f"![{captions[name]}]({name})", ""]
+    output.write_text("report.md", "\n".join(report_lines).rstrip("\n") + "\n")
+    if html_figures is not None:
+        from ._report import report_html
+
+        title = report_lines[0].lstrip("# ").strip() if report_lines else "jaxff report"
+        output.write_text("report.html", report_html(title, report_lines, images, html_figures))
     output.commit()
+
+
+def _plotly_check():
+    """CLIError unless plotly (the `[report]` extra, for report.html) can be imported."""
+    try:
+        from ._report import plotly
+
+        plotly()
+    except ImportError:
+        raise CLIError('--html writes report.html with plotly: pip install "jaxff[report]"') from None
 
 
 def _plt():
@@ -1161,7 +1195,7 @@ def _plt():
 
 #: Names a jaxff command writes into its output folder (and a scan's `checkpoint/`): a
 #: folder holding anything else is not replaced.
-OUTPUT_NAMES = ("results.json", "arrays.npz", "report.md", "checkpoint", "chief_ephemeris.npz")
+OUTPUT_NAMES = ("results.json", "arrays.npz", "report.md", "report.html", "checkpoint", "chief_ephemeris.npz")
 _STAGING, _OLD = ".jaxff-staging-", ".jaxff-old-"
 _RENAME_EXCHANGE = 2  # linux/fs.h
 
@@ -1357,15 +1391,27 @@ class _Output:
         finally:
             self._finish(f)
 
-    def write_figure(self, name: str, fig):
+    def write_figure(self, name: str, fig) -> bytes:
+        """Save `fig` as the PNG `name` (jaxff's style: `plotting.SAVE`, bbox_inches="tight")
+        and close it; returns the PNG's bytes (report.html embeds them)."""
+        import io
+
         import matplotlib.pyplot as plt
 
+        from .plotting import SAVE
+
+        try:
+            buf = io.BytesIO()
+            fig.savefig(buf, **SAVE)
+        finally:
+            plt.close(fig)  # a long-lived caller (main() in a notebook or tests) must not pile them up
+        png = buf.getvalue()
         f = self._create(name)
         try:
-            fig.savefig(f, format="png", dpi=110)
+            f.write(png)
         finally:
             self._finish(f)
-            plt.close(fig)  # a long-lived caller (main() in a notebook or tests) must not pile them up
+        return png
 
     # -- putting it in place
     def commit(self):
@@ -1443,6 +1489,10 @@ def _design(opts, log, ctx):
         "lower --samples",
     )
     plt = _plt()
+    if not isinstance(opts["html"], bool):
+        raise CLIError(f"html must be true or false; got {opts['html']!r}")
+    if opts["html"]:
+        _plotly_check()
     output = ctx["output"] = _Output(opts["out"], "design")
     log(f"design: {_plural(n_dep, 'deputy')}, {samples} samples per period, {estimate}")
     t_start = time.perf_counter()
@@ -1468,48 +1518,78 @@ def _design(opts, log, ctx):
     m = jaxff.formation_metrics(chief, design.state0, jnp.asarray(rho_req), n_samples=samples)
     rel = np.asarray(m.relative)
     days = sysm.time_s / 86400
-    ts_d = np.asarray(m.ts) * days
     dist, pairs = jaxff.pair_distances(jnp.asarray(rel))
     plane = jaxff.formation_plane(jnp.asarray(rel)) if len(form) >= 3 else None
 
     figures = {}
-    if ephemeris_model:
-        # Drawn about the libration point's CR3BP place, its offsets from the instantaneous point
-        # (the thesis frame's fixed unit would smear it by the Earth's eccentricity, ±2.5e6 km in x).
-        lpt = np.asarray(jaxff.libration_points(sysm.mu))[point - 1]
-        ax = plotting.plot_orbit_3d(lpt + traj.from_l_km / km, system=sysm, label="chief", mark_points=(point,))
-        ec = meta["ephemeris_chief"]
-        ax.set_title(
-            f"Chief quasi-halo ({meta['point']}, DE421, {ec['revs']} revs from {ec['epochs_utc'][0][:10]}),\n"
-            f"offsets from the instantaneous {meta['point']}"
+    with plotting.style():
+        if ephemeris_model:
+            # Drawn about the libration point's CR3BP place, its offsets from the instantaneous point
+            # (the thesis frame's fixed unit would smear it by the Earth's eccentricity, ±2.5e6 km in x).
+            lpt = np.asarray(jaxff.libration_points(sysm.mu))[point - 1]
+            chief_ys = lpt + traj.from_l_km / km
+            ec = meta["ephemeris_chief"]
+            chief_title = (
+                f"Chief quasi-halo at {meta['point']} (DE421, {ec['revs']} revolutions from {ec['epochs_utc'][0][:10]}), "
+                f"offsets from the instantaneous {meta['point']}; the Earth and the other point at their CR3BP places"
+            )
+            figures["quasi_halo.png"] = (
+                _quasi_halo_figure(plt, traj, meta),
+                f"Quasi-halo in DE421, revolution {ec['rev']} (the deputies' one) drawn thicker",
+            )
+        else:
+            chief_ys = np.asarray(traj.ys)
+            chief_title = (
+                f"Chief halo orbit at {meta['point']} ({meta['model']} model, period "
+                f"{meta['chief_period_days']:.2f} d), synodic frame"
+            )
+        fig = plotting.plot_chief_orbit(chief_ys, sysm, point, title=chief_title)
+        figures["chief_orbit.png"] = (fig, f"Chief orbit about {meta['point']}, 10³ km from the libration point")
+        what = f"{len(form)} deputies" if len(form) > 1 else "the deputy"
+        ax = plotting.plot_relative_3d(rel, scale=km)
+        if len(form) > 1:
+            ax.set_title(f"{form.name.upper()}: {what} relative to the chief (synodic axes)")
+        else:
+            ax.set_title(
+                f"One deputy (α = {math.degrees(float(form.alpha[0])):.1f}°, β = {math.degrees(float(form.beta[0])):.1f}°) "
+                "relative to the chief (synodic axes)"
+            )
+        figures["relative_3d.png"] = (ax.figure, f"Relative motion of {what} about the chief over one period [km]")
+        rev = f" (revolution {inp['ephemeris_inputs']['rev']})" if ephemeris_model else ""
+        ax = plotting.plot_rho(
+            np.asarray(m.ts),
+            rel,
+            rho_req,
+            scale=km,
+            time_scale=days,
+            time_unit="[d]",
+            title=f"ρ(t) of {'each deputy' if len(form) > 1 else 'the deputy'} over one chief period{rev}, "
+            f"ρ$_{{req}}$ = {_km_text(rho_req * km)}",
         )
-        figures["quasi_halo.png"] = _quasi_halo_figure(plt, traj, meta)
-    else:
-        ax = plotting.plot_orbit_3d(np.asarray(traj.ys), system=sysm, label="chief", mark_points=(point,))
-        ax.set_title(f"Chief halo orbit ({meta['point']}, {meta['model']})")
-    figures["chief_orbit.png"] = ax.figure
-    ax = plotting.plot_relative_3d(rel, scale=km, labels=[f"deputy {k + 1}" for k in range(len(form))])
-    ax.set_title("Deputies relative to the chief (synodic axes)")
-    figures["relative_3d.png"] = ax.figure
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for k in range(len(form)):
-        ax.plot(ts_d, np.linalg.norm(rel[k], axis=1) * km, label=f"deputy {k + 1}")
-    ax.set_xlabel("t [d]")
-    ax.set_ylabel("ρ [km]")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(
-        "ρ(t) over one chief period" + (f" (revolution {inp['ephemeris_inputs']['rev']})" if ephemeris_model else "")
-    )
-    figures["rho.png"] = fig
-    if len(form) >= 2:
-        ax = plotting.plot_pair_distances(
-            np.asarray(m.ts), np.asarray(dist), pairs, scale=km, time_scale=days, time_unit="[d]"
-        )
-        figures["pair_distances.png"] = ax.figure
-    if plane is not None:
-        ax = plotting.plot_formation_planes(rel, scale=km)
-        figures["formation_planes.png"] = ax.figure
+        figures["rho.png"] = (ax.figure, "Distance ρ(t) of each deputy from the chief, with the required ρ_req")
+        if len(form) >= 2:
+            ax = plotting.plot_pair_distances(
+                np.asarray(m.ts),
+                np.asarray(dist),
+                pairs,
+                scale=km,
+                time_scale=days,
+                time_unit="[d]",
+                relative=rel,
+                title=f"Distances between the deputies over one chief period{rev}",
+            )
+            figures["pair_distances.png"] = (ax.figure, "Distances between each pair of deputies")
+        if plane is not None:
+            ax = plotting.plot_formation_planes(
+                rel,
+                scale=km,
+                ts=np.asarray(m.ts),
+                time_scale=days,
+                time_unit="[d]",
+                title=f"{form.name.upper()} formation plane at 12 times over one period{rev}"
+                + ("\n(aligned deputies: the polygon is a segment)" if kind == "uaf" else ""),
+            )
+            figures["formation_planes.png"] = (ax.figure, "The deputies' polygon at 12 times, coloured by time")
 
     stats = {k: v.tolist() for k, v in m.statistics(km).items()}
     band = [float(np.nanmin(stats["rho_min"])), float(np.nanmax(stats["rho_max"]))]
@@ -1603,7 +1683,7 @@ def _design(opts, log, ctx):
         )
     report += [
         "",
-        f"Figures: {', '.join(figures)}. Arrays: arrays.npz ({', '.join(arrays)})"
+        f"Arrays: arrays.npz ({', '.join(arrays)})"
         + ("; the chief: chief_ephemeris.npz (jaxff.load)" if ephemeris_model else "")
         + f". Runtime {results['runtime_s']:.1f} s.",
     ]
@@ -1611,9 +1691,25 @@ def _design(opts, log, ctx):
         report[-1] += " OEM (CCSDS 502.0-B-3, TDB, ICRF, Earth-centred): " + ", ".join(
             _write_oem(output, chief, design, traj, oem_epoch)
         )
-    _write(output, results, arrays, report, figures)
+    html_figures = None
+    if opts["html"]:
+        from ._report import chief_figure, relative_figure
+
+        c = np.asarray(jaxff.libration_points(sysm.mu))[point - 1]
+        earth = (1 - sysm.mu - c[0]) * km / 1e3
+        html_figures = [
+            chief_figure(
+                (chief_ys[:, :3] - c) * km / 1e3,
+                meta["point"],
+                {meta["point"]: np.zeros(3)},
+                f"{chief_title}<br>10³ km from {meta['point']}; the Earth at x − x_{meta['point']} = {earth:+.0f}",
+            ),
+            relative_figure(rel * km, f"{len(form)} deputies relative to the chief over one period{rev} [km]"),
+        ]
+    _write(output, results, arrays, report, figures, html_figures)
     log(
-        f"wrote {opts['out']}/ (results.json, arrays.npz, report.md, {len(figures)} figures) in {results['runtime_s']:.1f} s"
+        f"wrote {opts['out']}/ (results.json, arrays.npz, report.md{', report.html' if opts['html'] else ''}, "
+        f"{len(figures)} figures) in {results['runtime_s']:.1f} s"
     )
 
 
@@ -1714,27 +1810,41 @@ def _ephemeris_report_lines(meta) -> list[str]:
     ]
 
 
+def _km_text(values) -> str:
+    """Distinct values in km for a title: "1 km", "1, 2, 3, 4 km"."""
+    import numpy as np
+
+    v = np.unique(np.round(np.atleast_1d(np.asarray(values, dtype=float)), 9))
+    return ", ".join(f"{x:.4g}" for x in v) + " km"
+
+
 def _quasi_halo_figure(plt, traj, meta):
-    """The quasi-halo in the rotating frame, km from the instantaneous libration point: the
-    x–y, x–z and y–z projections, the deputies' revolution drawn thicker."""
+    """The quasi-halo in the rotating frame, 10³ km from the instantaneous libration point:
+    the x–y, x–z and y–z projections on equal axes, the deputies' revolution drawn thicker,
+    one legend under the panels."""
+    from matplotlib.ticker import MaxNLocator
+
     ec = meta["ephemeris_chief"]
     rel = traj.from_l_km / 1e3
     per_rev = ec["patches_per_rev"] * 20  # samples per revolution (20 per arc)
     sel = slice(ec["rev"] * per_rev, (ec["rev"] + 1) * per_rev + 1)
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.6))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.8))
+    p = meta["point"]
     for ax, (i, j) in zip(axes, ((0, 1), (0, 2), (1, 2))):
-        ax.plot(rel[:, i], rel[:, j], lw=0.7, label=f"{ec['revs']} revolutions")
-        ax.plot(rel[sel, i], rel[sel, j], lw=1.8, label=f"revolution {ec['rev']} (deputies)")
-        ax.plot(rel[sel][:1, i], rel[sel][:1, j], "k.", ms=6, label=f"start of revolution {ec['rev']}")
-        ax.plot([0], [0], "k+", ms=8)
-        ax.set_xlabel(f"{'xyz'[i]} − x_{meta['point']} [10³ km]" if i == 0 else f"{'xyz'[i]} [10³ km]")
+        ax.plot(rel[:, i], rel[:, j], lw=0.8, label=f"all {ec['revs']} revolutions")
+        ax.plot(rel[sel, i], rel[sel, j], lw=2.0, label=f"revolution {ec['rev']} (the deputies')")
+        ax.plot(rel[sel][:1, i], rel[sel][:1, j], "ko", ms=5, label=f"start of revolution {ec['rev']}")
+        ax.plot([0], [0], "k+", ms=10, mew=1.6, label=p)
+        ax.set_xlabel(f"x − x$_{{{p}}}$ [10³ km]" if i == 0 else f"{'xyz'[i]} [10³ km]")
         ax.set_ylabel(f"{'xyz'[j]} [10³ km]")
         ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="lower right")
+        ax.xaxis.set_major_locator(MaxNLocator(6))
+        ax.yaxis.set_major_locator(MaxNLocator(6))
+    h, lab = axes[0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="lower center", ncol=len(h), bbox_to_anchor=(0.5, -0.04), frameon=False)
     fig.suptitle(
-        f"Quasi-halo at {meta['point']} in DE421, Sun–EMB rotating frame, km from the instantaneous "
-        f"{meta['point']}: {ec['epochs_utc'][0][:10]} to {ec['epochs_utc'][1][:10]}"
+        f"Quasi-halo at {p} in DE421, Sun–EMB rotating frame, 10³ km from the instantaneous {p}: "
+        f"{ec['epochs_utc'][0][:10]} to {ec['epochs_utc'][1][:10]}"
     )
     fig.tight_layout()
     return fig
@@ -1809,9 +1919,20 @@ def _scan(opts, log, ctx):
             raise
         raise CLIError(f"{e}; --out {opts['out']}: give another --out, or --fresh to discard its checkpoint") from None
     figures = {}
-    for stat in ("sigma", "sigma_req", "max_dev"):
-        ax = plotting.plot_scan_heatmap(scan, stat, scale=km)
-        figures[f"heatmap_{stat}.png"] = ax.figure
+    with plotting.style():
+        for stat in ("sigma", "sigma_req", "max_dev"):
+            name = plotting.STATISTIC_NAMES[stat]
+            ax = plotting.plot_scan_heatmap(
+                scan,
+                stat,
+                scale=km,
+                title=f"{name}: one deputy at {meta['point']}, ρ = {rho_km:g} km, method {method}\n"
+                f"{meta['model']} chief, {len(betas)}×{len(alphas)} grid, {int(opts['samples'])} samples per period",
+            )
+            figures[f"heatmap_{stat}.png"] = (
+                ax.figure,
+                f"{name} over the α×β grid; open circles: the best α for each β",
+            )
     best = {stat: np.degrees(np.asarray(scan.best_alpha(stat))).tolist() for stat in ("sigma", "sigma_req", "max_dev")}
     arrays = dict(alphas=np.asarray(scan.alphas), betas=np.asarray(scan.betas), **scan.statistics())
     arrays["converged"] = np.asarray(scan.converged)
@@ -1845,7 +1966,7 @@ def _scan(opts, log, ctx):
         f"| {b:.1f} | {s:.1f} | {r:.1f} | {m:.1f} |"
         for b, s, r, m in zip(betas, best["sigma"], best["sigma_req"], best["max_dev"])
     ]
-    report += ["", f"Figures: {', '.join(figures)}. Runtime {results['runtime_s']:.1f} s."]
+    report += ["", f"Runtime {results['runtime_s']:.1f} s (figures below)."]
     _write(output, results, arrays, report, figures)
     log(f"wrote {opts['out']}/ in {results['runtime_s']:.1f} s")
     del plt
@@ -2029,23 +2150,34 @@ def _leo(opts, log, ctx):
         summary[k]["keeping_max_dv_m_s"] = float(kr.dv_norm.max()) * 1e3
         summary[k]["keeping_orbits"] = orbits  # the total is over this many orbits (one firing at the end of each)
     figures = {}
-    fig, ax = plt.subplots(figsize=(9, 4))
-    plotting.plot_leo_rho(
-        list(runs.items()), ax=ax, period=T, rho_req=rho, title=f"ρ(t), phase {opts['phase_deg']}°, J2={j2}"
-    )
-    figures["rho.png"] = fig
-    figures["projections.png"] = plotting.plot_leo_projections(
-        [(k, runs[k]) for k in ("PCO", "OPTICs XZ")], title="LVLH projections"
-    )
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    for k, kr in keep.items():
-        ax.semilogy(np.arange(1, orbits + 1), np.asarray(kr.dv_norm) * 1e3, "o-", ms=3, label=k)
-    ax.set_xlabel("firing (end of orbit)")
-    ax.set_ylabel("|ΔV| [m/s]")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    ax.set_title("Energy-matching ΔV (App F)")
-    figures["dv.png"] = fig
+    with plotting.style():
+        fig, ax = plt.subplots(figsize=(9, 4))
+        plotting.plot_leo_rho(
+            list(runs.items()),
+            ax=ax,
+            period=T,
+            rho_req=rho,
+            legend_outside=True,
+            title=f"ρ(t) of the four designs, phase {opts['phase_deg']:g}°, ρ = {rho:g} km, J2 {'on' if j2 else 'off'}",
+        )
+        figures["rho.png"] = (fig, "Distance ρ(t) from the chief of the four designs, no control")
+        shown = ("PCO", "OPTICs XZ")
+        figures["projections.png"] = (
+            plotting.plot_leo_projections(
+                [(k, runs[k]) for k in shown],
+                title=f"LVLH relative orbits of {shown[0]} and {shown[1]} over {orbits} orbits, no control\n"
+                "(the two designs that are flown with formation keeping in dv.png; all four designs in rho.png)",
+            ),
+            f"LVLH projections of {shown[0]} and {shown[1]} (the designs with formation keeping)",
+        )
+        ax = plotting.plot_leo_keeping_dv(
+            list(keep.items()),
+            title=f"Energy-matching ΔV of each firing, one at the end of each of the {orbits} orbits (App F)",
+        )
+        figures["dv.png"] = (
+            ax.figure,
+            f"ΔV of each formation-keeping firing; totals over the {orbits} orbits in the legend",
+        )
     results = dict(
         command="leo",
         warnings=ctx["warnings"],
@@ -2091,7 +2223,7 @@ def _leo(opts, log, ctx):
         f"Drift = max ρ in the last orbit − in the first. Keeping ΔV = the total over the {_plural(orbits, 'orbit')} "
         "flown: the sum of the energy-matching firings' |ΔV|, one at the end of each orbit (App. F); — : not flown "
         "with formation keeping. Dynamics: two-body + J2 in ECI, differenced in the chief's LVLH frame.",
-        f"Figures: {', '.join(figures)}. Runtime {results['runtime_s']:.1f} s.",
+        f"Runtime {results['runtime_s']:.1f} s (figures below).",
     ]
     _write(output, results, arrays, report, figures)
     log(f"wrote {opts['out']}/ in {results['runtime_s']:.1f} s")
