@@ -98,6 +98,7 @@ nav:
       - Station keeping in Monte Carlo: station_keeping.md
       - LEO formation flight: leo.md
       - "OEM export (GMAT, Orekit, STK)": oem.md
+      - "Figures and reports": figures.md
       - "Reliability: what converged promises": reliability.md
       - Basins of convergence: basins.md
       - Checkpoints and saved files: checkpoints.md
