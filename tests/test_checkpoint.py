@@ -331,6 +331,13 @@ def test_cli_resume_on_another_scans_folder_exits_2(tmp_path, capsys):
     _key_file(g / "checkpoint").unlink()
     (g / "results.json").unlink()
     capsys.readouterr()
+    # The command's own record of the options (checkpoint/cli.json) refuses first, before the chief
+    # (tests/test_cli_front.py), naming the option and the way out …
+    assert main(args + ["--rho-km", "2", "--out", str(g)]) == 2
+    err = capsys.readouterr().err
+    assert "different scan (rho-km 1.0 there, 2.0 here" in err and "--fresh" in err and "Traceback" not in err, err
+    # … and without it the chunks' own keys do, after the chief.
+    (g / "checkpoint" / "cli.json").unlink()
     assert main(args + ["--rho-km", "2", "--out", str(g)]) == 2
     err = capsys.readouterr().err
     assert "holds a different scan" in err and "rho (6.68" in err and "Traceback" not in err, err
