@@ -1530,7 +1530,7 @@ def _design(opts, log, ctx):
             chief_ys = lpt + traj.from_l_km / km
             ec = meta["ephemeris_chief"]
             chief_title = (
-                f"Chief quasi-halo at {meta['point']} (DE421, {ec['revs']} revolutions from {ec['epochs_utc'][0][:10]}), "
+                f"Chief quasi-halo at {meta['point']} (DE421, {_plural(ec['revs'], 'revolution')} from {ec['epochs_utc'][0][:10]}), "
                 f"offsets from the instantaneous {meta['point']}; the Earth and the other point at their CR3BP places"
             )
             figures["quasi_halo.png"] = (
@@ -1704,7 +1704,9 @@ def _design(opts, log, ctx):
                 {meta["point"]: np.zeros(3)},
                 f"{chief_title}<br>10³ km from {meta['point']}; the Earth at x − x_{meta['point']} = {earth:+.0f}",
             ),
-            relative_figure(rel * km, f"{len(form)} deputies relative to the chief over one period{rev} [km]"),
+            relative_figure(
+                rel * km, f"{_plural(len(form), 'deputy')} relative to the chief over one period{rev} [km]"
+            ),
         ]
     _write(output, results, arrays, report, figures, html_figures)
     log(
@@ -1831,7 +1833,9 @@ def _quasi_halo_figure(plt, traj, meta):
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.8))
     p = meta["point"]
     for ax, (i, j) in zip(axes, ((0, 1), (0, 2), (1, 2))):
-        ax.plot(rel[:, i], rel[:, j], lw=0.8, label=f"all {ec['revs']} revolutions")
+        ax.plot(
+            rel[:, i], rel[:, j], lw=0.8, label="the revolution" if ec["revs"] == 1 else f"all {ec['revs']} revolutions"
+        )
         ax.plot(rel[sel, i], rel[sel, j], lw=2.0, label=f"revolution {ec['rev']} (the deputies')")
         ax.plot(rel[sel][:1, i], rel[sel][:1, j], "ko", ms=5, label=f"start of revolution {ec['rev']}")
         ax.plot([0], [0], "k+", ms=10, mew=1.6, label=p)
@@ -2165,18 +2169,18 @@ def _leo(opts, log, ctx):
         figures["projections.png"] = (
             plotting.plot_leo_projections(
                 [(k, runs[k]) for k in shown],
-                title=f"LVLH relative orbits of {shown[0]} and {shown[1]} over {orbits} orbits, no control\n"
+                title=f"LVLH relative orbits of {shown[0]} and {shown[1]} over {_plural(orbits, 'orbit')}, no control\n"
                 "(the two designs that are flown with formation keeping in dv.png; all four designs in rho.png)",
             ),
             f"LVLH projections of {shown[0]} and {shown[1]} (the designs with formation keeping)",
         )
         ax = plotting.plot_leo_keeping_dv(
             list(keep.items()),
-            title=f"Energy-matching ΔV of each firing, one at the end of each of the {orbits} orbits (App F)",
+            title=f"Energy-matching ΔV of each firing, one at the end of {'the orbit' if orbits == 1 else f'each of the {orbits} orbits'} (App F)",
         )
         figures["dv.png"] = (
             ax.figure,
-            f"ΔV of each formation-keeping firing; totals over the {orbits} orbits in the legend",
+            f"ΔV of each formation-keeping firing; totals over the {_plural(orbits, 'orbit')} in the legend",
         )
     results = dict(
         command="leo",
