@@ -189,6 +189,23 @@ def _rk8_fixed(vector_field, y0, t0, h, n, args, save=False):
     return jnp.concatenate([y0[None], ys])
 
 
+def _rk8_fixed_dynamic(vector_field, y0, t0, t1, n, args):
+    """φ(t₁; t₀, y₀) by `n` equal Dopri8 steps (8th-order weights, no error control), `n` a
+    traced integer (a `fori_loop`, forward-mode differentiable; the FSAL stage is carried).
+    +inf where the result is not finite."""
+    t0 = jnp.asarray(t0, dtype=float)
+    h = (jnp.asarray(t1, dtype=float) - t0) / n
+
+    def step(i, c):
+        y, k0 = c
+        t = t0 + i * h
+        ks, y1 = _dopri8_step(vector_field, t, y, h, args, k0)
+        return y1, ks[-1]
+
+    y, _ = jax.lax.fori_loop(0, n, step, (y0, vector_field(t0, y0, args)))
+    return jnp.where(jnp.all(jnp.isfinite(y)), y, jnp.inf)
+
+
 def _rk8_dense(vector_field, y0, t0, h, n, q, args):
     """`n` fixed Dopri8 steps of size `h` sampled `q` times per step through the
     tableau's dense output (Bogacki & Shampine's 8th-order interpolant, diffrax's
@@ -247,7 +264,7 @@ def _dopri8_step_rolled(vector_field, t, y, h, args, k0):
     return ks, y + h * jnp.tensordot(jnp.asarray(_DOPRI8_B), ks, axes=1)
 
 
-def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps):
+def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps, count=False):
     """φ(t₁; t₀, y₀) by adaptive Dormand–Prince 8(7) steps in one `lax.while_loop`: the
     correctors' and OPTICs' inner integration (`Integrator.flow`), with less per-step
     bookkeeping than `diffrax.diffeqsolve` (a Sun–Earth halo correction: 4.6–4.9 ms
@@ -259,7 +276,8 @@ def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps):
     1993, II.4), so the tolerances mean what they meant. As in diffrax, step sizes are not
     differentiated: forward-mode derivatives are those of the discrete solution with its
     step sequence fixed, and the last step lands on t₁ (its size carries ∂/∂t₁, ∂/∂t₀).
-    Returns +inf where `max_steps` attempts do not reach t₁, or a step is not finite."""
+    Returns +inf where `max_steps` attempts do not reach t₁, or a step is not finite; with
+    `count`, also the number of accepted steps."""
     sg = jax.lax.stop_gradient
     t0 = jnp.asarray(t0, dtype=float)
     t1 = jnp.asarray(t1, dtype=float)
@@ -277,11 +295,11 @@ def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps):
     h = jnp.minimum(100.0 * h0, jnp.where(dmax <= 1e-15, jnp.maximum(1e-6, 1e-3 * h0), (0.01 / dmax) ** (1 / 9)))
 
     def cond(c):
-        _, _, _, _, n, done = c
+        _, _, _, _, n, done, _ = c
         return ~done & (n < max_steps)
 
     def body(c):
-        t, y, f, h, n, _ = c
+        t, y, f, h, n, _, n_acc = c
         last = h >= sg(jnp.abs(t1 - t))
         dt = jnp.where(last, t1 - t, sign * h)
         ks, y1 = _dopri8_step_rolled(vector_field, t, y, dt, args, f)
@@ -303,11 +321,21 @@ def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps):
             sg(jnp.abs(dt)) * factor,
             n + 1,
             keep & last,
+            n_acc + keep,
         )
 
-    init = (t0, y0, f0, h, jnp.asarray(0), sg(t1) == sg(t0))
-    _, y, _, _, _, done = jax.lax.while_loop(cond, body, init)
-    return jnp.where(done & jnp.all(jnp.isfinite(y)), y, jnp.inf)
+    init = (t0, y0, f0, h, jnp.asarray(0), sg(t1) == sg(t0), jnp.asarray(0))
+    _, y, _, _, _, done, n_acc = jax.lax.while_loop(cond, body, init)
+    y = jnp.where(done & jnp.all(jnp.isfinite(y)), y, jnp.inf)
+    return (y, jnp.where(done, n_acc, max_steps)) if count else y
+
+
+def _dopri8_adaptive_steps(vector_field, y0, t0, t1, args, rtol, atol, max_steps):
+    """The number of steps `_dopri8_adaptive` accepts from t₀ to t₁ (`max_steps` where it
+    does not get there), not differentiated: it sizes fixed-step integrations."""
+    sg = jax.lax.stop_gradient
+    _, n = _dopri8_adaptive(vector_field, sg(y0), sg(t0), sg(t1), sg(args), rtol, atol, max_steps, count=True)
+    return n
 
 
 class Integrator(eqx.Module):

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from typing import Any
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
@@ -30,11 +31,11 @@ from .._errors import (
     is_concrete,
 )
 from .._errors import dynamic as _dyn
-from .._propagate import Integrator
-from .._root import Newton, newton_solve
+from .._propagate import Integrator, _dopri8_adaptive_steps, _rk8_fixed_dynamic
+from .._root import Newton, _merit, newton_solve
 from .._sections import _first_crossing
 from .._solution import SolverResult
-from .._status import Status, combine_status, raise_if_failed
+from .._status import Status, combine_status, raise_if_failed, solver_status
 
 __all__ = [
     "CLOSURE_TOL",
@@ -74,6 +75,20 @@ CLOSURE_TOL = 1e-7
 #: non-finite residual and is halved, instead of running 200 000 forward-mode steps (a 96 000 km
 #: off Sun–Earth guess took 938 s with 200 000, 1.3 s with 1 000).
 CORRECTION_INTEGRATOR = Integrator(max_steps=4096)
+
+#: The fixed-step warm start of `correct_halo` (`fixed_start=True`): this many fixed Dopri8 steps
+#: per step the adaptive solver accepts on the guess's half period (a margin: uniform steps
+#: need more than the adaptive sequence for the same error).
+FIXED_START_MARGIN = 2
+
+
+class _FixedFlow(eqx.Module):
+    """`Integrator.flow`'s signature on `n` fixed Dopri8 steps, n a traced integer."""
+
+    n: Array
+
+    def flow(self, vector_field, state0, t0, t1, args=None):
+        return _rk8_fixed_dynamic(vector_field, state0, t0, t1, self.n, args)
 
 
 class PeriodicOrbit(SolverResult):
@@ -169,12 +184,58 @@ def _orbit_status(sol, degenerate, not_closed):
     return combine_status(status, not_closed, Status.NOT_CLOSED)
 
 
+def _fixed_start(field, base, u0, tau, tol, max_iter, kind, integrator):
+    """Newton on fixed Dopri8 steps, their count `FIXED_START_MARGIN` × the steps the adaptive
+    solver accepts on the guess's half period: the correction's cheap iterations. Returns
+    the `RootSolution` and whether it is usable as the adaptive solve's seed (converged,
+    finite, the adaptive pass on the guess not at `max_steps`)."""
+    vf, args, _ = field
+    n_adaptive = _dopri8_adaptive_steps(vf, base, 0.0, tau, args, integrator.rtol, integrator.atol, integrator.max_steps)
+    n = FIXED_START_MARGIN * jnp.maximum(n_adaptive, 8)
+    residual = _symmetric_residual(field, base, kind, _FixedFlow(n), DEGENERATE_FRACTION * tau)
+    sol = newton_solve(residual, u0, solver=Newton(tol=tol, max_iter=max_iter))
+    ok = sol.converged & jnp.all(jnp.isfinite(sol.value)) & (n_adaptive < integrator.max_steps)
+    return sol, ok
+
+
+def _adaptive_check(field, base, kind, integrator, sol, tau_min, tol):
+    """The fixed-step answer checked by the correction's own (adaptive) integrator, with no
+    derivatives: X(τ) over [0, τ] gives the residual, X(2τ) over [τ, 2τ] the closure.
+    Returns the `RootSolution` with that residual, X(τ) as aux and X(T) as extra_aux."""
+    free, comps = (jnp.array(c) for c in _KINDS[kind])
+    vf, args, mu = field
+    u = sol.value
+    x0 = base.at[free].set(u[:-1])
+    xh = integrator.flow(vf, x0, 0.0, u[-1], args)
+    xT = integrator.flow(vf, xh, u[-1], 2.0 * u[-1], args)
+    ok = (u[-1] > tau_min) & _clear_of_primaries(x0, mu)
+    res = _merit(jnp.where(ok, xh[comps], jnp.inf))
+    status = solver_status(res <= tol, res, sol.condition)
+    return eqx.tree_at(lambda s: (s.residual, s.status, s.aux, s.extra_aux), sol, (res, status, xh, xT), is_leaf=lambda x: x is None)
+
+
 @eqx.filter_jit
-def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, closure_check):
+def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, closure_check, fixed_start=False):
     free = jnp.array(_KINDS[kind][0])
     u0 = jnp.concatenate([base[free], tau[None]])
     residual = _symmetric_residual(field, base, kind, integrator, DEGENERATE_FRACTION * tau, with_state=True)
-    sol = newton_solve(residual, u0, solver=_closing_newton(tol, max_iter, closure_check), has_aux=True)
+    solver = _closing_newton(tol, max_iter, closure_check)
+    if not fixed_start:
+        sol = newton_solve(residual, u0, solver=solver, has_aux=True)
+    else:
+        # Newton on fixed steps, then the adaptive residual and closure of its answer; where
+        # that residual is above tol (or the fixed solve failed), adaptive Newton iterations
+        # from there (or from the guess): the answer is always one the adaptive residual accepts.
+        fixed, usable = _fixed_start(field, base, u0, tau, tol, max_iter, kind, integrator)
+        checked = _adaptive_check(field, base, kind, integrator, fixed, DEGENERATE_FRACTION * tau, tol)
+        done = usable & checked.converged
+
+        def polish(_):
+            seed = jnp.where(usable, fixed.value, u0)
+            sol = newton_solve(residual, seed, solver=solver, has_aux=True)
+            return eqx.tree_at(lambda s: s.iterations, sol, sol.iterations + jnp.where(usable, fixed.iterations, 0))
+
+        sol = jax.lax.cond(done, lambda _: checked, polish, None)
     state0, period = base.at[free].set(sol.value[:-1]), 2.0 * sol.value[-1]
     degenerate, closure, not_closed = _orbit_checks(
         field, state0, period, 2.0 * tau, closure_tol, closure_check, final_state=sol.extra_aux
@@ -254,6 +315,7 @@ def correct_halo(
     throw: bool = True,
     vector_field: Callable | None = None,
     args: Any = None,
+    fixed_start: bool = True,
 ) -> PeriodicOrbit:
     """Correct a symmetric halo (or planar Lyapunov) orbit by Newton's method.
 
@@ -313,6 +375,7 @@ def correct_halo(
         kind=f"halo-{fix}",
         integrator=integrator,
         closure_check=True,
+        fixed_start=bool(fixed_start) and integrator.steps is None and integrator.method == "dopri8",
     )
     _warn_if_period_implausible(orbit, half_period_guess, "correct_halo")
     return raise_if_failed(
