@@ -206,8 +206,12 @@ def _adaptive_check(field, base, kind, integrator, sol, tau_min, tol):
     vf, args, mu = field
     u = sol.value
     x0 = base.at[free].set(u[:-1])
-    xh = integrator.flow(vf, x0, 0.0, u[-1], args)
-    xT = integrator.flow(vf, xh, u[-1], 2.0 * u[-1], args)
+
+    def leg(y, ts):  # one traced (and compiled) adaptive loop for both half periods
+        y1 = integrator.flow(vf, y, ts[0], ts[1], args)
+        return y1, y1
+
+    xT, (xh, _) = jax.lax.scan(leg, x0, jnp.stack([jnp.stack([0.0, u[-1]]), jnp.stack([u[-1], 2.0 * u[-1]])]))
     ok = (u[-1] > tau_min) & _clear_of_primaries(x0, mu)
     res = _merit(jnp.where(ok, xh[comps], jnp.inf))
     status = solver_status(res <= tol, res, sol.condition)
