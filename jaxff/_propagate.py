@@ -264,7 +264,7 @@ def _dopri8_step_rolled(vector_field, t, y, h, args, k0):
     return ks, y + h * jnp.tensordot(jnp.asarray(_DOPRI8_B), ks, axes=1)
 
 
-def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps, count=False):
+def _dopri8_adaptive_counted(vector_field, y0, t0, t1, args, rtol, atol, max_steps):
     """φ(t₁; t₀, y₀) by adaptive Dormand–Prince 8(7) steps in one `lax.while_loop`: the
     correctors' and OPTICs' inner integration (`Integrator.flow`), with less per-step
     bookkeeping than `diffrax.diffeqsolve` (a Sun–Earth halo correction: 4.6–4.9 ms
@@ -276,8 +276,8 @@ def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps, coun
     1993, II.4), so the tolerances mean what they meant. As in diffrax, step sizes are not
     differentiated: forward-mode derivatives are those of the discrete solution with its
     step sequence fixed, and the last step lands on t₁ (its size carries ∂/∂t₁, ∂/∂t₀).
-    Returns +inf where `max_steps` attempts do not reach t₁, or a step is not finite; with
-    `count`, also the number of accepted steps."""
+    Returns (y₁, accepted steps): y₁ is +inf where `max_steps` attempts do not reach t₁, or a
+    step is not finite (the count is then `max_steps`)."""
     sg = jax.lax.stop_gradient
     t0 = jnp.asarray(t0, dtype=float)
     t1 = jnp.asarray(t1, dtype=float)
@@ -327,15 +327,19 @@ def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps, coun
     init = (t0, y0, f0, h, jnp.asarray(0), sg(t1) == sg(t0), jnp.asarray(0))
     _, y, _, _, _, done, n_acc = jax.lax.while_loop(cond, body, init)
     y = jnp.where(done & jnp.all(jnp.isfinite(y)), y, jnp.inf)
-    return (y, jnp.where(done, n_acc, max_steps)) if count else y
+    return y, jnp.where(done, n_acc, max_steps)
+
+
+def _dopri8_adaptive(vector_field, y0, t0, t1, args, rtol, atol, max_steps):
+    """φ(t₁; t₀, y₀) of `_dopri8_adaptive_counted` (+inf where it fails)."""
+    return _dopri8_adaptive_counted(vector_field, y0, t0, t1, args, rtol, atol, max_steps)[0]
 
 
 def _dopri8_adaptive_steps(vector_field, y0, t0, t1, args, rtol, atol, max_steps):
     """The number of steps `_dopri8_adaptive` accepts from t₀ to t₁ (`max_steps` where it
     does not get there), not differentiated: it sizes fixed-step integrations."""
     sg = jax.lax.stop_gradient
-    _, n = _dopri8_adaptive(vector_field, sg(y0), sg(t0), sg(t1), sg(args), rtol, atol, max_steps, count=True)
-    return n
+    return _dopri8_adaptive_counted(vector_field, sg(y0), sg(t0), sg(t1), sg(args), rtol, atol, max_steps)[1]
 
 
 class Integrator(eqx.Module):

@@ -76,13 +76,17 @@ def test_not_closed_and_degenerate_meanings_unchanged():
     np.testing.assert_array_equal(np.asarray(new.state0), np.asarray(old.state0))
 
 
-def test_vmap_and_jacfwd_match_the_adaptive_default():
+def test_vmap_matches_the_adaptive_default():
     guesses = jnp.stack([jnp.asarray(TABLE_3_3), jnp.asarray(TABLE_3_3).at[2].add(1e-5)])
     batch = jax.vmap(lambda g: jaxff.correct_halo(SE, g, 1.53, throw=False))(guesses)
     for i in range(2):
         one = jaxff.correct_halo(SE, guesses[i], 1.53, fixed_start=False)
         assert float(jnp.max(jnp.abs(batch.state0[i] - one.state0))) < 1e-12
         assert bool(batch.converged[i])
+
+
+@pytest.mark.slow  # ~45 s: the JVP of both corrections compiles
+def test_jacfwd_matches_the_adaptive_default():
     # d(state0)/dμ by the implicit function theorem: the fixed-step root's derivative
     # equals the adaptive one's to 1e-6 relative (both ~1e0–1e2; the residuals' Jacobians
     # differ by the fixed steps' discretisation error, ~1e-13 relative).
@@ -91,4 +95,6 @@ def test_vmap_and_jacfwd_match_the_adaptive_default():
         jnp.asarray(SE)
     )
     assert np.all(np.isfinite(np.asarray(d_new))) and float(jnp.max(jnp.abs(d_old))) > 1e-3
-    np.testing.assert_allclose(np.asarray(d_new), np.asarray(d_old), rtol=1e-6, atol=1e-9 * float(jnp.max(jnp.abs(d_old))))
+    np.testing.assert_allclose(
+        np.asarray(d_new), np.asarray(d_old), rtol=1e-6, atol=1e-9 * float(jnp.max(jnp.abs(d_old)))
+    )

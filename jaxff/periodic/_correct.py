@@ -190,7 +190,9 @@ def _fixed_start(field, base, u0, tau, tol, max_iter, kind, integrator):
     the `RootSolution` and whether it is usable as the adaptive solve's seed (converged,
     finite, the adaptive pass on the guess not at `max_steps`)."""
     vf, args, _ = field
-    n_adaptive = _dopri8_adaptive_steps(vf, base, 0.0, tau, args, integrator.rtol, integrator.atol, integrator.max_steps)
+    n_adaptive = _dopri8_adaptive_steps(
+        vf, base, 0.0, tau, args, integrator.rtol, integrator.atol, integrator.max_steps
+    )
     n = FIXED_START_MARGIN * jnp.maximum(n_adaptive, 8)
     residual = _symmetric_residual(field, base, kind, _FixedFlow(n), DEGENERATE_FRACTION * tau)
     sol = newton_solve(residual, u0, solver=Newton(tol=tol, max_iter=max_iter))
@@ -215,7 +217,9 @@ def _adaptive_check(field, base, kind, integrator, sol, tau_min, tol):
     ok = (u[-1] > tau_min) & _clear_of_primaries(x0, mu)
     res = _merit(jnp.where(ok, xh[comps], jnp.inf))
     status = solver_status(res <= tol, res, sol.condition)
-    return eqx.tree_at(lambda s: (s.residual, s.status, s.aux, s.extra_aux), sol, (res, status, xh, xT), is_leaf=lambda x: x is None)
+    return eqx.tree_at(
+        lambda s: (s.residual, s.status, s.aux, s.extra_aux), sol, (res, status, xh, xT), is_leaf=lambda x: x is None
+    )
 
 
 @eqx.filter_jit
@@ -359,6 +363,17 @@ def correct_halo(
       Default `cr3bp_rhs`, μ. (The symmetric conditions do not make an orbit periodic
       in a time-dependent field: there the closure check reports NOT_CLOSED; correct a
       disturbed chief with `optics(chief, zeros(3))` instead, thesis Table 4.1.)
+    - `fixed_start`: with an adaptive Dopri8 `integrator` (the default), the Newton
+      iterations run on fixed Dopri8 steps over [0, τ], `FIXED_START_MARGIN` (2) × as many
+      as the adaptive solver accepts on the guess's half period; the answer's residual
+      and closure are then those of the adaptive `integrator` (one propagation over
+      [0, τ] and [τ, 2τ], no derivatives), and where that residual is above `tol` (or
+      the fixed-step solve failed) adaptive Newton iterations continue from it (from the
+      guess). So `residual`, `closure` and `converged` mean what they mean with
+      `fixed_start=False` (adaptive Newton throughout, the previous default), and the
+      answer agrees with that one to ~1e-13 (`tests/test_fast_defaults.py`); a Table 3.3
+      correction takes ~3 ms warm instead of ~5 ms, its first call ~3 s longer (one more
+      compiled integration). `iterations` counts the Newton steps of both stages.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
