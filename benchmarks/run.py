@@ -174,24 +174,7 @@ def _newton_optics(flow_stm, chief_state, period, offset, tol=1e-13, max_iter=30
 # cases
 
 
-def case_halo(repeats):
-    g = jnp.asarray(GUESS)
-    am, _, ao = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
-    # The fast path: 40 fixed Dopri8 steps per half period (same orbit as 120 steps to 1e-15).
-    fast = jaxff.Integrator(steps=40)
-    med, first, o = _timeit(
-        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", integrator=fast)), repeats
-    )
-    row = dict(
-        case="halo correction, Table 3.3 guess -> residual <= 1e-12 (40 fixed steps)",
-        jaxff_s=med,
-        jaxff_first_s=first,
-        jaxff_residual=float(o.residual),
-        adaptive_s=am,
-        fixed_vs_adaptive_z0=float(abs(o.state0[2] - ao.state0[2])),
-        goal="<= 1.0x heyoka",
-        thesis=THESIS_TIMES["halo"],
-    )
+def _halo_peers(row, repeats):
     for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-12)), ("heyoka", _heyoka_flow_stm)):
         try:
             pm, _, (u, k, res) = _timeit(lambda: _newton_halo(fs), max(1, repeats // 3))
@@ -199,8 +182,51 @@ def case_halo(repeats):
         except ImportError:
             row[f"{name}_s"] = None
     if row.get("heyoka_s"):
-        row["met"] = med <= row["heyoka_s"]
+        row["met"] = row["jaxff_s"] <= row["heyoka_s"]
     return row
+
+
+def case_halo(repeats):
+    """The default call (Newton on fixed steps sized by an adaptive pass, adaptive check),
+    beside the previous default (adaptive Newton throughout, `fixed_start=False`)."""
+    g = jnp.asarray(GUESS)
+    pm, pf, po = _timeit(
+        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=False)), repeats
+    )
+    med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
+    row = dict(
+        case="halo correction, Table 3.3 guess -> residual <= 1e-12 (default)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        jaxff_residual=float(o.residual),
+        previous_default_s=pm,
+        previous_default_first_s=pf,
+        default_vs_previous_state=float(jnp.max(jnp.abs(o.state0 - po.state0))),
+        default_vs_previous_period=float(abs(o.period - po.period)),
+        goal="<= 1.0x heyoka",
+        thesis=THESIS_TIMES["halo"],
+    )
+    return _halo_peers(row, repeats)
+
+
+def case_halo_fixed(repeats):
+    """Opt-in: `Integrator(steps=40)` (40 fixed Dopri8 steps per half period, no adaptive check)."""
+    g = jnp.asarray(GUESS)
+    ao = jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=False)
+    fast = jaxff.Integrator(steps=40)
+    med, first, o = _timeit(
+        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", integrator=fast)), repeats
+    )
+    row = dict(
+        case="halo correction, Table 3.3 guess -> residual <= 1e-12 (opt-in: 40 fixed steps)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        jaxff_residual=float(o.residual),
+        fixed_vs_adaptive_z0=float(abs(o.state0[2] - ao.state0[2])),
+        goal="<= 1.0x heyoka",
+        thesis=THESIS_TIMES["halo"],
+    )
+    return _halo_peers(row, repeats)
 
 
 def _chief():
@@ -705,6 +731,7 @@ def case_station_keeping(repeats):
 
 CASES = dict(
     halo=case_halo,
+    halo_fixed=case_halo_fixed,
     optics=case_optics,
     scan19=case_scan19,
     scan181=case_scan181,
@@ -760,6 +787,10 @@ def main(argv=None):
     for r in rows:
         keys = (
             "adaptive_s",
+            "previous_default_s",
+            "previous_default_first_s",
+            "default_vs_previous_state",
+            "default_vs_previous_period",
             "fixed_s",
             "fixed_first_s",
             "fixed_vs_adaptive_state",
