@@ -193,7 +193,8 @@ def _fixed_start(field, base, u0, tau, tol, max_iter, kind, integrator):
     n_adaptive = _dopri8_adaptive_steps(
         vf, base, 0.0, tau, args, integrator.rtol, integrator.atol, integrator.max_steps
     )
-    n = FIXED_START_MARGIN * jnp.maximum(n_adaptive, 8)
+    # Where the adaptive pass fails on the guess, the fixed-step answer is discarded: 1 step.
+    n = jnp.where(n_adaptive < integrator.max_steps, FIXED_START_MARGIN * jnp.maximum(n_adaptive, 8), 1)
     residual = _symmetric_residual(field, base, kind, _FixedFlow(n), DEGENERATE_FRACTION * tau)
     sol = newton_solve(residual, u0, solver=Newton(tol=tol, max_iter=max_iter))
     ok = sol.converged & jnp.all(jnp.isfinite(sol.value)) & (n_adaptive < integrator.max_steps)
