@@ -21,6 +21,7 @@ with c_n = (1/γ³)[(±1)ⁿ μ + (−1)ⁿ (1−μ) γⁿ⁺¹/(1∓γ)ⁿ⁺¹
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import equinox as eqx
@@ -309,10 +310,14 @@ def check_range(co: RichardsonCoefficients, az, ax=None, *, what: str = "richard
     """
     if not (is_concrete(co) and is_concrete(az) and is_concrete(ax)):
         return
-    gamma = float(co.gamma)
     az_g = jnp.asarray(az, dtype=float) / co.gamma
     ax_g = _amplitudes(co, az_g, None if ax is None else jnp.asarray(ax, dtype=float) / co.gamma)
     a_g = float(np.max(np.maximum(np.asarray(az_g), np.asarray(ax_g))))
+    _range_verdict(float(co.gamma), a_g, what, stacklevel=4)
+
+
+def _range_verdict(gamma: float, a_g: float, what: str, stacklevel: int) -> None:
+    """`check_range`'s verdict on the largest amplitude `a_g` (units of γ_L = `gamma`)."""
     if not np.isfinite(a_g):
         return  # non-finite amplitudes are refused by _check_amplitude
     if a_g >= 1.0:
@@ -328,8 +333,19 @@ def check_range(co: RichardsonCoefficients, az, ax=None, *, what: str = "richard
             "Richardson's third-order guess is poor there and may not correct to the intended orbit; "
             "continue the family from a smaller amplitude instead.",
             JaxffWarning,
-            stacklevel=3,
+            stacklevel=stacklevel,
         )
+
+
+@functools.partial(jax.jit, static_argnames=("point", "northern"))
+def _halo_guess(mu, az, *, point: int, northern: bool):
+    """`richardson_halo` as one compiled program: (state0, period, γ_L, max(A_x, A_z)/γ_L).
+    Run eagerly, the coefficients and the libration point were ~100 small dispatches
+    (19 ms a call, 2.3 s the first; issue 19)."""
+    co = _coefficients(mu, point)
+    state, period = _state_and_period(co, az, None, northern)
+    az_g = az / co.gamma
+    return state, period, co.gamma, jnp.maximum(az_g, _amplitudes(co, az_g, None))
 
 
 def richardson_halo(
@@ -359,9 +375,11 @@ def richardson_halo(
     check_x64()
     check_mu(mu)
     _check_amplitude(az, "az")
-    co = _coefficients(jnp.asarray(mu, dtype=float), _point_index(point))
-    check_range(co, az, what="richardson_halo")
-    return _state_and_period(co, jnp.asarray(az, dtype=float), None, northern)
+    mu_a, az_a = jnp.asarray(mu, dtype=float), jnp.asarray(az, dtype=float)
+    state, period, gamma, a_g = _halo_guess(mu_a, az_a, point=_point_index(point), northern=bool(northern))
+    if is_concrete((mu_a, az_a)):
+        _range_verdict(float(gamma), float(a_g), "richardson_halo", stacklevel=3)
+    return state, period
 
 
 def richardson_lyapunov(mu: ArrayLike, point: int, ax: ArrayLike) -> tuple[Float[Array, "6"], Array]:

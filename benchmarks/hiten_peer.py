@@ -1,0 +1,221 @@
+"""One library's side of the hiten comparison (issue 19 item 4), run in its own process.
+
+    python benchmarks/hiten_peer.py jaxff --repeats 7
+    python benchmarks/hiten_peer.py hiten --repeats 7
+
+Prints one JSON object on stdout: per row the warm median, the first call (in this fresh
+process, compilation / Numba JIT included) and the corrected states, so that
+`benchmarks/run.py --cases hiten` can check every library's orbit with the same independent
+scipy DOP853 propagation. The problem: Earth–Moon L1 northern halo, A_z = 0.05 in units of
+the primaries' distance (19 220 km; hiten's `amplitude_z` is in units of γ_L1, so it gets
+0.05 / γ_L1 = 0.331), μ = hiten's Earth–Moon value for both libraries.
+Each library runs with its documented defaults.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import time
+
+import numpy as np
+
+AZ = 0.05  # nondimensional (units of the Earth–Moon distance)
+AZ_FAMILY = (0.01, 0.05)  # the 100-member family spans this A_z range
+N_FAMILY = 100
+N_MANIFOLD = 100
+N_PERIODS = 10
+N_SAMPLES = 10_000
+T_MANIFOLD = 0.75 * 2 * np.pi  # hiten's default integration_fraction of 2π
+N_TUBE_SAMPLES = int(T_MANIFOLD / 1e-3) + 1  # hiten's samples per tube trajectory (dt = 1e-3)
+
+
+def _time(fn, repeats):
+    t = time.perf_counter()
+    out = fn()
+    first = time.perf_counter() - t
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return dict(warm_s=statistics.median(times), first_s=first, runs_s=times), out
+
+
+def _hiten(repeats):
+    import logging
+
+    t = time.perf_counter()
+    from hiten import System
+
+    import_s = time.perf_counter() - t
+    logging.getLogger("hiten").setLevel(logging.WARNING)
+    for name in list(logging.root.manager.loggerDict):
+        if name.startswith("hiten"):
+            logging.getLogger(name).setLevel(logging.WARNING)
+    system = System.from_bodies("earth", "moon")
+    l1 = system.get_libration_point(1)
+    mu, gamma = float(system.mu), float(l1.dynamics.gamma)
+    from hiten.system.orbits import HaloOrbit
+
+    out = dict(lib="hiten", import_s=import_s, mu=mu)
+    # hiten caches results on the orbit object: every repeat builds a fresh one.
+
+    def own():
+        o = l1.create_orbit("halo", amplitude_z=AZ / gamma, zenith="northern")
+        o.correct()
+        return o
+
+    out["own"], o = _time(own, repeats)
+    out["own"]["state0"], out["own"]["period"] = list(map(float, o.initial_state)), float(o.period)
+    guess = np.array(l1.create_orbit("halo", amplitude_z=AZ / gamma, zenith="northern").initial_state)
+    out["guess"] = list(map(float, guess))
+
+    def same():
+        o = HaloOrbit(l1, initial_state=guess)
+        o.correct()
+        return o
+
+    out["same"], o = _time(same, repeats)
+    out["same"]["state0"], out["same"]["period"] = list(map(float, o.initial_state)), float(o.period)
+
+    # Family: hiten's default halo continuation (secant stepper in z), 100 members from the
+    # corrected A_z = 0.01 orbit over the same z range as jaxff's Richardson family.
+    lo = l1.create_orbit("halo", amplitude_z=AZ_FAMILY[0] / gamma, zenith="northern")
+    lo.correct()
+    hi = l1.create_orbit("halo", amplitude_z=AZ_FAMILY[1] / gamma, zenith="northern")
+    hi.correct()
+    z0, z1 = float(lo.initial_state[2]), float(hi.initial_state[2])
+    seed_state = np.array(lo.initial_state)
+    seed_period = float(lo.period)
+    from hiten.algorithms.continuation.options import OrbitContinuationOptions
+
+    def family():
+        s = HaloOrbit(l1, initial_state=seed_state)
+        s.period = seed_period
+        opts = OrbitContinuationOptions(
+            target=([min(z0, z1)], [max(z0, z1)]),
+            step=((z1 - z0) / (N_FAMILY - 1),),
+            max_members=N_FAMILY,
+            max_retries_per_step=50,
+            step_min=1e-10,
+            step_max=1.0,
+            shrink_policy=None,
+        )
+        return s.generate(options=opts)
+
+    out["family"], fam = _time(family, max(1, repeats // 3))
+    members = list(fam.family)
+    out["family"]["members"] = len(members)
+    out["family"]["last_state0"] = list(map(float, members[-1].initial_state))
+    out["family"]["last_period"] = float(members[-1].period)
+
+    # Manifold: hiten's Manifold.compute with step = 1/100 (100 seeds), its other defaults.
+    base = np.array(out["own"]["state0"])
+    period = out["own"]["period"]
+
+    def tube():
+        o = HaloOrbit(l1, initial_state=base)
+        o.period = period
+        m = o.manifold(stable=True, direction="positive")
+        m.compute(step=1.0 / N_MANIFOLD, show_progress=False)
+        return m
+
+    out["manifold"], m = _time(tube, max(1, repeats // 3))
+    trajs = m.trajectories
+    out["manifold"]["trajectories"] = len(trajs)
+    out["manifold"]["samples"] = int(np.asarray(trajs[0].states).shape[0])
+
+    def dense():
+        system.dynamics.reset()  # hiten caches propagations by their arguments
+        return system.propagate(base, tf=N_PERIODS * period, steps=N_SAMPLES)
+
+    out["dense"], traj = _time(dense, repeats)
+    out["dense"]["final"] = list(map(float, np.asarray(traj.states)[-1]))
+    out["dense"]["samples"] = int(np.asarray(traj.states).shape[0])
+    return out
+
+
+def _jaxff(repeats, mu):
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    t = time.perf_counter()
+    import jax.numpy as jnp
+
+    import jaxff
+
+    out = dict(lib="jaxff", import_s=time.perf_counter() - t, mu=mu)
+    block = jax.block_until_ready
+
+    def own():
+        s, T = jaxff.richardson_halo(mu, 1, AZ)
+        return block(jaxff.correct_halo(mu, s, T / 2, fix="z"))
+
+    out["own"], o = _time(own, repeats)
+    out["own"]["state0"], out["own"]["period"] = list(map(float, o.state0)), float(o.period)
+    s, T = jaxff.richardson_halo(mu, 1, AZ)
+    out["guess"] = list(map(float, s))
+    g = jnp.asarray(GUESS_FROM_HITEN) if GUESS_FROM_HITEN is not None else s
+
+    def same():
+        return block(jaxff.correct_halo(mu, g, T / 2, fix="z"))
+
+    out["same"], o = _time(same, repeats)
+    out["same"]["state0"], out["same"]["period"] = list(map(float, o.state0)), float(o.period)
+
+    azs = jnp.linspace(AZ_FAMILY[0], AZ_FAMILY[1], N_FAMILY)
+
+    def family():
+        return block(jaxff.halo_family_richardson(mu, 1, azs))
+
+    out["family"], fam = _time(family, max(1, repeats // 3))
+    out["family"]["members"] = int(jnp.sum(fam.converged))
+    out["family"]["last_state0"] = list(map(float, fam.state0[-1]))
+    out["family"]["last_period"] = float(fam.period[-1])
+
+    orbit = jaxff.correct_halo(mu, s, T / 2, fix="z")
+
+    def tube():
+        m = jaxff.manifold(
+            orbit, kind="stable", n_points=N_MANIFOLD, branches=(1,), t_final=T_MANIFOLD, n_samples=N_TUBE_SAMPLES
+        )
+        return block(m.ys)
+
+    out["manifold"], ys = _time(tube, max(1, repeats // 3))
+    out["manifold"]["trajectories"] = int(ys.shape[0])
+
+    ts = jnp.linspace(0.0, N_PERIODS * orbit.period, N_SAMPLES)
+
+    def dense():
+        tr = jaxff.propagate(jaxff.cr3bp_rhs, orbit.state0, 0.0, ts[-1], mu, ts=ts)
+        return block(tr.ys)
+
+    out["dense"], ys = _time(dense, repeats)
+    out["dense"]["final"] = list(map(float, ys[-1]))
+    out["dense"]["samples"] = int(ys.shape[0])
+    return out
+
+
+GUESS_FROM_HITEN = None
+
+
+def main(argv=None):
+    global GUESS_FROM_HITEN
+    argv = sys.argv[1:] if argv is None else argv
+    lib = argv[0]
+    repeats = int(argv[argv.index("--repeats") + 1]) if "--repeats" in argv else 7
+    if lib == "hiten":
+        out = _hiten(repeats)
+    else:
+        mu = float(argv[argv.index("--mu") + 1])
+        if "--guess" in argv:
+            GUESS_FROM_HITEN = np.array(json.loads(argv[argv.index("--guess") + 1]))
+        out = _jaxff(repeats, mu)
+    print("JSON:" + json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
