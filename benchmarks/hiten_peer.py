@@ -43,6 +43,16 @@ def _time(fn, repeats):
     return dict(warm_s=statistics.median(times), first_s=first, runs_s=times), out
 
 
+def _jacobi_drift(states, mu):
+    """max |C(t) − C(0)| along sampled synodic states (C = 2Ω − v², Ω = (x²+y²)/2 + (1−μ)/r₁ + μ/r₂)."""
+    x, y, z = states[:, 0], states[:, 1], states[:, 2]
+    r1 = np.sqrt((x + mu) ** 2 + y**2 + z**2)
+    r2 = np.sqrt((x - 1 + mu) ** 2 + y**2 + z**2)
+    c = x**2 + y**2 + 2 * (1 - mu) / r1 + 2 * mu / r2 - np.sum(states[:, 3:] ** 2, axis=1)
+    c = c[np.isfinite(c)]
+    return float(np.max(np.abs(c - c[0])))
+
+
 def _hiten(repeats):
     import logging
 
@@ -126,13 +136,20 @@ def _hiten(repeats):
     trajs = m.trajectories
     out["manifold"]["trajectories"] = len(trajs)
     out["manifold"]["samples"] = int(np.asarray(trajs[0].states).shape[0])
+    out["manifold"]["jacobi_drift"] = max(_jacobi_drift(np.asarray(tr.states), mu) for tr in trajs)
+
+    calls = iter(range(10**6))
 
     def dense():
-        system.dynamics.reset()  # hiten caches propagations by their arguments
-        return system.propagate(base, tf=N_PERIODS * period, steps=N_SAMPLES)
+        # hiten caches propagations by their arguments: each call gets a start that
+        # differs in the last bits of x (k · 1e-16), so that it integrates afresh.
+        s0 = base.copy()
+        s0[0] += next(calls) * 1e-16
+        return system.propagate(s0, tf=N_PERIODS * period, steps=N_SAMPLES)
 
     out["dense"], traj = _time(dense, repeats)
     out["dense"]["final"] = list(map(float, np.asarray(traj.states)[-1]))
+    out["dense"]["jacobi_drift"] = _jacobi_drift(np.asarray(traj.states), mu)
     out["dense"]["samples"] = int(np.asarray(traj.states).shape[0])
     return out
 
@@ -177,14 +194,23 @@ def _jaxff(repeats, mu):
 
     orbit = jaxff.correct_halo(mu, s, T / 2, fix="z")
 
-    def tube():
+    def tube():  # 400 samples: manifold's default samples per trajectory
+        m = jaxff.manifold(orbit, kind="stable", n_points=N_MANIFOLD, branches=(1,), t_final=T_MANIFOLD)
+        return block(m.ys)
+
+    out["manifold"], ys = _time(tube, max(1, repeats // 3))
+    out["manifold"]["trajectories"] = int(ys.shape[0])
+    out["manifold"]["samples"] = int(ys.shape[1])
+    out["manifold"]["jacobi_drift"] = max(_jacobi_drift(np.asarray(y), mu) for y in ys)
+
+    def tube_equal():  # as many samples per trajectory as hiten's default output (dt = 1e-3)
         m = jaxff.manifold(
             orbit, kind="stable", n_points=N_MANIFOLD, branches=(1,), t_final=T_MANIFOLD, n_samples=N_TUBE_SAMPLES
         )
         return block(m.ys)
 
-    out["manifold"], ys = _time(tube, max(1, repeats // 3))
-    out["manifold"]["trajectories"] = int(ys.shape[0])
+    out["manifold_equal"], ys = _time(tube_equal, max(1, repeats // 3))
+    out["manifold_equal"]["samples"] = int(ys.shape[1])
 
     ts = jnp.linspace(0.0, N_PERIODS * orbit.period, N_SAMPLES)
 
@@ -195,6 +221,7 @@ def _jaxff(repeats, mu):
     out["dense"], ys = _time(dense, repeats)
     out["dense"]["final"] = list(map(float, ys[-1]))
     out["dense"]["samples"] = int(ys.shape[0])
+    out["dense"]["jacobi_drift"] = _jacobi_drift(np.asarray(ys), mu)
     return out
 
 

@@ -703,6 +703,110 @@ def case_station_keeping(repeats):
     )
 
 
+# --------------------------------------------------------------------------------------
+# hiten (issue 19 item 4): each library in its own process (benchmarks/hiten_peer.py)
+
+HITEN_ROWS = (
+    ("own", "own analytic guess + correction"),
+    ("same", "correction, same guess (hiten's)"),
+    ("family", "100-member halo family"),
+    ("manifold", "manifold, 100 trajectories (each library's default samples)"),
+    ("manifold_equal", "manifold, 100 trajectories × 4 713 samples (hiten's output)"),
+    ("dense", "10 periods, 10 000 samples"),
+)
+
+
+def _peer(args):
+    import subprocess
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(here), os.environ.get("PYTHONPATH", "")]))
+    p = subprocess.run(
+        [sys.executable, os.path.join(here, "hiten_peer.py"), *args], capture_output=True, text=True, env=env
+    )
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("JSON:")]
+    if p.returncode or not lines:
+        raise RuntimeError(f"hiten_peer.py {args[0]} failed:\n{p.stderr[-3000:]}")
+    return json.loads(lines[-1][5:])
+
+
+def _closure_scipy(mu, state0, period, tol=1e-13):
+    """max|X(T) − X(0)| of an independent scipy DOP853 propagation at rtol = atol = `tol`."""
+    from scipy.integrate import solve_ivp
+
+    s0 = np.asarray(state0, dtype=float)
+    sol = solve_ivp(lambda t, s: _cr3bp_np_mu(s, mu), (0.0, period), s0, method="DOP853", rtol=tol, atol=tol)
+    return float(np.max(np.abs(sol.y[:, -1] - s0)))
+
+
+def _cr3bp_np_mu(s, mu):
+    x, y, z, vx, vy, vz = s
+    r1 = math.sqrt((x + mu) ** 2 + y * y + z * z)
+    r2 = math.sqrt((x - 1 + mu) ** 2 + y * y + z * z)
+    a, b = (1 - mu) / r1**3, mu / r2**3
+    return [vx, vy, vz, 2 * vy + x - a * (x + mu) - b * (x - 1 + mu), -2 * vx + y - a * y - b * y, -a * z - b * z]
+
+
+def case_hiten(repeats):
+    """jaxff (default calls) against hiten 0.5.4 (its defaults), Earth–Moon L1 halo, A_z = 0.05."""
+    import importlib.util
+
+    if importlib.util.find_spec("hiten") is None:
+        return dict(
+            case="hiten peer (hiten not installed: pip install -e '.[bench]')",
+            jaxff_s=None,
+            jaxff_first_s=None,
+            goal="jaxff >= 3x faster than hiten on every row",
+            met=False,
+        )
+    hi = _peer(["hiten", "--repeats", str(repeats)])
+    mu = hi["mu"]
+    jx = _peer(["jaxff", "--repeats", str(repeats), "--mu", repr(mu), "--guess", json.dumps(hi["guess"])])
+    rows = {}
+    for key, label in HITEN_ROWS:
+        r = dict(case=label)
+        for lib, out in (("jaxff", jx), ("hiten", hi)):
+            d = out["manifold" if (lib == "hiten" and key == "manifold_equal") else key]
+            r[f"{lib}_s"], r[f"{lib}_first_s"] = d["warm_s"], d["first_s"]
+            if key in ("own", "same"):  # accuracy: closure by scipy DOP853 at 1e-13
+                r[f"{lib}_closure"] = _closure_scipy(mu, d["state0"], d["period"])
+            elif key == "family":  # the largest member's closure
+                r[f"{lib}_members"] = d["members"]
+                r[f"{lib}_closure"] = _closure_scipy(mu, d["last_state0"], d["last_period"])
+            else:  # manifold, dense: drift of the Jacobi constant along the samples
+                r[f"{lib}_samples"] = d.get("samples")
+                r[f"{lib}_jacobi_drift"] = d.get("jacobi_drift", out["manifold"].get("jacobi_drift"))
+                if "trajectories" in d:
+                    r[f"{lib}_trajectories"] = d["trajectories"]
+        r["hiten_over_jaxff"] = r["hiten_s"] / r["jaxff_s"]
+        rows[key] = r
+    print(
+        "\n| case | jaxff | hiten | jaxff is faster by | jaxff first | hiten first | accuracy jaxff | accuracy hiten |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for key, r in rows.items():
+        acc = "closure" if key in ("own", "same", "family") else "jacobi_drift"
+        print(
+            f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['hiten_s'])} | {r['hiten_over_jaxff']:.1f}× | "
+            f"{_fmt(r['jaxff_first_s'])} | {_fmt(r['hiten_first_s'])} | {acc} {r['jaxff_' + acc]:.1e} | "
+            f"{r['hiten_' + acc]:.1e} |"
+        )
+    print(f"imports: jaxff {jx['import_s']:.1f} s, hiten {hi['import_s']:.1f} s; load {_load()}\n")
+    worst = min(r["hiten_over_jaxff"] for r in rows.values())
+    return dict(
+        case="hiten peer: Earth–Moon L1 halo A_z = 0.05, worst row (jaxff/hiten time)",
+        jaxff_s=rows["own"]["jaxff_s"],
+        jaxff_first_s=rows["own"]["jaxff_first_s"],
+        hiten_rows=rows,
+        hiten_import_s=hi["import_s"],
+        jaxff_import_s=jx["import_s"],
+        worst_speedup=worst,
+        load_1min=_load(),
+        goal="jaxff >= 3x faster than hiten on every row",
+        met=worst >= 3.0,
+    )
+
+
 CASES = dict(
     halo=case_halo,
     optics=case_optics,
@@ -713,6 +817,7 @@ CASES = dict(
     gradient=case_gradient,
     ephemeris=case_ephemeris,
     station_keeping=case_station_keeping,
+    hiten=case_hiten,
 )
 
 
