@@ -211,6 +211,24 @@ def _jaxff(repeats, mu):
 
     out["manifold_equal"], ys = _time(tube_equal, max(1, repeats // 3))
     out["manifold_equal"]["samples"] = int(ys.shape[1])
+    out["manifold_equal"]["jacobi_drift"] = max(_jacobi_drift(np.asarray(y), mu) for y in ys)
+    loose = jaxff.Integrator(rtol=1e-9, atol=1e-9)  # opt-in: nearer hiten's accuracy
+
+    def tube_loose():
+        m = jaxff.manifold(
+            orbit,
+            kind="stable",
+            n_points=N_MANIFOLD,
+            branches=(1,),
+            t_final=T_MANIFOLD,
+            n_samples=N_TUBE_SAMPLES,
+            integrator=loose,
+        )
+        return block(m.ys)
+
+    out["manifold_loose"], ys = _time(tube_loose, max(1, repeats // 3))
+    out["manifold_loose"]["samples"] = int(ys.shape[1])
+    out["manifold_loose"]["jacobi_drift"] = max(_jacobi_drift(np.asarray(y), mu) for y in ys)
 
     ts = jnp.linspace(0.0, N_PERIODS * orbit.period, N_SAMPLES)
 
@@ -222,6 +240,14 @@ def _jaxff(repeats, mu):
     out["dense"]["final"] = list(map(float, ys[-1]))
     out["dense"]["samples"] = int(ys.shape[0])
     out["dense"]["jacobi_drift"] = _jacobi_drift(np.asarray(ys), mu)
+
+    def dense_loose():
+        tr = jaxff.propagate(jaxff.cr3bp_rhs, orbit.state0, 0.0, ts[-1], mu, ts=ts, rtol=1e-9, atol=1e-9)
+        return block(tr.ys)
+
+    out["dense_loose"], ys = _time(dense_loose, repeats)
+    out["dense_loose"]["samples"] = int(ys.shape[0])
+    out["dense_loose"]["jacobi_drift"] = _jacobi_drift(np.asarray(ys), mu)
     return out
 
 

@@ -712,8 +712,11 @@ HITEN_ROWS = (
     ("family", "100-member halo family"),
     ("manifold", "manifold, 100 trajectories (each library's default samples)"),
     ("manifold_equal", "manifold, 100 trajectories × 4 713 samples (hiten's output)"),
+    ("manifold_loose", "same, opt-in Integrator(rtol=1e-9, atol=1e-9)"),
     ("dense", "10 periods, 10 000 samples"),
+    ("dense_loose", "same, opt-in rtol = atol = 1e-9"),
 )
+_HITEN_SAME_AS = dict(manifold_equal="manifold", manifold_loose="manifold", dense_loose="dense")
 
 
 def _peer(args):
@@ -766,7 +769,7 @@ def case_hiten(repeats):
     for key, label in HITEN_ROWS:
         r = dict(case=label)
         for lib, out in (("jaxff", jx), ("hiten", hi)):
-            d = out["manifold" if (lib == "hiten" and key == "manifold_equal") else key]
+            d = out[_HITEN_SAME_AS.get(key, key) if lib == "hiten" else key]
             r[f"{lib}_s"], r[f"{lib}_first_s"] = d["warm_s"], d["first_s"]
             if key in ("own", "same"):  # accuracy: closure by scipy DOP853 at 1e-13
                 r[f"{lib}_closure"] = _closure_scipy(mu, d["state0"], d["period"])
@@ -775,7 +778,7 @@ def case_hiten(repeats):
                 r[f"{lib}_closure"] = _closure_scipy(mu, d["last_state0"], d["last_period"])
             else:  # manifold, dense: drift of the Jacobi constant along the samples
                 r[f"{lib}_samples"] = d.get("samples")
-                r[f"{lib}_jacobi_drift"] = d.get("jacobi_drift", out["manifold"].get("jacobi_drift"))
+                r[f"{lib}_jacobi_drift"] = d["jacobi_drift"]
                 if "trajectories" in d:
                     r[f"{lib}_trajectories"] = d["trajectories"]
         r["hiten_over_jaxff"] = r["hiten_s"] / r["jaxff_s"]
@@ -792,7 +795,8 @@ def case_hiten(repeats):
             f"{r['hiten_' + acc]:.1e} |"
         )
     print(f"imports: jaxff {jx['import_s']:.1f} s, hiten {hi['import_s']:.1f} s; load {_load()}\n")
-    worst = min(r["hiten_over_jaxff"] for r in rows.values())
+    # the goal is on the default calls (the opt-in rows are shown beside them)
+    worst = min(r["hiten_over_jaxff"] for k, r in rows.items() if not k.endswith("_loose"))
     return dict(
         case="hiten peer: Earth–Moon L1 halo A_z = 0.05, worst row (jaxff/hiten time)",
         jaxff_s=rows["own"]["jaxff_s"],
