@@ -77,7 +77,11 @@ class FormationScan(FormationStatistics):
     `sigma_req`, `max_dev`, `rho_min`, `rho_max` (`FormationStatistics`); `converged`
     (`status == Status.CONVERGED`), `residual` (OPTICs), `status` (`jaxff.Status`:
     the OPTICs solve's, NONFINITE where ρ(t)'s integration failed); `state0`
-    `(nβ, nα, 6)` deputy states. Failed points have NaN statistics (never mixed into a
+    `(nβ, nα, 6)` deputy states; `refined` (bool: the point's OPTICs and ρ(t) are
+    nonlinear, by Newton — every point of a `"newton"` scan, none of a `"linear"` one, those
+    whose bound exceeded the accuracy in `"auto"`); `error_bound` (the computed bound on
+    the linear scan's error in every statistic, ρ's units; `"auto"` and `"linear"`, None
+    for `"newton"`). Failed points have NaN statistics (never mixed into a
     minimum); `n_failed` counts them.
     `save(path)` / `FormationScan.load(path)` round-trip through `.npz` exactly.
     """
@@ -94,6 +98,8 @@ class FormationScan(FormationStatistics):
     residual: Array
     status: Array
     state0: Array
+    refined: Array | None = None
+    error_bound: Array | None = None
 
     @property
     def n_failed(self) -> int:
@@ -239,6 +245,104 @@ def _linear_sharded(phis, chief_state, offsets, rho_req, tol, mesh):
         _linear_core, mesh=mesh, in_specs=(rep, rep, batch, rep, rep, rep), out_specs=batch, check_vma=False
     )
     return core(phis, chief_state, offsets, rho_req, tol, cond)
+
+
+# ------------------------------------------------ second-order bound and refinement
+
+#: The pairs (i, j), i ≤ j, of the offset's components in the second-order term.
+_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def _second_order_rhs(t, y, args):
+    # The chief x, a_i = Φ(t) u_i (3 directions) and c_p = Ψ(t)[u_i, u_j] for the six pairs:
+    # ȧ = J a, ċ_p = J c_p + ∂²f[a_i, a_j] (the second-order variational equations).
+    vector_field, inner = args
+    x, a, c = y[:6], y[6:24].reshape(3, 6), y[24:].reshape(6, 6)
+    jac = jax.jacfwd(vector_field, argnums=1)(t, x, inner)
+    hess = jax.jacfwd(jax.jacfwd(vector_field, argnums=1), argnums=1)(t, x, inner)
+    d2 = jnp.stack([jnp.einsum("kab,a,b->k", hess, a[i], a[j]) for i, j in _PAIRS])
+    return jnp.concatenate([vector_field(t, x, inner), (a @ jac.T).ravel(), (c @ jac.T + d2).ravel()])
+
+
+@eqx.filter_jit
+def _second_order_samples(chief, ts, phis):
+    """G_p(t) `(n_t, 6, 3)`, the second-order position error of the linear scan: for the offset
+    δr the linear solution's error in the deputy's relative position is, to second order,
+
+        e(t) = ½ Σ_ij δr_i δr_j G_ij(t),  G_ij(t) = Ψ_r(t)[u_i, u_j] − Φ_rv(t) Φ_rv(T)⁻¹ Ψ_r(T)[u_i, u_j]
+
+    with u_i = (e_i, K e_i) the linear initial displacement per unit offset (K = Φ_rv⁻¹(I − Φ_rr)),
+    Ψ the flow's second derivative (second-order variational equations along the chief, by
+    the adaptive Dopri8 at the chief integrator's tolerances). The second term is the
+    return condition's second-order velocity correction δv₂ = −½ Φ_rv(T)⁻¹ Σ δr_i δr_j Ψ_r(T)[u_i, u_j]
+    propagated linearly. Also returns H `(6, 3)` = −Φ_rv(T)⁻¹ Ψ_r(T)[u_i, u_j] (δv₂'s coefficients)."""
+    phi_t = phis[-1]
+    k = jnp.linalg.solve(phi_t[:3, 3:], jnp.eye(3) - phi_t[:3, :3])
+    u = jnp.concatenate([jnp.eye(3), k], axis=0).T  # (3, 6): u_i
+    y0 = jnp.concatenate([chief.state0, u.ravel(), jnp.zeros(36)])
+    integ = chief.integrator
+    sol = _sampled(
+        _second_order_rhs,
+        y0,
+        ts[0],
+        ts[-1],
+        (chief.vector_field, chief.args),
+        ts,
+        rtol=integ.rtol,
+        atol=integ.atol,
+        max_steps=integ.max_steps,
+    )
+    c = _ys(sol)[:, 24:].reshape(-1, 6, 6)[:, :, :3]  # Ψ_r(t)[u_i, u_j]
+    dv = -jnp.linalg.solve(phi_t[:3, 3:], c[-1].T).T  # (6, 3)
+    g = c + jnp.einsum("tab,pb->tpa", phis[:, :3, 3:], dv)
+    return g, dv
+
+
+def _pair_weights(offsets):
+    # ½ δr_i δr_j summed over (i, j) and (j, i): ½ δr_i² on the diagonal, δr_i δr_j off it.
+    return jnp.stack([(0.5 if i == j else 1.0) * offsets[:, i] * offsets[:, j] for i, j in _PAIRS], axis=-1)
+
+
+#: The computed bound is this multiple of the second-order term's maximum over the period:
+#: the statistics are 1-Lipschitz in the sup norm of ρ(t), and |ρ − ρ_lin| ≤ |e(t)| + O(ρ³);
+#: the margin covers the third order (measured on the L1 30° grid against the Newton scan:
+#: at 100, 1 000 and 10 000 km the true error is 1.00, 1.00 and 1.04 times the second-order
+#: term's maximum, i.e. ≤ 0.52 of the bound; tests/test_formation_auto.py).
+_BOUND_MARGIN = 2.0
+
+
+@jax.jit
+def _second_order_bound(g, offsets):
+    # max_t |e(t)| per deputy, times the margin; and the second-order velocity correction's
+    # weights (returned for the Newton seeds).
+    w = _pair_weights(offsets)
+    e = jnp.einsum("np,tpa->nta", w, g)
+    return _BOUND_MARGIN * jnp.max(jnp.sqrt(jnp.sum(e * e, axis=-1)), axis=-1)
+
+
+@eqx.filter_jit
+def _refine_chunk(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh):
+    # Newton from the given seeds (the linear solution plus its second-order correction),
+    # then the nonlinear ρ(t). A root farther than `vlim` from its seed (in velocity) is a
+    # distant root, not this deputy's OPTICs: DIVERGED.
+    def core(offsets, v0, vlim):
+        states, info = jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter))(offsets, v0)
+        stats = _batch_stats(chief, states, rho_req, ts, integrator)
+        status = info[:, 2].astype(jnp.int32)
+        far = jnp.sqrt(jnp.sum((states[:, 3:] - v0) ** 2, axis=-1)) > vlim
+        status = jnp.where((status == int(Status.CONVERGED)) & far, int(Status.DIVERGED), status)
+        return _with_stats_status(states, info[:, 1], status, stats)
+
+    if mesh is None:
+        return core(offsets, v0, vlim)
+    batch = NamedSharding(mesh, PartitionSpec("devices"))
+    offsets, v0, vlim = (jax.lax.with_sharding_constraint(a, batch) for a in (offsets, v0, vlim))
+    return jax.lax.with_sharding_constraint(core(offsets, v0, vlim), batch)
+
+
+#: A refined root is flagged DIVERGED when it leaves its seed (in velocity) by more than this
+#: multiple of the second-order velocity correction (plus the return map's noise floor).
+_SEED_FACTOR = 100.0
 
 
 def _mesh(devices):
@@ -548,6 +652,61 @@ def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh
     return outs
 
 
+def _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk):
+    # The linear scan of every deputy with its second-order bound, seeds and seed limits for
+    # Newton (no checkpoint: it is recomputed in milliseconds, identically).
+    phis = _chief_stm_samples(chief, ts)
+    g, dvc = _second_order_samples(chief, ts, phis)
+    n = offsets.shape[0]
+    outs, bounds = [], []
+    for i in range(0, n, chunk):
+        m = min(chunk, n - i)
+        off = offsets[i : i + chunk]
+        if m < chunk:
+            off = np.concatenate([off, np.repeat(off[-1:], chunk - m, axis=0)])
+        off = jnp.asarray(off)
+        res = _linear_sharded(phis, chief.state0, off, np.asarray(float(rho)), np.asarray(tol, dtype=float), mesh)
+        outs.append([np.asarray(a)[:m] for a in res])
+        bounds.append(np.asarray(_second_order_bound(g, off))[:m])
+    lin = [np.concatenate(c) for c in zip(*outs)]
+    bound = np.concatenate(bounds)
+    w = np.asarray(_pair_weights(jnp.asarray(offsets)))
+    dv2 = w @ np.asarray(dvc)
+    dv1 = lin[0][:, 3:] - np.asarray(chief.state0)[3:]
+    seeds = lin[0][:, 3:] + dv2
+    vlim = _SEED_FACTOR * np.linalg.norm(dv2, axis=-1) + 1e-3 * np.linalg.norm(dv1, axis=-1)
+    return lin, bound, seeds, vlim
+
+
+def _refine(chief, offsets, seeds, vlim, ts, rho, tol, max_iter, integrator, mesh, chunk, progress, ckpt, done):
+    # The Newton chunks of the refined deputies (in grid order), from `done` or computed.
+    n = offsets.shape[0]
+    outs = []
+    t_start = time.time()
+    args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))
+    for i in range(0, n, chunk):
+        m = min(chunk, n - i)
+        if i // chunk in done:
+            outs.append(done[i // chunk])
+        else:
+            pad = lambda a: a if m == chunk else np.concatenate([a, np.repeat(a[-1:], chunk - m, axis=0)])  # noqa: E731
+            off, v0, lim = (jnp.asarray(pad(a[i : i + chunk])) for a in (offsets, seeds, vlim))
+            res = _refine_chunk(chief, off, v0, lim, *args, integrator, mesh)
+            res = [np.asarray(a)[:m] for a in res]
+            outs.append(res)
+            if ckpt is not None:
+                ckpt.write(i // chunk, res)
+        if progress:
+            k = min(i + chunk, n)
+            el = time.time() - t_start
+            print(
+                f"\rformation_scan: {k}/{n} Newton deputies, {el:.1f} s elapsed, ~{el / k * (n - k):.0f} s left",
+                end="",
+                file=_sys.stderr,
+            )
+    return outs
+
+
 def formation_scan(
     chief: Chief,
     rho: float,
@@ -562,7 +721,8 @@ def formation_scan(
     tol: float = 1e-13,
     max_iter: int = 30,
     integrator: Integrator = Integrator(),
-    method: str = "newton",
+    method: str = "auto",
+    accuracy: float = 1e-4,
 ) -> FormationScan:
     """α×β scan: OPTICs for a deputy at every (α, β), then its ρ(t) statistics.
 
@@ -588,14 +748,28 @@ def formation_scan(
       `integrator`).
     - `integrator`: of the sampled ρ(t) trajectories (adaptive; default Dopri8 at
       rtol = atol = 1e-13), as `formation_metrics`.
-    - `method`: `"newton"` (default: OPTICs by Newton and a nonlinear ρ(t) for every
-      deputy) or `"linear"`: OPTICs and ρ(t) linearised about the chief, from its state
+    - `method`: `"auto"` (default), `"newton"` or `"linear"`.
+      `"linear"`: OPTICs and ρ(t) linearised about the chief, from its state
       transition matrix sampled once (δv solves Φ_rr δr + Φ_rv δv = δr at T; δX(t) =
-      Φ(t) δX₀). Error ∝ ρ: for ρ = 1 km at L1, σ within 6e-5 relative (9 mm) and every
-      Table 4.8 argmin equal (docs/formation.md); ~100× faster. `residual` is then the
-      linear map's own return error. Φ(t) is sampled by the chief's integrator: with
-      fixed `steps`, by fixed Dopri8 steps and their dense output (the smallest divisor
-      of n_samples − 1 that is at least `steps`; 2× faster than the adaptive sampling).
+      Φ(t) δX₀); ~100× faster than Newton. `residual` is then the linear map's own return
+      error. Φ(t) is sampled by the chief's integrator: with fixed `steps`, by fixed Dopri8
+      steps and their dense output (the smallest divisor of n_samples − 1 that is at least
+      `steps`; 2× faster than the adaptive sampling).
+      `"auto"`: the linear scan plus, per point, a computed bound on its error
+      (`error_bound`): 2 × max_t |e(t)|, e(t) = ½ Σ δr_i δr_j G_ij(t) the exact second-order
+      term of the deputy's relative position (second-order variational equations along the
+      chief, once per scan; the statistics are 1-Lipschitz in max_t |ρ − ρ_lin|). Points whose
+      bound exceeds `accuracy`·ρ (and any the linear scan failed) are refined by Newton;
+      `refined` marks them. At L1 this keeps every point linear up to ~10 km and refines
+      every point from ~1 000 km.
+      `"newton"`: every point refined: OPTICs by Newton and a nonlinear ρ(t).
+      Newton starts from the linear solution plus its second-order velocity correction δv₂
+      (not the chief's velocity), and a root farther from that seed than 100 |δv₂| +
+      1e-3 |δv₁| (in velocity) is a distant root of the return map, not this deputy's:
+      `Status.DIVERGED`, NaN statistics.
+    - `accuracy`: `"auto"`'s accepted error bound, relative to ρ (default 1e-4: at 1 km the
+      Newton scan's own reproducibility is ~2.5e-4 ρ, its noise floor, so Newton is not
+      more accurate there).
 
     Never raises for a numerical failure: a failed point has its `status` and NaN
     statistics.
@@ -612,9 +786,11 @@ def formation_scan(
     _warn_degrees(alphas=alphas, betas=betas)
     if int(chunk) < 1:
         raise JaxffInputError(f"chunk must be >= 1; got {chunk!r}")
-    if method not in ("newton", "linear"):
-        raise JaxffInputError(f"method must be 'newton' or 'linear'; got {method!r}")
-    if method == "newton":  # the linearised scan is exact in ρ at any size
+    if method not in ("auto", "newton", "linear"):
+        raise JaxffInputError(f"method must be 'auto', 'newton' or 'linear'; got {method!r}")
+    if not float(accuracy) >= 0:
+        raise JaxffInputError(f"accuracy must be >= 0; got {accuracy!r}")
+    if method == "newton":  # the linearised scan (and "auto", refining only at large ρ) is exact in ρ at any size
         _check_resolved(rho, "rho")
     mesh = _mesh(devices)
     n_dev = 1 if mesh is None else mesh.devices.size
@@ -623,20 +799,66 @@ def formation_scan(
     offsets = np.asarray(_offset(float(rho), aa, bb)).reshape(-1, 3)
     n = offsets.shape[0]
     ts = _samples(chief, int(n_samples))
-    ckpt = None
+    shape = (betas.shape[0], alphas.shape[0])
+    key = None
     if checkpoint is not None:
         key = checkpoint_key(chief, rho, alphas, betas, n_samples, chunk, tol, max_iter, integrator, method)
-        ckpt = _Checkpoint(checkpoint, key, -(-n // chunk), chunk, n)
-    run = (chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress)
-    if ckpt is None:
-        outs = _run_chunks(*run, None, {})
+        if method == "auto":
+            key["accuracy"] = float(accuracy)
+    refined = bound = None
+    if method == "linear":
+        ckpt = None if key is None else _Checkpoint(checkpoint, key, -(-n // chunk), chunk, n)
+        run = (chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress)
+        if ckpt is None:
+            outs = _run_chunks(*run, None, {})
+        else:
+            with ckpt as done:  # the folder is locked until the scan ends
+                outs = _run_chunks(*run, ckpt, done)
+        states, res, status, *stats = (np.concatenate(c) for c in zip(*outs))
+        refined = np.zeros(n, dtype=bool)
     else:
-        with ckpt as done:  # the folder is locked until the scan ends
-            outs = _run_chunks(*run, ckpt, done)
+        (states, res, status, *stats), bound, seeds, vlim = _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk)
+        if method == "auto":
+            refined = ~(bound <= float(accuracy) * float(rho)) | (status != int(Status.CONVERGED))
+        else:
+            refined = np.ones(n, dtype=bool)
+        idx = np.flatnonzero(refined)
+        m = idx.size
+        if m:
+            ckpt = (
+                None
+                if key is None
+                else _Checkpoint(checkpoint, dict(key, refined=_digest(idx)), -(-m // chunk), chunk, m)
+            )
+            run = (
+                chief,
+                offsets[idx],
+                seeds[idx],
+                vlim[idx],
+                ts,
+                rho,
+                tol,
+                max_iter,
+                integrator,
+                mesh,
+                chunk,
+                progress,
+            )
+            if ckpt is None:
+                outs = _refine(*run, None, {})
+            else:
+                with ckpt as done:
+                    outs = _refine(*run, ckpt, done)
+            r_states, r_res, r_status, *r_stats = (np.concatenate(c) for c in zip(*outs))
+            states, res, status = states.copy(), res.copy(), status.copy()
+            states[idx], res[idx], status[idx] = r_states, r_res, r_status
+            stats = [s.copy() for s in stats]
+            for s_, r_ in zip(stats, r_stats):
+                s_[idx] = r_
+        if method == "newton":
+            bound = None
     if progress:
         print(file=_sys.stderr)
-    states, res, status, *stats = (np.concatenate(c) for c in zip(*outs))
-    shape = (betas.shape[0], alphas.shape[0])
     converged = status == int(Status.CONVERGED)
     stats = [np.where(converged, s, np.nan).reshape(shape) for s in stats]
     fields = dict(
@@ -648,5 +870,7 @@ def formation_scan(
         residual=res.reshape(shape),
         status=status.reshape(shape),
         state0=states.reshape(shape + (6,)),
+        refined=refined.reshape(shape),
+        error_bound=None if bound is None else bound.reshape(shape),
     )
     return FormationScan(**jax.device_put(fields))  # jnp arrays, in one transfer
