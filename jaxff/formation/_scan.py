@@ -321,23 +321,25 @@ def _second_order_bound(g, offsets):
 
 
 @eqx.filter_jit
-def _refine_chunk(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh):
+def _refine_chunk(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref=None):
     # Newton from the given seeds (the linear solution plus its second-order correction),
-    # then the nonlinear ρ(t). A root farther than `vlim` from its seed (in velocity) is a
-    # distant root, not this deputy's OPTICs: DIVERGED.
-    def core(offsets, v0, vlim):
+    # then the nonlinear ρ(t). A root farther than `vlim` from its seed (in velocity; from
+    # `vref` when given) is a distant root, not this deputy's OPTICs: DIVERGED.
+    vref = v0 if vref is None else vref
+
+    def core(offsets, v0, vlim, vref):
         states, info = jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter))(offsets, v0)
         stats = _batch_stats(chief, states, rho_req, ts, integrator)
         status = info[:, 2].astype(jnp.int32)
-        far = jnp.sqrt(jnp.sum((states[:, 3:] - v0) ** 2, axis=-1)) > vlim
+        far = jnp.sqrt(jnp.sum((states[:, 3:] - vref) ** 2, axis=-1)) > vlim
         status = jnp.where((status == int(Status.CONVERGED)) & far, int(Status.DIVERGED), status)
         return _with_stats_status(states, info[:, 1], status, stats)
 
     if mesh is None:
-        return core(offsets, v0, vlim)
+        return core(offsets, v0, vlim, vref)
     batch = NamedSharding(mesh, PartitionSpec("devices"))
-    offsets, v0, vlim = (jax.lax.with_sharding_constraint(a, batch) for a in (offsets, v0, vlim))
-    return jax.lax.with_sharding_constraint(core(offsets, v0, vlim), batch)
+    offsets, v0, vlim, vref = (jax.lax.with_sharding_constraint(a, batch) for a in (offsets, v0, vlim, vref))
+    return jax.lax.with_sharding_constraint(core(offsets, v0, vlim, vref), batch)
 
 
 #: A refined root is flagged DIVERGED when it leaves its seed (in velocity) by more than this
