@@ -362,7 +362,14 @@ def case_scan19(repeats):
 
     def new():
         return jax.block_until_ready(
-            jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma
+            jaxff.formation_scan(
+                chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False, method="newton"
+            ).sigma
+        )
+
+    def auto(rho_km):  # the default: linear + second-order bound + Newton where it exceeds 1e-4 ρ
+        return lambda: jax.block_until_ready(
+            jaxff.formation_scan(chief, rho_km / KM, grid, grid, chunk=64, n_samples=n, progress=False)
         )
 
     med, first, sig_lin = _timeit(lin, repeats)
@@ -378,6 +385,8 @@ def case_scan19(repeats):
         )
 
     fm, _, sig_fast = _timeit(fast, 1)
+    am1, af1, auto1 = _timeit(auto(1.0), repeats)
+    am1000, af1000, auto1000 = _timeit(auto(1000.0), 1)
     row = dict(
         case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief, linear, Integrator(steps=120)",
         jaxff_s=med,
@@ -389,6 +398,17 @@ def case_scan19(repeats):
         ),
         newton_s=nm,
         newton_first_s=nf,
+        auto_1km_s=am1,
+        auto_1km_first_s=af1,
+        auto_1km_refined=int(np.sum(np.asarray(auto1.refined))),
+        auto_1km_vs_newton_sigma_max_rel=float(
+            np.nanmax(np.abs(np.asarray(auto1.sigma) - np.asarray(sig)) / np.asarray(sig))
+        ),
+        auto_1000km_s=am1000,
+        auto_1000km_first_s=af1000,
+        auto_1000km_refined=int(np.sum(np.asarray(auto1000.refined))),
+        auto_1000km_failed=int(auto1000.n_failed),
+        auto_1000km_sigma_req_max_km=float(np.nanmax(np.asarray(auto1000.sigma_req)) * KM),
         newton_fast_s=fm,
         newton_fast_vs_newton_sigma_max_rel=float(
             np.nanmax(np.abs(np.asarray(sig_fast) - np.asarray(sig)) / np.asarray(sig))
@@ -410,6 +430,10 @@ def case_scan19(repeats):
         _heyoka_scan_batch(s0, T, offs[:4], n)  # builds the batch integrators (LLVM compile) before timing
         row["heyoka_batch_s"], _, hb = _timeit(lambda: _heyoka_scan_batch(s0, T, offs, n), 1)
         row["heyoka_linear_s"], _, hl = _timeit(lambda: _heyoka_scan_linear(s0, T, offs, n), repeats)
+        offs1000 = np.asarray(jaxff.formation_offset(1000.0 / KM, a.ravel(), b.ravel()))
+        row["heyoka_batch_1000km_s"], _, _ = _timeit(lambda: _heyoka_scan_batch(s0, T, offs1000, n), 1)
+        row["auto_1km_vs_heyoka_newton"] = am1 / min(row["heyoka_serial_s"], row["heyoka_batch_s"])
+        row["auto_1000km_vs_heyoka_batch_1000km"] = am1000 / row["heyoka_batch_1000km_s"]
         row["heyoka_vs_jaxff_sigma_max_rel"] = float(np.nanmax(np.abs(hs - sig_n) / sig_n))
         row["heyoka_batch_vs_serial_sigma_max_rel"] = float(np.nanmax(np.abs(hb - hs) / hs))
         row["heyoka_linear_vs_jaxff_linear_sigma_max_rel"] = float(np.nanmax(np.abs(hl - sig_l) / sig_l))

@@ -299,7 +299,9 @@ def test_checkpointed_scan_resumes(chief_l1, tmp_path):
     # A scan writes each finished chunk atomically; a rerun skips finished chunks (here:
     # one chunk deleted as if the run had been killed) and gives the same arrays.
     alphas, betas = np.radians([95.0, 105.0, 115.0]), np.radians([0.0, 10.0])
-    kw = dict(chunk=2, n_samples=200, progress=False, checkpoint=tmp_path)
+    # (method="newton": every chunk is written; "auto" at 1 km is the linear scan, which
+    # checkpoints only its Newton-refined points, none here.)
+    kw = dict(chunk=2, n_samples=200, progress=False, checkpoint=tmp_path, method="newton")
     first = jaxff.formation_scan(chief_l1, RHO, alphas, betas, **kw)
     chunks = sorted(tmp_path.glob("chunk_*.npz"))
     assert len(chunks) == 3 and not list(tmp_path.glob("*.tmp*"))
@@ -371,13 +373,15 @@ def test_chief_stm_seed_needs_one_newton_step(chief_l1):
     np.testing.assert_allclose(seeded.state0, plain.state0, rtol=0, atol=bound)
     with pytest.raises(jaxff.JaxffInputError, match="with_stm"):
         chief_l1.linear_velocity(off)
-    # The Newton scan takes the same seed from a chief with its STM: the same one-step
-    # solution, to the bit in its return residual (5.4e-14; from the chief's velocity 8.9e-15).
+    # The Newton scan (issue 19) seeds every deputy from the linear solution plus its
+    # second-order velocity correction, with or without the chief's STM: the same velocity
+    # as the seeded optics to the same ‖Φ_rv⁻¹‖₂ (r₁ + r₂) bound.
     scan = jaxff.formation_scan(
-        chief_l1.with_stm(), RHO, np.radians([-30.0]), np.radians([90.0]), chunk=1, n_samples=20, progress=False
+        chief_l1, RHO, np.radians([-30.0]), np.radians([90.0]), chunk=1, n_samples=20, progress=False, method="newton"
     )
-    assert float(scan.residual[0, 0]) == float(seeded.residual) != float(plain.residual)
-    np.testing.assert_allclose(scan.state0[0, 0], seeded.state0, rtol=0, atol=1e-15)
+    assert bool(scan.converged[0, 0])
+    atol = inv_rv * (float(scan.residual[0, 0]) + float(seeded.residual))
+    np.testing.assert_allclose(scan.state0[0, 0], seeded.state0, rtol=0, atol=atol)
     # Fixed Dopri8 steps for the return map (Chief.steps, the benchmark's fast path): 120 per
     # period give the adaptive answer to 1e-13 (measured 3e-14 ≈ 1e-9 m/s).
     fast = jaxff.optics(
