@@ -39,7 +39,7 @@ ALPHAS = np.radians(np.arange(0.0, 181.0, 30.0))  # 7 deputies: one compiled bat
 @pytest.fixture(scope="module")
 def scan(chief):
     return jaxff.formation_scan(
-        chief, 1.0 / KM, ALPHAS, np.radians([0.0, 90.0]), chunk=7, n_samples=500, progress=False
+        chief, 1.0 / KM, ALPHAS, np.radians([0.0, 90.0]), chunk=7, n_samples=500, progress=False, method="newton"
     )
 
 
@@ -191,7 +191,7 @@ def test_newton_scan_refuses_an_unresolved_rho_and_the_linear_scan_takes_it(chie
 
     a, b = np.radians([10.0, 40.0]), np.radians([0.0])
     with pytest.raises(jaxff.JaxffInputError, match="below 5e-11"):
-        jaxff.formation_scan(chief, 0.5 * RESOLVED_OFFSET, a, b, n_samples=20, progress=False)
+        jaxff.formation_scan(chief, 0.5 * RESOLVED_OFFSET, a, b, n_samples=20, progress=False, method="newton")
     small = jaxff.formation_scan(chief, 0.5 * RESOLVED_OFFSET, a, b, n_samples=20, method="linear", progress=False)
     big = jaxff.formation_scan(chief, 1.0 / KM, a, b, n_samples=20, method="linear", progress=False)
     # σ/ρ of the linear scan is independent of ρ to rounding (1e-12 relative).

@@ -353,7 +353,7 @@ import sys, jax; jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp, jaxff
 o = jaxff.correct_halo(jaxff.SUN_EARTH_THESIS.mu, jnp.array([0.991841763696132, 0, -0.001871684394736, 0, -0.011750780966904, 0]), 1.53, fix="x")
 s = jaxff.formation_scan(jaxff.Chief.from_orbit(o), 1.0 / 1.496e8, jnp.radians(jnp.arange(0., 181., 20.)), jnp.radians(jnp.arange(0., 181., 45.)),
-                         chunk=1, n_samples=200, checkpoint=sys.argv[1], progress=False)
+                         chunk=1, n_samples=200, checkpoint=sys.argv[1], progress=False, method="newton")
 jaxff.save(s, sys.argv[2])
 """
 
@@ -400,6 +400,7 @@ def test_scan_killed_with_sigkill_loses_no_finished_chunk(tmp_path):
         chunk=1,
         n_samples=200,
         progress=False,
+        method="newton",
     )
     a = jaxff.load(out_a)
     for k in ("sigma", "sigma_req", "max_dev", "state0"):
