@@ -25,6 +25,20 @@ def chief():
     return jaxff.Chief.from_orbit(jaxff.correct_halo(MU, jnp.array(s), 1.53, fix="z"))
 
 
+@pytest.fixture(scope="module")
+def scans(chief):
+    # The 30° scans by (method, ρ in km), each computed once for the module.
+    cache = {}
+
+    def get(method, rho_km, **kw):
+        key = (method, rho_km, tuple(sorted(kw.items())))
+        if key not in cache:
+            cache[key] = jaxff.formation_scan(chief, rho_km / KM, GRID, GRID, n_samples=N, method=method, **kw)
+        return cache[key]
+
+    return get
+
+
 def _max_diff(a, b):
     return np.max(np.stack([np.abs(np.asarray(getattr(a, s)) - np.asarray(getattr(b, s))) for s in STATS]), axis=0)
 
@@ -40,10 +54,10 @@ def _old_default(chief, rho):
 
 
 @pytest.mark.parametrize("rho_km", [1.0, 100.0, 1000.0, 10000.0])
-def test_error_bound_bounds_the_linear_scan(chief, rho_km):
+def test_error_bound_bounds_the_linear_scan(scans, rho_km):
     rho = rho_km / KM
-    lin = jaxff.formation_scan(chief, rho, GRID, GRID, n_samples=N, method="auto", accuracy=np.inf)
-    nl = jaxff.formation_scan(chief, rho, GRID, GRID, n_samples=N, method="newton")
+    lin = scans("auto", rho_km, accuracy=np.inf)
+    nl = scans("newton", rho_km)
     assert not np.any(np.asarray(lin.refined)) and np.all(np.asarray(nl.refined)) and nl.n_failed == 0
     diff, bound = _max_diff(lin, nl), np.asarray(lin.error_bound)
     # The Newton scan's own noise floor: 2.5e-4 ρ at 1 km (1.6e-12 nondimensional, 0.25 m:
@@ -74,13 +88,11 @@ def test_auto_equals_the_old_newton_default(chief):
     np.testing.assert_array_equal(np.asarray(auto.best_alpha())[[0, 1, 2, 4, 5, 6]], a_old[[0, 1, 2, 4, 5, 6]])
 
 
-def test_auto_refines_where_the_bound_is_large(chief):
+def test_auto_refines_where_the_bound_is_large(scans):
     # At 100 km the bound spans 7.1e-5 ρ … 8.9e-4 ρ: some points stay linear, the others are
     # refined; the refined ones equal the Newton scan bit for bit, the linear ones the linear scan.
     rho = 100.0 / KM
-    auto = jaxff.formation_scan(chief, rho, GRID, GRID, n_samples=N)
-    lin = jaxff.formation_scan(chief, rho, GRID, GRID, n_samples=N, method="linear")
-    nl = jaxff.formation_scan(chief, rho, GRID, GRID, n_samples=N, method="newton")
+    auto, lin, nl = scans("auto", 100.0), scans("linear", 100.0), scans("newton", 100.0)
     ref = np.asarray(auto.refined)
     assert 0 < ref.sum() < ref.size
     np.testing.assert_array_equal(ref, np.asarray(auto.error_bound) > 1e-4 * rho)
@@ -92,14 +104,13 @@ def test_auto_refines_where_the_bound_is_large(chief):
         assert np.all(np.abs(a - np.asarray(getattr(nl, s))) <= 1e-4 * rho + 3e-12)
 
 
-def test_newton_scan_at_1000_km(chief):
+def test_newton_scan_at_1000_km(chief, scans):
     # Issue 19: from the chief's velocity the old default landed 3 of these 49 deputies on
     # distant roots (σ_req 2.6 million km) and called them converged. Seeded from the linear
     # solution, every point converges to its own root (σ_req ≤ 480 km), and equals a robust
     # Newton (optics from the linearised seed, the chief carrying its STM) to 1e-4 relative.
     rho = 1000.0 / KM
-    nl = jaxff.formation_scan(chief, rho, GRID, GRID, n_samples=N, method="newton")
-    auto = jaxff.formation_scan(chief, rho, GRID, GRID, n_samples=N)
+    nl, auto = scans("newton", 1000.0), scans("auto", 1000.0)
     assert nl.n_failed == 0 and bool(np.all(np.asarray(auto.refined)))
     sr = np.asarray(nl.sigma_req) * KM
     assert np.all(sr < 1000.0), sr.max()
