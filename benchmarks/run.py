@@ -381,7 +381,9 @@ def case_scan19(repeats):
 
     def fast():
         return jax.block_until_ready(
-            jaxff.formation_scan(fast_chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma
+            jaxff.formation_scan(
+                fast_chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False, method="newton"
+            ).sigma
         )
 
     fm, _, sig_fast = _timeit(fast, 1)
