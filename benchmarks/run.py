@@ -187,22 +187,22 @@ def _halo_peers(row, repeats):
 
 
 def case_halo(repeats):
-    """The default call (Newton on fixed steps sized by an adaptive pass, adaptive check),
-    beside the previous default (adaptive Newton throughout, `fixed_start=False`)."""
+    """The default call (adaptive Newton throughout), beside the opt-in fixed-step start
+    (`fixed_start=True`: Newton on fixed steps sized by an adaptive pass, adaptive check)."""
     g = jnp.asarray(GUESS)
-    pm, pf, po = _timeit(
-        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=False)), repeats
-    )
     med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
+    fm, ff, fo = _timeit(
+        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=True)), repeats
+    )
     row = dict(
         case="halo correction, Table 3.3 guess -> residual <= 1e-12 (default)",
         jaxff_s=med,
         jaxff_first_s=first,
         jaxff_residual=float(o.residual),
-        previous_default_s=pm,
-        previous_default_first_s=pf,
-        default_vs_previous_state=float(jnp.max(jnp.abs(o.state0 - po.state0))),
-        default_vs_previous_period=float(abs(o.period - po.period)),
+        fixed_start_s=fm,
+        fixed_start_first_s=ff,
+        fixed_start_vs_default_state=float(jnp.max(jnp.abs(fo.state0 - o.state0))),
+        fixed_start_vs_default_period=float(abs(fo.period - o.period)),
         goal="<= 1.0x heyoka",
         thesis=THESIS_TIMES["halo"],
     )
@@ -212,7 +212,7 @@ def case_halo(repeats):
 def case_halo_fixed(repeats):
     """Opt-in: `Integrator(steps=40)` (40 fixed Dopri8 steps per half period, no adaptive check)."""
     g = jnp.asarray(GUESS)
-    ao = jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=False)
+    ao = jaxff.correct_halo(MU, g, 1.53, fix="x")
     fast = jaxff.Integrator(steps=40)
     med, first, o = _timeit(
         lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", integrator=fast)), repeats
@@ -922,10 +922,10 @@ def main(argv=None):
     for r in rows:
         keys = (
             "adaptive_s",
-            "previous_default_s",
-            "previous_default_first_s",
-            "default_vs_previous_state",
-            "default_vs_previous_period",
+            "fixed_start_s",
+            "fixed_start_first_s",
+            "fixed_start_vs_default_state",
+            "fixed_start_vs_default_period",
             "fixed_s",
             "fixed_first_s",
             "fixed_vs_adaptive_state",

@@ -1,6 +1,7 @@
-"""The fast default of `correct_halo` (issue 19): Newton on fixed Dopri8 steps sized by an
+"""The fixed-step start of `correct_halo` (issue 19; `fixed_start=True`, opt-in while its
+first call compiles three more integrations): Newton on fixed Dopri8 steps sized by an
 adaptive pass, then the adaptive residual and closure of that answer (adaptive Newton
-iterations where the residual is above tol). Checked against the previous default
+iterations where the residual is above tol). Checked against the default
 (`fixed_start=False`: adaptive Newton throughout) on three orbits, with the same status
 meaning, under vmap and forward-mode differentiation."""
 
@@ -36,7 +37,7 @@ def test_default_matches_the_adaptive_answer(name):
     # residual is ≤ tol = 1e-12, so it is the adaptive root up to J⁻¹ × that residual
     # (measured 5e-14 in state and 5e-13 in T for Table 3.3).
     mu, guess, tau, fix = CASES[name]
-    new = jaxff.correct_halo(mu, guess, tau, fix=fix)
+    new = jaxff.correct_halo(mu, guess, tau, fix=fix, fixed_start=True)
     old = jaxff.correct_halo(mu, guess, tau, fix=fix, fixed_start=False)
     assert bool(new.converged) and bool(old.converged)
     assert int(new.status) == int(old.status) == Status.CONVERGED
@@ -52,7 +53,7 @@ def test_default_matches_the_adaptive_answer(name):
 def test_polish_branch_when_the_fixed_answer_is_not_enough():
     # tol = 1e-14: the 40-step answer's adaptive residual (~5e-14) is above it, so adaptive
     # Newton iterations continue from it; the answer is then the adaptive one to 1e-13.
-    new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, tol=1e-14, throw=False)
+    new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, tol=1e-14, throw=False, fixed_start=True)
     old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, tol=1e-14, throw=False, fixed_start=False)
     assert int(new.status) == int(old.status)
     assert float(jnp.max(jnp.abs(new.state0 - old.state0))) < 1e-13
@@ -65,12 +66,12 @@ def test_not_closed_and_degenerate_meanings_unchanged():
         return jaxff.cr3bp_rhs(t, y, mu) + jnp.array([0.0, 0.0, 0.0, 1e-6 * jnp.sin(t), 0.0, 0.0])
 
     kw = dict(fix="x", throw=False, vector_field=forced, args=jnp.asarray(SE))
-    new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, **kw)
+    new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, fixed_start=True, **kw)
     old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, fixed_start=False, **kw)
     assert int(new.status) == int(old.status) == Status.NOT_CLOSED
     assert not bool(new.converged)
     # max_iter = 0: the guess itself, not converged, in both.
-    new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=0, throw=False)
+    new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=0, throw=False, fixed_start=True)
     old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=0, throw=False, fixed_start=False)
     assert int(new.status) == int(old.status) != Status.CONVERGED
     np.testing.assert_array_equal(np.asarray(new.state0), np.asarray(old.state0))
@@ -78,7 +79,7 @@ def test_not_closed_and_degenerate_meanings_unchanged():
 
 def test_vmap_matches_the_adaptive_default():
     guesses = jnp.stack([jnp.asarray(TABLE_3_3), jnp.asarray(TABLE_3_3).at[2].add(1e-5)])
-    batch = jax.vmap(lambda g: jaxff.correct_halo(SE, g, 1.53, throw=False))(guesses)
+    batch = jax.vmap(lambda g: jaxff.correct_halo(SE, g, 1.53, throw=False, fixed_start=True))(guesses)
     for i in range(2):
         one = jaxff.correct_halo(SE, guesses[i], 1.53, fixed_start=False)
         assert float(jnp.max(jnp.abs(batch.state0[i] - one.state0))) < 1e-12
@@ -90,7 +91,9 @@ def test_jacfwd_matches_the_adaptive_default():
     # d(state0)/dμ by the implicit function theorem: the fixed-step root's derivative
     # equals the adaptive one's to 1e-6 relative (both ~1e0–1e2; the residuals' Jacobians
     # differ by the fixed steps' discretisation error, ~1e-13 relative).
-    d_new = jax.jacfwd(lambda m: jaxff.correct_halo(m, TABLE_3_3, 1.53, throw=False).state0)(jnp.asarray(SE))
+    d_new = jax.jacfwd(lambda m: jaxff.correct_halo(m, TABLE_3_3, 1.53, throw=False, fixed_start=True).state0)(
+        jnp.asarray(SE)
+    )
     d_old = jax.jacfwd(lambda m: jaxff.correct_halo(m, TABLE_3_3, 1.53, throw=False, fixed_start=False).state0)(
         jnp.asarray(SE)
     )

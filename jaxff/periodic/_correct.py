@@ -324,7 +324,7 @@ def correct_halo(
     throw: bool = True,
     vector_field: Callable | None = None,
     args: Any = None,
-    fixed_start: bool = True,
+    fixed_start: bool = False,
 ) -> PeriodicOrbit:
     """Correct a symmetric halo (or planar Lyapunov) orbit by Newton's method.
 
@@ -371,10 +371,12 @@ def correct_halo(
       [0, τ] and [τ, 2τ], no derivatives), and where that residual is above `tol` (or
       the fixed-step solve failed) adaptive Newton iterations continue from it (from the
       guess). So `residual`, `closure` and `converged` mean what they mean with
-      `fixed_start=False` (adaptive Newton throughout, the previous default), and the
-      answer agrees with that one to ~1e-13 (`tests/test_fast_defaults.py`); a Table 3.3
-      correction takes ~3 ms warm instead of ~5 ms, its first call ~3 s longer (one more
-      compiled integration). `iterations` counts the Newton steps of both stages.
+      `fixed_start=False` (adaptive Newton throughout, the default), and the answer
+      agrees with that one to ~1e-13 (`tests/test_fast_defaults.py`). Opt-in for now: a
+      Table 3.3 correction takes ~3 ms warm instead of ~5 ms, but its first call compiles
+      three more integrations (measured cold: 5.4–6.0 s instead of 2.2–2.5 s in the CR3BP,
+      58 s instead of 11 s in the disturbed field). `iterations` counts the Newton steps
+      of both stages.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
