@@ -13,6 +13,8 @@ __version__ = "0.1.0"
 from . import ephemeris as ephemeris  # noqa: E402  (jaxff.ephemeris.julian_date, DE421, …)
 from . import leo as leo  # noqa: E402  (jaxff.leo.ChiefOrbit, jaxff.leo.optics, …)
 from . import perturbations as perturbations  # noqa: E402
+from ._cache import cache_folder as cache_folder
+from ._cache import enable_compilation_cache as enable_compilation_cache
 from ._cr3bp import cr3bp_inertial_rhs as cr3bp_inertial_rhs
 from ._cr3bp import cr3bp_jacobian as cr3bp_jacobian
 from ._cr3bp import cr3bp_rhs as cr3bp_rhs

@@ -2260,6 +2260,11 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the CLI, like the tests, runs in float64
+    # Before anything is compiled: programs compiled by an earlier run are read back from
+    # the persistent cache (JAXFF_CACHE_DIR, else $XDG_CACHE_HOME/jaxff or ~/.cache/jaxff).
+    from ._cache import enable_compilation_cache
+
+    enable_compilation_cache()
     from ._errors import ConvergenceError, JaxffInputError, JaxffWarning
 
     def log(msg):
