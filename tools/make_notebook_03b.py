@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 import matplotlib.pyplot as plt
 import jaxff
+jaxff.enable_compilation_cache()  # compiled programs kept in ~/.cache/jaxff (JAXFF_CACHE_DIR)
 from jaxff.ephemeris import DE421, MeanElementEphemeris, julian_date, heliocentric_synodic
 from jaxff.perturbations import (SRP, THESIS_P_L1, THESIS_P_L2, DisturbedModel, disturbed_rhs,
                                  disturbance_accelerations, planet_accelerations, srp_acceleration, thesis_cr, keep_halo,

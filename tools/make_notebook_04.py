@@ -69,6 +69,7 @@ import jax.numpy as jnp
 import numpy as np
 import matplotlib.pyplot as plt
 import jaxff
+jaxff.enable_compilation_cache()  # compiled programs kept in ~/.cache/jaxff (JAXFF_CACHE_DIR)
 from jaxff import plotting
 
 FAST = os.environ.get("JAXFF_FAST", "0") == "1"

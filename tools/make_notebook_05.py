@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 import matplotlib.pyplot as plt
 import jaxff
+jaxff.enable_compilation_cache()  # compiled programs kept in ~/.cache/jaxff (JAXFF_CACHE_DIR)
 from jaxff import plotting
 from jaxff.ephemeris import EphemerisModel, ephemeris_rhs, julian_date, shared_de421
 

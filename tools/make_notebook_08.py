@@ -31,6 +31,8 @@ import jax.numpy as jnp
 import numpy as np
 import matplotlib.pyplot as plt
 from jaxff import leo, plotting
+import jaxff
+jaxff.enable_compilation_cache()  # compiled programs kept in ~/.cache/jaxff (JAXFF_CACHE_DIR)
 
 FAST = os.environ.get("JAXFF_FAST", "0") == "1"
 SPO = 20 if FAST else 60                       # samples per orbit
