@@ -722,12 +722,83 @@ def _fmt(v, unit="s"):
     return f"{v * 1e3:.1f} ms" if v < 1 else f"{v:.2f} s"
 
 
+_COLD_WARM_CHILD = """
+import json, sys, time
+t0 = time.perf_counter()
+sys.modules["heyoka"] = sys.modules["scipy_ephemeris"] = None  # the peers' imports fail: skipped
+sys.path.insert(0, %r)
+import jaxff, run
+def _skip(*a, **k):
+    raise ImportError("peer skipped")
+run._scipy_flow_stm = _skip  # the scipy peer (scipy itself stays: jax.scipy imports it)
+folder = jaxff.enable_compilation_cache()
+t1 = time.perf_counter()
+row = run.CASES[%r](1)
+t2 = time.perf_counter()
+print(json.dumps(dict(first_s=row.get("jaxff_first_s"), import_s=t1 - t0, case_s=t2 - t1, cache=folder)))
+"""
+
+
+def cold_warm(names):
+    """Each case's first jaxff call in a fresh process, twice: with an empty compilation
+    cache (cold), then with the cache that run filled (warm). Peers are skipped (heyoka and
+    the scipy propagations fail in the child as if not installed); `case_s` is the whole case (every jaxff call in it,
+    one warm repeat), `first_s` its own `jaxff_first_s`."""
+    import subprocess
+    import tempfile
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="jaxff-cold-warm-") as tmp:
+        for name in names:
+            folder = os.path.join(tmp, name)
+            env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION", "JAX_PERSISTENT"))}
+            env["JAXFF_CACHE_DIR"] = folder
+            row = dict(name=name)
+            for label in ("cold", "warm"):
+                print(f"cold-warm {name} {label} ...", file=sys.stderr, flush=True)
+                t = time.perf_counter()
+                out = subprocess.run(
+                    [sys.executable, "-c", _COLD_WARM_CHILD % (here, name)], env=env, capture_output=True, text=True
+                )
+                wall = time.perf_counter() - t
+                if out.returncode != 0:
+                    row[label] = dict(error=(out.stderr.strip().splitlines() or ["?"])[-1], wall_s=wall)
+                    continue
+                row[label] = dict(json.loads(out.stdout.strip().splitlines()[-1]), wall_s=wall)
+            row["entries"] = len(os.listdir(folder)) if os.path.isdir(folder) else 0
+            rows.append(row)
+    print(f"\ncold vs warm compilation cache, fresh process per run, load {_load():.2f}\n")
+    print(
+        "| case | first call, cold | first call, warm | whole case, cold | whole case, warm | process, warm | goal | met |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        c, w = r.get("cold", {}), r.get("warm", {})
+        met = w.get("first_s") is not None and w["first_s"] <= 1.0
+        print(
+            f"| {r['name']} | {_fmt(c.get('first_s'))} | {_fmt(w.get('first_s'))} | {_fmt(c.get('case_s'))} | "
+            f"{_fmt(w.get('case_s'))} | {_fmt(w.get('wall_s'))} | first call <= 1 s warm | {'yes' if met else 'no'} |"
+        )
+        for label in ("cold", "warm"):
+            if "error" in r.get(label, {}):
+                print(f"  {r['name']} {label}: {r[label]['error']}")
+    return rows
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cases", default=",".join(CASES))
     p.add_argument("--repeats", type=int, default=9)
     p.add_argument("--json")
+    p.add_argument("--cold-warm", action="store_true", help="each case's first call, empty then warm cache")
     ns = p.parse_args(argv)
+    if ns.cold_warm:
+        rows = cold_warm(ns.cases.split(","))
+        if ns.json:
+            with open(ns.json, "w") as f:
+                json.dump(dict(cold_warm=rows, load_1min=_load()), f, indent=2)
+        return 0
     machine = dict(
         python=platform.python_version(),
         jax=jax.__version__,
