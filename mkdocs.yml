@@ -100,6 +100,7 @@ nav:
       - "OEM export (GMAT, Orekit, STK)": oem.md
       - "Figures and reports": figures.md
       - "Reliability: what converged promises": reliability.md
+      - "Performance: the compilation cache": performance.md
       - Basins of convergence: basins.md
       - Checkpoints and saved files: checkpoints.md
       - Invalid inputs: invalid_inputs.md
