@@ -742,19 +742,25 @@ print(json.dumps(dict(first_s=row.get("jaxff_first_s"), import_s=t1 - t0, case_s
 def cold_warm(names):
     """Each case's first jaxff call in a fresh process, twice: with an empty compilation
     cache (cold), then with the cache that run filled (warm). Peers are skipped (heyoka and
-    the scipy propagations fail in the child as if not installed); `case_s` is the whole case (every jaxff call in it,
-    one warm repeat), `first_s` its own `jaxff_first_s`."""
+    the scipy propagations fail in the child as if not installed); `case_s` is the whole
+    case (every jaxff call in it, one warm repeat), `first_s` its own `jaxff_first_s`.
+    Each row is printed as soon as it is measured."""
     import subprocess
     import tempfile
 
     here = os.path.dirname(os.path.abspath(__file__))
     rows = []
+    print(f"\ncold vs warm compilation cache, fresh process per run, load {_load():.2f} at the start\n")
+    print(
+        "| case | first call, cold | first call, warm | whole case, cold | whole case, warm | process, warm | goal | met |"
+    )
+    print("|---|---|---|---|---|---|---|---|", flush=True)
     with tempfile.TemporaryDirectory(prefix="jaxff-cold-warm-") as tmp:
         for name in names:
             folder = os.path.join(tmp, name)
             env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION", "JAX_PERSISTENT"))}
             env["JAXFF_CACHE_DIR"] = folder
-            row = dict(name=name)
+            row: dict = dict(name=name)
             for label in ("cold", "warm"):
                 print(f"cold-warm {name} {label} ...", file=sys.stderr, flush=True)
                 t = time.perf_counter()
@@ -767,22 +773,18 @@ def cold_warm(names):
                     continue
                 row[label] = dict(json.loads(out.stdout.strip().splitlines()[-1]), wall_s=wall)
             row["entries"] = len(os.listdir(folder)) if os.path.isdir(folder) else 0
+            row["load_1min"] = _load()
             rows.append(row)
-    print(f"\ncold vs warm compilation cache, fresh process per run, load {_load():.2f}\n")
-    print(
-        "| case | first call, cold | first call, warm | whole case, cold | whole case, warm | process, warm | goal | met |"
-    )
-    print("|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        c, w = r.get("cold", {}), r.get("warm", {})
-        met = w.get("first_s") is not None and w["first_s"] <= 1.0
-        print(
-            f"| {r['name']} | {_fmt(c.get('first_s'))} | {_fmt(w.get('first_s'))} | {_fmt(c.get('case_s'))} | "
-            f"{_fmt(w.get('case_s'))} | {_fmt(w.get('wall_s'))} | first call <= 1 s warm | {'yes' if met else 'no'} |"
-        )
-        for label in ("cold", "warm"):
-            if "error" in r.get(label, {}):
-                print(f"  {r['name']} {label}: {r[label]['error']}")
+            c, w = row.get("cold", {}), row.get("warm", {})
+            met = w.get("first_s") is not None and w["first_s"] <= 1.0
+            print(
+                f"| {name} | {_fmt(c.get('first_s'))} | {_fmt(w.get('first_s'))} | {_fmt(c.get('case_s'))} | "
+                f"{_fmt(w.get('case_s'))} | {_fmt(w.get('wall_s'))} | first call <= 1 s warm | {'yes' if met else 'no'} |",
+                flush=True,
+            )
+            for label in ("cold", "warm"):
+                if "error" in row.get(label, {}):
+                    print(f"  {name} {label}: {row[label]['error']}", flush=True)
     return rows
 
 
