@@ -90,3 +90,18 @@ def test_the_command_writes_cache_entries(tmp_path):
     entries = [p for p in cache.iterdir() if p.is_file()]
     assert len(entries) >= 10, entries  # the design run compiles dozens of programs
     assert not (tmp_path / "home" / ".cache" / "jaxff").exists()  # nothing went to the default folder
+
+
+def test_the_suites_folder_is_kept_in_process(monkeypatch):
+    # tests/conftest.py gives JAX the suite's folder by jax.config.update (no environment
+    # variable): the command, run in-process by the CLI tests, must not redirect it.
+    import jax
+
+    suite = jax.config.jax_compilation_cache_dir
+    if not suite:
+        return  # JAXFF_TEST_CACHE= (cache off): calling it would set the user's folder
+    monkeypatch.delenv("JAXFF_CACHE_DIR", raising=False)
+    min_time = jax.config.jax_persistent_cache_min_compile_time_secs
+    assert jaxff.enable_compilation_cache() == os.path.abspath(suite)
+    assert jax.config.jax_compilation_cache_dir == suite
+    assert jax.config.jax_persistent_cache_min_compile_time_secs == min_time
