@@ -725,7 +725,7 @@ def _fmt(v, unit="s"):
 _COLD_WARM_CHILD = """
 import json, sys, time
 t0 = time.perf_counter()
-sys.modules["heyoka"] = sys.modules["scipy_ephemeris"] = None  # the peers' imports fail: skipped
+sys.modules["heyoka"] = None  # the heyoka peers' imports fail: skipped (the ephemeris case's scipy peer runs)
 sys.path.insert(0, %r)
 import jaxff, run
 def _skip(*a, **k):
@@ -742,7 +742,8 @@ print(json.dumps(dict(first_s=row.get("jaxff_first_s"), import_s=t1 - t0, case_s
 def cold_warm(names):
     """Each case's first jaxff call in a fresh process, twice: with an empty compilation
     cache (cold), then with the cache that run filled (warm). Peers are skipped (heyoka and
-    the scipy propagations fail in the child as if not installed); `case_s` is the whole
+    the CR3BP scipy propagations fail in the child as if not installed; the ephemeris case's
+    scipy peer, a separate module, still runs); `case_s` is the whole
     case (every jaxff call in it, one warm repeat), `first_s` its own `jaxff_first_s`.
     Each row is printed as soon as it is measured."""
     import subprocess
