@@ -174,24 +174,7 @@ def _newton_optics(flow_stm, chief_state, period, offset, tol=1e-13, max_iter=30
 # cases
 
 
-def case_halo(repeats):
-    g = jnp.asarray(GUESS)
-    am, _, ao = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
-    # The fast path: 40 fixed Dopri8 steps per half period (same orbit as 120 steps to 1e-15).
-    fast = jaxff.Integrator(steps=40)
-    med, first, o = _timeit(
-        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", integrator=fast)), repeats
-    )
-    row = dict(
-        case="halo correction, Table 3.3 guess -> residual <= 1e-12 (40 fixed steps)",
-        jaxff_s=med,
-        jaxff_first_s=first,
-        jaxff_residual=float(o.residual),
-        adaptive_s=am,
-        fixed_vs_adaptive_z0=float(abs(o.state0[2] - ao.state0[2])),
-        goal="<= 1.0x heyoka",
-        thesis=THESIS_TIMES["halo"],
-    )
+def _halo_peers(row, repeats):
     for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-12)), ("heyoka", _heyoka_flow_stm)):
         try:
             pm, _, (u, k, res) = _timeit(lambda: _newton_halo(fs), max(1, repeats // 3))
@@ -199,8 +182,51 @@ def case_halo(repeats):
         except ImportError:
             row[f"{name}_s"] = None
     if row.get("heyoka_s"):
-        row["met"] = med <= row["heyoka_s"]
+        row["met"] = row["jaxff_s"] <= row["heyoka_s"]
     return row
+
+
+def case_halo(repeats):
+    """The default call (Newton on fixed steps sized by an adaptive pass, adaptive check),
+    beside the previous default (adaptive Newton throughout, `fixed_start=False`)."""
+    g = jnp.asarray(GUESS)
+    pm, pf, po = _timeit(
+        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=False)), repeats
+    )
+    med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
+    row = dict(
+        case="halo correction, Table 3.3 guess -> residual <= 1e-12 (default)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        jaxff_residual=float(o.residual),
+        previous_default_s=pm,
+        previous_default_first_s=pf,
+        default_vs_previous_state=float(jnp.max(jnp.abs(o.state0 - po.state0))),
+        default_vs_previous_period=float(abs(o.period - po.period)),
+        goal="<= 1.0x heyoka",
+        thesis=THESIS_TIMES["halo"],
+    )
+    return _halo_peers(row, repeats)
+
+
+def case_halo_fixed(repeats):
+    """Opt-in: `Integrator(steps=40)` (40 fixed Dopri8 steps per half period, no adaptive check)."""
+    g = jnp.asarray(GUESS)
+    ao = jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=False)
+    fast = jaxff.Integrator(steps=40)
+    med, first, o = _timeit(
+        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", integrator=fast)), repeats
+    )
+    row = dict(
+        case="halo correction, Table 3.3 guess -> residual <= 1e-12 (opt-in: 40 fixed steps)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        jaxff_residual=float(o.residual),
+        fixed_vs_adaptive_z0=float(abs(o.state0[2] - ao.state0[2])),
+        goal="<= 1.0x heyoka",
+        thesis=THESIS_TIMES["halo"],
+    )
+    return _halo_peers(row, repeats)
 
 
 def _chief():
@@ -362,7 +388,14 @@ def case_scan19(repeats):
 
     def new():
         return jax.block_until_ready(
-            jaxff.formation_scan(chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma
+            jaxff.formation_scan(
+                chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False, method="newton"
+            ).sigma
+        )
+
+    def auto(rho_km):  # the default: linear + second-order bound + Newton where it exceeds 1e-4 ρ
+        return lambda: jax.block_until_ready(
+            jaxff.formation_scan(chief, rho_km / KM, grid, grid, chunk=64, n_samples=n, progress=False)
         )
 
     med, first, sig_lin = _timeit(lin, repeats)
@@ -374,10 +407,14 @@ def case_scan19(repeats):
 
     def fast():
         return jax.block_until_ready(
-            jaxff.formation_scan(fast_chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False).sigma
+            jaxff.formation_scan(
+                fast_chief, 1.0 / KM, grid, grid, chunk=64, n_samples=n, progress=False, method="newton"
+            ).sigma
         )
 
     fm, _, sig_fast = _timeit(fast, 1)
+    am1, af1, auto1 = _timeit(auto(1.0), repeats)
+    am1000, af1000, auto1000 = _timeit(auto(1000.0), 1)
     row = dict(
         case="19x19 alpha-beta scan, rho(t) ~hourly (4000 samples), L1 chief, linear, Integrator(steps=120)",
         jaxff_s=med,
@@ -389,6 +426,17 @@ def case_scan19(repeats):
         ),
         newton_s=nm,
         newton_first_s=nf,
+        auto_1km_s=am1,
+        auto_1km_first_s=af1,
+        auto_1km_refined=int(np.sum(np.asarray(auto1.refined))),
+        auto_1km_vs_newton_sigma_max_rel=float(
+            np.nanmax(np.abs(np.asarray(auto1.sigma) - np.asarray(sig)) / np.asarray(sig))
+        ),
+        auto_1000km_s=am1000,
+        auto_1000km_first_s=af1000,
+        auto_1000km_refined=int(np.sum(np.asarray(auto1000.refined))),
+        auto_1000km_failed=int(auto1000.n_failed),
+        auto_1000km_sigma_req_max_km=float(np.nanmax(np.asarray(auto1000.sigma_req)) * KM),
         newton_fast_s=fm,
         newton_fast_vs_newton_sigma_max_rel=float(
             np.nanmax(np.abs(np.asarray(sig_fast) - np.asarray(sig)) / np.asarray(sig))
@@ -410,6 +458,10 @@ def case_scan19(repeats):
         _heyoka_scan_batch(s0, T, offs[:4], n)  # builds the batch integrators (LLVM compile) before timing
         row["heyoka_batch_s"], _, hb = _timeit(lambda: _heyoka_scan_batch(s0, T, offs, n), 1)
         row["heyoka_linear_s"], _, hl = _timeit(lambda: _heyoka_scan_linear(s0, T, offs, n), repeats)
+        offs1000 = np.asarray(jaxff.formation_offset(1000.0 / KM, a.ravel(), b.ravel()))
+        row["heyoka_batch_1000km_s"], _, _ = _timeit(lambda: _heyoka_scan_batch(s0, T, offs1000, n), 1)
+        row["auto_1km_vs_heyoka_newton"] = am1 / min(row["heyoka_serial_s"], row["heyoka_batch_s"])
+        row["auto_1000km_vs_heyoka_batch_1000km"] = am1000 / row["heyoka_batch_1000km_s"]
         row["heyoka_vs_jaxff_sigma_max_rel"] = float(np.nanmax(np.abs(hs - sig_n) / sig_n))
         row["heyoka_batch_vs_serial_sigma_max_rel"] = float(np.nanmax(np.abs(hb - hs) / hs))
         row["heyoka_linear_vs_jaxff_linear_sigma_max_rel"] = float(np.nanmax(np.abs(hl - sig_l) / sig_l))
@@ -703,8 +755,117 @@ def case_station_keeping(repeats):
     )
 
 
+# --------------------------------------------------------------------------------------
+# hiten (issue 19 item 4): each library in its own process (benchmarks/hiten_peer.py)
+
+HITEN_ROWS = (
+    ("own", "own analytic guess + correction"),
+    ("same", "correction, same guess (hiten's)"),
+    ("family", "100-member halo family"),
+    ("manifold", "manifold, 100 trajectories (each library's default samples)"),
+    ("manifold_equal", "manifold, 100 trajectories × 4 713 samples (hiten's output)"),
+    ("manifold_loose", "same, opt-in Integrator(rtol=1e-9, atol=1e-9)"),
+    ("dense", "10 periods, 10 000 samples"),
+    ("dense_loose", "same, opt-in rtol = atol = 1e-9"),
+)
+_HITEN_SAME_AS = dict(manifold_equal="manifold", manifold_loose="manifold", dense_loose="dense")
+
+
+def _peer(args):
+    import subprocess
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(here), os.environ.get("PYTHONPATH", "")]))
+    p = subprocess.run(
+        [sys.executable, os.path.join(here, "hiten_peer.py"), *args], capture_output=True, text=True, env=env
+    )
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("JSON:")]
+    if p.returncode or not lines:
+        raise RuntimeError(f"hiten_peer.py {args[0]} failed:\n{p.stderr[-3000:]}")
+    return json.loads(lines[-1][5:])
+
+
+def _closure_scipy(mu, state0, period, tol=1e-13):
+    """max|X(T) − X(0)| of an independent scipy DOP853 propagation at rtol = atol = `tol`."""
+    from scipy.integrate import solve_ivp
+
+    s0 = np.asarray(state0, dtype=float)
+    sol = solve_ivp(lambda t, s: _cr3bp_np_mu(s, mu), (0.0, period), s0, method="DOP853", rtol=tol, atol=tol)
+    return float(np.max(np.abs(sol.y[:, -1] - s0)))
+
+
+def _cr3bp_np_mu(s, mu):
+    x, y, z, vx, vy, vz = s
+    r1 = math.sqrt((x + mu) ** 2 + y * y + z * z)
+    r2 = math.sqrt((x - 1 + mu) ** 2 + y * y + z * z)
+    a, b = (1 - mu) / r1**3, mu / r2**3
+    return [vx, vy, vz, 2 * vy + x - a * (x + mu) - b * (x - 1 + mu), -2 * vx + y - a * y - b * y, -a * z - b * z]
+
+
+def case_hiten(repeats):
+    """jaxff (default calls) against hiten 0.5.4 (its defaults), Earth–Moon L1 halo, A_z = 0.05."""
+    import importlib.util
+
+    if importlib.util.find_spec("hiten") is None:
+        return dict(
+            case="hiten peer (hiten not installed: pip install -e '.[bench]')",
+            jaxff_s=None,
+            jaxff_first_s=None,
+            goal="jaxff >= 3x faster than hiten on every row",
+            met=False,
+        )
+    hi = _peer(["hiten", "--repeats", str(repeats)])
+    mu = hi["mu"]
+    jx = _peer(["jaxff", "--repeats", str(repeats), "--mu", repr(mu), "--guess", json.dumps(hi["guess"])])
+    rows = {}
+    for key, label in HITEN_ROWS:
+        r = dict(case=label)
+        for lib, out in (("jaxff", jx), ("hiten", hi)):
+            d = out[_HITEN_SAME_AS.get(key, key) if lib == "hiten" else key]
+            r[f"{lib}_s"], r[f"{lib}_first_s"] = d["warm_s"], d["first_s"]
+            if key in ("own", "same"):  # accuracy: closure by scipy DOP853 at 1e-13
+                r[f"{lib}_closure"] = _closure_scipy(mu, d["state0"], d["period"])
+            elif key == "family":  # the largest member's closure
+                r[f"{lib}_members"] = d["members"]
+                r[f"{lib}_closure"] = _closure_scipy(mu, d["last_state0"], d["last_period"])
+            else:  # manifold, dense: drift of the Jacobi constant along the samples
+                r[f"{lib}_samples"] = d.get("samples")
+                r[f"{lib}_jacobi_drift"] = d["jacobi_drift"]
+                if "trajectories" in d:
+                    r[f"{lib}_trajectories"] = d["trajectories"]
+        r["hiten_over_jaxff"] = r["hiten_s"] / r["jaxff_s"]
+        rows[key] = r
+    print(
+        "\n| case | jaxff | hiten | jaxff is faster by | jaxff first | hiten first | accuracy jaxff | accuracy hiten |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for key, r in rows.items():
+        acc = "closure" if key in ("own", "same", "family") else "jacobi_drift"
+        print(
+            f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['hiten_s'])} | {r['hiten_over_jaxff']:.1f}× | "
+            f"{_fmt(r['jaxff_first_s'])} | {_fmt(r['hiten_first_s'])} | {acc} {r['jaxff_' + acc]:.1e} | "
+            f"{r['hiten_' + acc]:.1e} |"
+        )
+    print(f"imports: jaxff {jx['import_s']:.1f} s, hiten {hi['import_s']:.1f} s; load {_load()}\n")
+    # the goal is on the default calls (the opt-in rows are shown beside them)
+    worst = min(r["hiten_over_jaxff"] for k, r in rows.items() if not k.endswith("_loose"))
+    return dict(
+        case="hiten peer: Earth–Moon L1 halo A_z = 0.05, worst row (jaxff/hiten time)",
+        jaxff_s=rows["own"]["jaxff_s"],
+        jaxff_first_s=rows["own"]["jaxff_first_s"],
+        hiten_rows=rows,
+        hiten_import_s=hi["import_s"],
+        jaxff_import_s=jx["import_s"],
+        worst_speedup=worst,
+        load_1min=_load(),
+        goal="jaxff >= 3x faster than hiten on every row",
+        met=worst >= 3.0,
+    )
+
+
 CASES = dict(
     halo=case_halo,
+    halo_fixed=case_halo_fixed,
     optics=case_optics,
     scan19=case_scan19,
     scan181=case_scan181,
@@ -713,6 +874,7 @@ CASES = dict(
     gradient=case_gradient,
     ephemeris=case_ephemeris,
     station_keeping=case_station_keeping,
+    hiten=case_hiten,
 )
 
 
@@ -834,6 +996,10 @@ def main(argv=None):
     for r in rows:
         keys = (
             "adaptive_s",
+            "previous_default_s",
+            "previous_default_first_s",
+            "default_vs_previous_state",
+            "default_vs_previous_period",
             "fixed_s",
             "fixed_first_s",
             "fixed_vs_adaptive_state",
