@@ -84,11 +84,13 @@ def test_the_command_writes_cache_entries(tmp_path):
 
     # Another HOME shows that nothing goes to ~/.cache/jaxff; matplotlib keeps its font cache.
     env = _clean_env(JAXFF_CACHE_DIR=str(cache), HOME=str(tmp_path / "home"), MPLCONFIGDIR=matplotlib.get_configdir())
-    cmd = [sys.executable, "-m", "jaxff", "design", "--samples", "100", "--revs", "1", "--out", str(tmp_path / "out")]
+    # The cheapest command that compiles: a 3×3 linear scan (the chief's correction and STM, the scan).
+    cmd = [sys.executable, "-m", "jaxff", "scan", "--alpha-step-deg", "90", "--beta-step-deg", "90", "--samples", "50"]
+    cmd += ["--method", "linear", "--out", str(tmp_path / "out")]
     run = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=240)
     assert run.returncode == 0, run.stderr
     entries = [p for p in cache.iterdir() if p.is_file()]
-    assert len(entries) >= 10, entries  # the design run compiles dozens of programs
+    assert len(entries) >= 5, entries  # the scan compiles the chief's correction, its STM and the scan
     assert not (tmp_path / "home" / ".cache" / "jaxff").exists()  # nothing went to the default folder
 
 
