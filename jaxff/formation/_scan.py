@@ -618,28 +618,23 @@ class _Checkpoint:
         atomic_savez_arrays(self._path(j), {_KEY: head, **dict(zip(self._FIELDS, res))}, durable=False)
 
 
-def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress, ckpt, done):
-    # Every chunk's (state0, residual, status, statistics…): from `done` (verified
-    # checkpoint chunks) or computed, and then written to the checkpoint.
-    n = offsets.shape[0]
+def _pad(a, chunk: int):
+    # A last, short chunk filled up with copies of its last row (one compiled chunk size).
+    return a if len(a) == chunk else np.concatenate([a, np.repeat(a[-1:], chunk - len(a), axis=0)])
+
+
+def _chunk_loop(n, chunk, done, ckpt, progress, what, compute):
+    # Every chunk's result arrays: from `done` (verified checkpoint chunks) or `compute(i)` (the
+    # padded chunk starting at grid index i), cut to the chunk's length and then written to
+    # the checkpoint; a progress line on stderr per chunk.
     outs = []
     t_start = time.time()
-    args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))  # NumPy: no eager transfers
-    missing = any(j not in done for j in range(-(-n // chunk)))
-    phis = _chief_stm_samples(chief, ts) if method == "linear" and missing else None
     for i in range(0, n, chunk):
         m = min(chunk, n - i)
         if i // chunk in done:
             outs.append(done[i // chunk])
         else:
-            off = offsets[i : i + chunk]
-            if m < chunk:
-                off = np.concatenate([off, np.repeat(off[-1:], chunk - m, axis=0)])
-            if phis is not None:
-                res = _linear_sharded(phis, chief.state0, jnp.asarray(off), args[0], args[2], mesh)
-            else:
-                res = _scan_chunk(chief, jnp.asarray(off), *args, integrator, mesh)
-            res = [np.asarray(a)[:m] for a in res]
+            res = [np.asarray(a)[:m] for a in compute(i)]
             outs.append(res)
             if ckpt is not None:
                 ckpt.write(i // chunk, res)
@@ -647,11 +642,27 @@ def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh
             k = min(i + chunk, n)
             el = time.time() - t_start
             print(
-                f"\rformation_scan: {k}/{n} deputies, {el:.1f} s elapsed, ~{el / k * (n - k):.0f} s left",
+                f"\rformation_scan: {k}/{n} {what}, {el:.1f} s elapsed, ~{el / k * (n - k):.0f} s left",
                 end="",
                 file=_sys.stderr,
             )
     return outs
+
+
+def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress, ckpt, done):
+    # Every chunk's (state0, residual, status, statistics…): from `done` or computed.
+    n = offsets.shape[0]
+    args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))  # NumPy: no eager transfers
+    missing = any(j not in done for j in range(-(-n // chunk)))
+    phis = _chief_stm_samples(chief, ts) if method == "linear" and missing else None
+
+    def compute(i):
+        off = jnp.asarray(_pad(offsets[i : i + chunk], chunk))
+        if phis is not None:
+            return _linear_sharded(phis, chief.state0, off, args[0], args[2], mesh)
+        return _scan_chunk(chief, off, *args, integrator, mesh)
+
+    return _chunk_loop(n, chunk, done, ckpt, progress, "deputies", compute)
 
 
 def _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk):
@@ -663,10 +674,7 @@ def _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk):
     outs, bounds = [], []
     for i in range(0, n, chunk):
         m = min(chunk, n - i)
-        off = offsets[i : i + chunk]
-        if m < chunk:
-            off = np.concatenate([off, np.repeat(off[-1:], chunk - m, axis=0)])
-        off = jnp.asarray(off)
+        off = jnp.asarray(_pad(offsets[i : i + chunk], chunk))
         res = _linear_sharded(phis, chief.state0, off, np.asarray(float(rho)), np.asarray(tol, dtype=float), mesh)
         outs.append([np.asarray(a)[:m] for a in res])
         bounds.append(np.asarray(_second_order_bound(g, off))[:m])
@@ -682,31 +690,13 @@ def _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk):
 
 def _refine(chief, offsets, seeds, vlim, ts, rho, tol, max_iter, integrator, mesh, chunk, progress, ckpt, done):
     # The Newton chunks of the refined deputies (in grid order), from `done` or computed.
-    n = offsets.shape[0]
-    outs = []
-    t_start = time.time()
     args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))
-    for i in range(0, n, chunk):
-        m = min(chunk, n - i)
-        if i // chunk in done:
-            outs.append(done[i // chunk])
-        else:
-            pad = lambda a: a if m == chunk else np.concatenate([a, np.repeat(a[-1:], chunk - m, axis=0)])  # noqa: E731
-            off, v0, lim = (jnp.asarray(pad(a[i : i + chunk])) for a in (offsets, seeds, vlim))
-            res = _refine_chunk(chief, off, v0, lim, *args, integrator, mesh)
-            res = [np.asarray(a)[:m] for a in res]
-            outs.append(res)
-            if ckpt is not None:
-                ckpt.write(i // chunk, res)
-        if progress:
-            k = min(i + chunk, n)
-            el = time.time() - t_start
-            print(
-                f"\rformation_scan: {k}/{n} Newton deputies, {el:.1f} s elapsed, ~{el / k * (n - k):.0f} s left",
-                end="",
-                file=_sys.stderr,
-            )
-    return outs
+
+    def compute(i):
+        off, v0, lim = (jnp.asarray(_pad(a[i : i + chunk], chunk)) for a in (offsets, seeds, vlim))
+        return _refine_chunk(chief, off, v0, lim, *args, integrator, mesh)
+
+    return _chunk_loop(offsets.shape[0], chunk, done, ckpt, progress, "Newton deputies", compute)
 
 
 def formation_scan(
