@@ -9,6 +9,7 @@ X(−t) = S X(t). Symmetric periodic (halo, Lyapunov) orbits rest on this.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._cr3bp import cr3bp_rhs
@@ -17,7 +18,7 @@ from ._propagate import propagate
 
 __all__ = ["mirror_state", "symmetric_pair"]
 
-_S = jnp.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+_S = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])  # NumPy: no JAX backend started on import
 
 
 def mirror_state(state: Float[ArrayLike, "... 6"]) -> Float[Array, "... 6"]:

@@ -10,9 +10,11 @@ only agree, by a scalar reduction, on when each loop ends), the linear scan by
 - CPU: expose the cores as devices before JAX starts,
   `XLA_FLAGS=--xla_force_host_platform_device_count=2` (two cores here);
 - GPU: every visible GPU is a local device, nothing to set;
-- several hosts: call `jax.distributed.initialize()` on each host and run the scan on
-  each host's share of β (`betas[jax.process_index()::jax.process_count()]`), then
-  gather the saved `.npz` files: the rows are independent.
+- several processes or hosts: call `jaxff.initialize_distributed(...)` (or
+  `jax.distributed.initialize`) in each, then the same `formation_scan` call in each:
+  process k computes the chunks j ≡ k (mod P), checkpoints them in `checkpoint/p<k>/`,
+  and every process returns the whole scan, bit for bit the one-process result
+  (`_distributed.py`, docs/distributed.md).
 
 Finished chunks can be written to a folder (`checkpoint=`) and are skipped on a rerun,
 so an interrupted scan resumes where it stopped. Each chunk carries the scan's full key
@@ -48,6 +50,7 @@ from .._errors import JaxffInputError, JaxffWarning
 from .._io import atomic_savez_arrays, atomic_write_bytes, folder_lock, remove_temporaries
 from .._propagate import Integrator, _rk8_dense, _sampled, _ys, variational_rhs
 from .._status import Status, combine_status, solver_status
+from ._distributed import _from_process_0, _gather_chunks, _layout, _owner, _process_folder
 from ._metrics import (
     N_SAMPLES,
     STATISTICS,
@@ -623,15 +626,18 @@ def _pad(a, chunk: int):
     return a if len(a) == chunk else np.concatenate([a, np.repeat(a[-1:], chunk - len(a), axis=0)])
 
 
-def _chunk_loop(n, chunk, done, ckpt, progress, what, compute):
+def _chunk_loop(n, chunk, done, ckpt, progress, what, compute, owned=None):
     # Every chunk's result arrays: from `done` (verified checkpoint chunks) or `compute(i)` (the
     # padded chunk starting at grid index i), cut to the chunk's length and then written to
-    # the checkpoint; a progress line on stderr per chunk.
+    # the checkpoint; a progress line on stderr per chunk. With `owned` (chunk index → bool,
+    # a multi-process scan), the chunks of other processes are None.
     outs = []
     t_start = time.time()
     for i in range(0, n, chunk):
         m = min(chunk, n - i)
-        if i // chunk in done:
+        if owned is not None and not owned(i // chunk):
+            outs.append(None)
+        elif i // chunk in done:
             outs.append(done[i // chunk])
         else:
             res = [np.asarray(a)[:m] for a in compute(i)]
@@ -649,11 +655,11 @@ def _chunk_loop(n, chunk, done, ckpt, progress, what, compute):
     return outs
 
 
-def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress, ckpt, done):
+def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress, ckpt, done, owned=None):
     # Every chunk's (state0, residual, status, statistics…): from `done` or computed.
     n = offsets.shape[0]
     args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))  # NumPy: no eager transfers
-    missing = any(j not in done for j in range(-(-n // chunk)))
+    missing = any(j not in done and (owned is None or owned(j)) for j in range(-(-n // chunk)))
     phis = _chief_stm_samples(chief, ts) if method == "linear" and missing else None
 
     def compute(i):
@@ -662,7 +668,7 @@ def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh
             return _linear_sharded(phis, chief.state0, off, args[0], args[2], mesh)
         return _scan_chunk(chief, off, *args, integrator, mesh)
 
-    return _chunk_loop(n, chunk, done, ckpt, progress, "deputies", compute)
+    return _chunk_loop(n, chunk, done, ckpt, progress, "deputies", compute, owned)
 
 
 def _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk):
@@ -688,7 +694,7 @@ def _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk):
     return lin, bound, seeds, vlim
 
 
-def _refine(chief, offsets, seeds, vlim, ts, rho, tol, max_iter, integrator, mesh, chunk, progress, ckpt, done):
+def _refine(chief, offsets, seeds, vlim, ts, rho, tol, max_iter, integrator, mesh, chunk, progress, ckpt, done, owned=None):
     # The Newton chunks of the refined deputies (in grid order), from `done` or computed.
     args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))
 
@@ -696,7 +702,45 @@ def _refine(chief, offsets, seeds, vlim, ts, rho, tol, max_iter, integrator, mes
         off, v0, lim = (jnp.asarray(_pad(a[i : i + chunk], chunk)) for a in (offsets, seeds, vlim))
         return _refine_chunk(chief, off, v0, lim, *args, integrator, mesh)
 
-    return _chunk_loop(offsets.shape[0], chunk, done, ckpt, progress, "Newton deputies", compute)
+    return _chunk_loop(offsets.shape[0], chunk, done, ckpt, progress, "Newton deputies", compute, owned)
+
+
+#: Each chunk's arrays (trailing shape, dtype): state0, residual, status and the statistics.
+_CHUNK_SPEC = [((6,), np.dtype(np.float64)), ((), np.dtype(np.float64)), ((), np.dtype(np.int32))] + [
+    ((), np.dtype(np.float64))
+] * len(_STATS)
+
+
+def _owns(proc: int, n_proc: int, j: int) -> bool:
+    return _owner(j, n_proc) == proc
+
+
+def _owned_chunks(loop, ckpt, n, chunk, owned):
+    # `loop(ckpt, done, owned)`'s chunks, under the checkpoint folder's lock (held until this
+    # process's chunks are done); with several processes, every chunk gathered from its owner.
+    if ckpt is None:
+        outs = loop(None, {}, owned)
+    else:
+        with ckpt as done:
+            outs = loop(ckpt, done, owned)
+    if owned is None:
+        return outs
+    return _gather_chunks(outs, [min(chunk, n - i) for i in range(0, n, chunk)], _CHUNK_SPEC, chunk)
+
+
+def _local(devices):
+    # The devices a process shards its chunks over: its own (a multi-process scan's chunks
+    # are independent, so no global mesh).
+    if devices is None:
+        return None
+    devices = list(devices)
+    other = [d for d in devices if d.process_index != jax.process_index()]
+    if other:
+        raise JaxffInputError(
+            f"devices must be this process's own (jax.local_devices()); got {other[0]} of process "
+            f"{other[0].process_index}: a multi-process scan shards each chunk over its process's devices"
+        )
+    return devices
 
 
 def formation_scan(
@@ -735,7 +779,15 @@ def formation_scan(
       `key.json` is named in a `JaxffWarning` and recomputed; leftover `*.tmp-*` files of
       a killed run are removed. The folder is locked (`jaxff.lock`) for the scan's
       duration: a second scan on it, in any process or thread, is refused.
-    - `devices`: JAX devices to shard over (default all local devices).
+    - `devices`: JAX devices to shard over (default all local devices; this process's own).
+
+    With several processes (`jax.process_count() > 1`: `jaxff.initialize_distributed` or
+    `jax.distributed.initialize` called first), call it with the same arguments in every
+    process: process k computes the chunks j with j mod P = k (for `"auto"`/`"newton"`, of the
+    Newton refinement; the linear pass is computed by every process and process 0's copy
+    used), keeps them in `checkpoint/p<k>/` (its own key and lock; a rerun with the same P
+    resumes), and every process returns the whole scan by an all-gather: bit for bit the
+    one-process result with the same `chunk` and devices per process (docs/distributed.md).
     - `tol`, `max_iter`: as `optics` (the return map is integrated by the chief's
       `integrator`).
     - `integrator`: of the sampled ρ(t) trajectories (adaptive; default Dopri8 at
@@ -784,7 +836,7 @@ def formation_scan(
         raise JaxffInputError(f"accuracy must be >= 0; got {accuracy!r}")
     if method == "newton":  # the linearised scan (and "auto", refining only at large ρ) is exact in ρ at any size
         _check_resolved(rho, "rho")
-    mesh = _mesh(devices)
+    mesh = _mesh(_local(devices))
     n_dev = 1 if mesh is None else mesh.devices.size
     chunk = -(-int(chunk) // n_dev) * n_dev
     bb, aa = np.meshgrid(betas, alphas, indexing="ij")
@@ -798,18 +850,21 @@ def formation_scan(
         if method == "auto":
             key["accuracy"] = float(accuracy)
     refined = bound = None
+    # Several processes (jax.distributed): this one computes its chunks (`_owner`), keeps them
+    # in its own folder (checkpoint/p<k>/) and receives the others' by an all-gather.
+    proc, n_proc = _layout()
+    owned = None if n_proc == 1 else functools.partial(_owns, proc, n_proc)
+    folder = _process_folder(checkpoint, proc, n_proc)
     if method == "linear":
-        ckpt = None if key is None else _Checkpoint(checkpoint, key, -(-n // chunk), chunk, n)
+        ckpt = None if key is None else _Checkpoint(folder, key, -(-n // chunk), chunk, n)
         run = (chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress)
-        if ckpt is None:
-            outs = _run_chunks(*run, None, {})
-        else:
-            with ckpt as done:  # the folder is locked until the scan ends
-                outs = _run_chunks(*run, ckpt, done)
+        outs = _owned_chunks(functools.partial(_run_chunks, *run), ckpt, n, chunk, owned)
         states, res, status, *stats = (np.concatenate(c) for c in zip(*outs))
         refined = np.zeros(n, dtype=bool)
     else:
-        (states, res, status, *stats), bound, seeds, vlim = _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk)
+        (states, res, status, *stats), bound, seeds, vlim = _from_process_0(
+            _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk)
+        )  # (every process computes it; process 0's decides which points are refined)
         if method == "auto":
             refined = ~(bound <= float(accuracy) * float(rho)) | (status != int(Status.CONVERGED))
         else:
@@ -818,9 +873,7 @@ def formation_scan(
         m = idx.size
         if m:
             ckpt = (
-                None
-                if key is None
-                else _Checkpoint(checkpoint, dict(key, refined=_digest(idx)), -(-m // chunk), chunk, m)
+                None if key is None else _Checkpoint(folder, dict(key, refined=_digest(idx)), -(-m // chunk), chunk, m)
             )
             run = (
                 chief,
@@ -836,11 +889,7 @@ def formation_scan(
                 chunk,
                 progress,
             )
-            if ckpt is None:
-                outs = _refine(*run, None, {})
-            else:
-                with ckpt as done:
-                    outs = _refine(*run, ckpt, done)
+            outs = _owned_chunks(functools.partial(_refine, *run), ckpt, m, chunk, owned)
             r_states, r_res, r_status, *r_stats = (np.concatenate(c) for c in zip(*outs))
             states, res, status = states.copy(), res.copy(), status.copy()
             states[idx], res[idx], status[idx] = r_states, r_res, r_status

@@ -326,7 +326,7 @@ def continue_arclength(
     return _raise(_family(orbit, members), throw, "continue_arclength", tol, max_iter)
 
 
-_U = jnp.array(_KINDS["halo-free"][0])  # (x, z, ẏ) in the state
+_U = np.array(_KINDS["halo-free"][0])  # (x, z, ẏ) in the state (NumPy: no JAX backend started on import)
 
 
 def _tangent(jac, prev):
