@@ -39,6 +39,7 @@ import errno
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import sys
@@ -301,6 +302,21 @@ def _parser():
         action="store_true",
         default=None,
         help="discard the checkpoint of a previous scan in --out (its finished chunks) instead of resuming it",
+    )
+    # Several processes (docs/distributed.md): the launch, not the scan, so command-line only (no TOML key).
+    s.add_argument(
+        "--coordinator",
+        metavar="HOST:PORT",
+        help="run as one of --num-processes processes on JAX's distributed runtime: process 0's address "
+        "(a free port on its host); each process computes its share of the chunks, process 0 writes the outputs",
+    )
+    s.add_argument("--num-processes", type=int, metavar="P", help="the number of processes (with --coordinator)")
+    s.add_argument("--process-id", type=int, metavar="K", help="this process's index, 0 … P−1 (with --coordinator)")
+    s.add_argument(
+        "--distributed",
+        action="store_true",
+        help="join JAX's distributed runtime with the cluster detected from the environment (SLURM srun, "
+        "Open MPI): --coordinator, --num-processes and --process-id are then read from it",
     )
 
     le = sub.add_parser(
@@ -1854,7 +1870,37 @@ def _quasi_halo_figure(plt, traj, meta):
     return fig
 
 
-def _scan(opts, log, ctx):
+def _launch(ns) -> dict | None:
+    """The scan's distributed launch (`--coordinator`, `--num-processes`, `--process-id`,
+    `--distributed`), checked; None for a one-process run."""
+    given = {k: getattr(ns, k, None) for k in ("coordinator", "num_processes", "process_id")}
+    if not getattr(ns, "distributed", False) and all(v is None for v in given.values()):
+        return None
+    c, n, k = given["coordinator"], given["num_processes"], given["process_id"]
+    if c is not None and (n is None or k is None):
+        raise CLIError("--coordinator needs --num-processes and --process-id (each process its own id)")
+    if c is not None and (":" not in c or not c.rsplit(":", 1)[1].isdigit()):
+        raise CLIError(f"--coordinator must be HOST:PORT; got {c!r}")
+    if n is not None and n < 1:
+        raise CLIError(f"--num-processes must be >= 1; got {n}")
+    if k is not None and n is not None and not 0 <= k < n:
+        raise CLIError(f"--process-id must be in 0 … {n - 1}; got {k}")
+    return given
+
+
+def _join(launch, log) -> tuple[int, int]:
+    """Join JAX's distributed runtime (before any JAX computation); (process index, count)."""
+    from jaxff.formation._distributed import initialize_distributed
+
+    try:
+        k, n = initialize_distributed(launch["coordinator"], launch["num_processes"], launch["process_id"])
+    except (RuntimeError, ValueError) as e:
+        raise CLIError(f"cannot join the distributed runtime: {str(e).splitlines()[0]}") from None
+    log(f"scan: process {k} of {n} (JAX distributed runtime, gloo CPU collectives)")
+    return k, n
+
+
+def _scan(opts, log, ctx, launch=None):
     import jax.numpy as jnp
     import numpy as np
 
@@ -1887,25 +1933,43 @@ def _scan(opts, log, ctx):
         raise CLIError(f"fresh must be true or false; got {opts['fresh']!r}")
     _check_rho_km(rho_km)
     _check_degrees(opts, "alpha_step_deg", "beta_step_deg")
+    proc, n_proc = (0, 1) if launch is None else _join(launch, log)
     plt = _plt()
-    output = ctx["output"] = _Output(opts["out"], "scan")
+    if proc == 0:
+        try:
+            output = ctx["output"] = _Output(opts["out"], "scan")
+        except BaseException:
+            _agree(n_proc, False)
+            raise
     sysm = jaxff.SUN_EARTH_THESIS
     km = sysm.length_km
     alphas = np.arange(0.0, 180.0 + 1e-9, da)
     betas = np.arange(0.0, 180.0 + 1e-9, db)
     alphas_rad, betas_rad = np.asarray(jnp.radians(alphas)), np.asarray(jnp.radians(betas))
-    ckpt = os.path.join(output.path, "checkpoint")
-    # The checkpoint of a previous scan in --out is checked before the chief is computed (seconds).
+    # The checkpoint of a previous scan in --out is checked before the chief is computed (seconds),
+    # by process 0 alone (--fresh discards it); the others wait for its answer.
     cli_key = _scan_cli_key(inp, opts, chunk)
-    grid_key = _scan_grid_key(inp, rho_km / km, alphas_rad, betas_rad, samples, chunk, method)
-    _check_checkpoint(opts["out"], ckpt, cli_key, grid_key, opts["fresh"], log)
+    if proc == 0:
+        ckpt = os.path.join(output.path, "checkpoint")
+        try:
+            grid_key = _scan_grid_key(inp, rho_km / km, alphas_rad, betas_rad, samples, chunk, method)
+            _check_checkpoint(opts["out"], ckpt, cli_key, grid_key, opts["fresh"], log)
+        except BaseException:
+            _agree(n_proc, False)
+            raise
+        _agree(n_proc, True)
+    else:
+        _agree(n_proc, True)
+        out_path = os.path.abspath(opts["out"])
+        ckpt = os.path.join(os.path.realpath(out_path) if os.path.islink(out_path) else out_path, "checkpoint")
     t_start = time.perf_counter()
     chief, meta, _ = _chief(inp, log)
     log(f"scan: {len(betas)}×{len(alphas)} = {n} deputies, chunks of {chunk}, checkpoint {ckpt}/, {estimate}")
     from ._io import atomic_write_bytes
 
     os.makedirs(ckpt, exist_ok=True)
-    atomic_write_bytes(os.path.join(ckpt, CLI_CHECKPOINT_KEY), (json.dumps(cli_key, indent=1) + "\n").encode())
+    if proc == 0:
+        atomic_write_bytes(os.path.join(ckpt, CLI_CHECKPOINT_KEY), (json.dumps(cli_key, indent=1) + "\n").encode())
     try:
         scan = jaxff.formation_scan(
             chief,
@@ -1922,6 +1986,10 @@ def _scan(opts, log, ctx):
         if "holds a different scan" not in str(e):
             raise
         raise CLIError(f"{e}; --out {opts['out']}: give another --out, or --fresh to discard its checkpoint") from None
+    if proc != 0:  # every process holds the whole scan; process 0 writes it
+        log(f"scan: process {proc} of {n_proc} done in {time.perf_counter() - t_start:.1f} s; process 0 writes --out")
+        del plt
+        return
     figures = {}
     with plotting.style():
         for stat in ("sigma", "sigma_req", "max_dev"):
@@ -1974,6 +2042,19 @@ def _scan(opts, log, ctx):
     _write(output, results, arrays, report, figures)
     log(f"wrote {opts['out']}/ in {results['runtime_s']:.1f} s")
     del plt
+
+
+def _agree(n_proc: int, ok: bool) -> None:
+    """A distributed scan's start: process 0 says whether its checks of --out passed (the
+    others wait here for it); a process other than 0 raises CLIError where they failed."""
+    if n_proc == 1:
+        return
+    import numpy as np
+
+    from jaxff.formation._distributed import _from_process_0
+
+    if not bool(_from_process_0(np.array(ok))) and ok:
+        raise CLIError("process 0 refused the scan (its message says why)")
 
 
 #: The command's own key of a scan's checkpoint (in OUT/checkpoint/ beside the library's
@@ -2037,6 +2118,16 @@ def _scan_grid_key(inp, rho, alphas, betas, samples, chunk, method) -> dict:
     return json.loads(json.dumps({k: key[k] for k in _GRID_KEY_FIELDS}))
 
 
+_PROCESS_FOLDER = re.compile(r"p\d+")
+
+
+def _chunk_names(ckpt: str, sub: str) -> list[str]:
+    try:
+        return [c for c in os.listdir(os.path.join(ckpt, sub)) if c.startswith("chunk_") and c.endswith(".npz")]
+    except OSError:
+        return []
+
+
 def _check_checkpoint(out, ckpt: str, cli_key: dict, grid_key: dict, fresh: bool, log) -> None:
     """A previous scan's checkpoint in `ckpt` (OUT/checkpoint/), before any computation:
     with `fresh`, discarded (under the folder's lock: not while another scan uses it);
@@ -2049,6 +2140,8 @@ def _check_checkpoint(out, ckpt: str, cli_key: dict, grid_key: dict, fresh: bool
         return
     names = [n for n in os.listdir(ckpt) if n != "jaxff.lock"]
     chunks = [n for n in names if n.startswith("chunk_") and n.endswith(".npz")]
+    # A distributed scan's chunks are in one folder per process (checkpoint/p<k>/).
+    chunks += [os.path.join(n, c) for n in names if _PROCESS_FOLDER.fullmatch(n) for c in _chunk_names(ckpt, n)]
     if not names:
         return
     if fresh or not chunks:
@@ -2063,7 +2156,11 @@ def _check_checkpoint(out, ckpt: str, cli_key: dict, grid_key: dict, fresh: bool
             log(f"--fresh: discarded the previous checkpoint in {ckpt}/ ({_plural(len(chunks), 'finished chunk')})")
         return
     diffs = None
-    for name, ours in ((CLI_CHECKPOINT_KEY, cli_key), ("key.json", grid_key)):
+    for name, ours in (
+        (CLI_CHECKPOINT_KEY, cli_key),
+        ("key.json", grid_key),
+        (os.path.join("p0", "key.json"), grid_key),
+    ):
         try:
             with open(os.path.join(ckpt, name)) as f:
                 theirs = json.load(f)
@@ -2300,7 +2397,7 @@ def main(argv=None) -> int:
             if ns.command == "design":
                 _design(_options(ns, DESIGN_DEFAULTS, "design"), log, ctx)
             elif ns.command == "scan":
-                _scan(_options(ns, SCAN_DEFAULTS, "scan"), log, ctx)
+                _scan(_options(ns, SCAN_DEFAULTS, "scan"), log, ctx, _launch(ns))
             else:
                 _leo(_options(ns, LEO_DEFAULTS, "leo"), log, ctx)
     except (CLIError, JaxffInputError) as e:

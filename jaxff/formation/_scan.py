@@ -655,7 +655,9 @@ def _chunk_loop(n, chunk, done, ckpt, progress, what, compute, owned=None):
     return outs
 
 
-def _run_chunks(chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress, ckpt, done, owned=None):
+def _run_chunks(
+    chief, offsets, ts, rho, tol, max_iter, integrator, method, mesh, chunk, progress, ckpt, done, owned=None
+):
     # Every chunk's (state0, residual, status, statistics…): from `done` or computed.
     n = offsets.shape[0]
     args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))  # NumPy: no eager transfers
@@ -694,7 +696,9 @@ def _linear_pass(chief, offsets, ts, rho, tol, mesh, chunk):
     return lin, bound, seeds, vlim
 
 
-def _refine(chief, offsets, seeds, vlim, ts, rho, tol, max_iter, integrator, mesh, chunk, progress, ckpt, done, owned=None):
+def _refine(
+    chief, offsets, seeds, vlim, ts, rho, tol, max_iter, integrator, mesh, chunk, progress, ckpt, done, owned=None
+):
     # The Newton chunks of the refined deputies (in grid order), from `done` or computed.
     args = (np.asarray(float(rho)), ts, np.asarray(tol, dtype=float), np.asarray(max_iter))
 
