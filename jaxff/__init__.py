@@ -96,6 +96,7 @@ from .formation import FormationDrift as FormationDrift
 from .formation import FormationMetrics as FormationMetrics
 from .formation import FormationPlane as FormationPlane
 from .formation import FormationScan as FormationScan
+from .formation import FormationSweep as FormationSweep
 from .formation import design_formation as design_formation
 from .formation import equilateral_triangle as equilateral_triangle
 from .formation import formation_drift as formation_drift
@@ -105,7 +106,9 @@ from .formation import formation_objective as formation_objective
 from .formation import formation_offset as formation_offset
 from .formation import formation_plane as formation_plane
 from .formation import formation_scan as formation_scan
+from .formation import formation_sweep as formation_sweep
 from .formation import inclined_square as inclined_square
+from .formation import initialize_distributed as initialize_distributed
 from .formation import optics as optics
 from .formation import optimise_alpha as optimise_alpha
 from .formation import pair_distances as pair_distances

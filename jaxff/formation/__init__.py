@@ -7,6 +7,7 @@ a `Formation` → `optics` / `design_formation` (deputy velocities) → `formati
 motion in the chief's orbital frame (4.2).
 """
 
+from ._distributed import initialize_distributed as initialize_distributed
 from ._formations import Formation as Formation
 from ._formations import design_formation as design_formation
 from ._formations import equilateral_triangle as equilateral_triangle
@@ -38,13 +39,15 @@ from ._relative import relative_rhs as relative_rhs
 from ._relative import to_orbital as to_orbital
 from ._scan import FormationScan as FormationScan
 from ._scan import formation_scan as formation_scan
+from ._sweep import FormationSweep as FormationSweep
+from ._sweep import formation_sweep as formation_sweep
 
 
 def _register() -> None:
     # Savable with jaxff.save / jaxff.load (registered here, not at the class definitions).
     from .._io import register_result
 
-    for t in (FormationDesign, FormationScan, FormationMetrics, AlphaOptimisation):
+    for t in (FormationDesign, FormationScan, FormationSweep, FormationMetrics, AlphaOptimisation):
         register_result(t)
 
 
