@@ -64,6 +64,22 @@ class FormationSweep(FormationStatistics):
     def n_failed(self) -> int:
         return int(np.sum(~np.asarray(self.converged)))
 
+    def save(self, path, **metadata) -> None:
+        """`jaxff.save(self, path, **metadata)`: exact `.npz` with a version header."""
+        from .._persist import save
+
+        save(self, path, **metadata)
+
+    @classmethod
+    def load(cls, path) -> "FormationSweep":
+        """`jaxff.load(path)`, checked to be a `FormationSweep`."""
+        from .._persist import load
+
+        obj = load(path)
+        if not isinstance(obj, cls):
+            raise JaxffInputError(f"{path} holds a {type(obj).__name__}, not a FormationSweep")
+        return obj
+
 
 class _SweepCheckpoint(_Checkpoint):
     # A sweep's chunks: residual, status and the statistics (no states), each a full chunk
