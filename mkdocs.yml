@@ -103,6 +103,7 @@ nav:
       - "Performance: the compilation cache": performance.md
       - Basins of convergence: basins.md
       - Checkpoints and saved files: checkpoints.md
+      - "Several processes: distributed scans and sweeps": distributed.md
       - Invalid inputs: invalid_inputs.md
   - The thesis:
       - Reference: thesis.md

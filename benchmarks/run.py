@@ -499,6 +499,74 @@ def case_scan181(repeats):
     )
 
 
+_SWEEP_CHILD = """
+import json, resource, sys, time
+import jax
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp, numpy as np
+import jaxff
+k, n_proc, coordinator, n_chief, n_samples = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
+if n_proc > 1:
+    jaxff.initialize_distributed(coordinator, n_proc, k)
+guess = np.array(%r)
+chiefs = []
+for s in np.linspace(0.9, 1.1, n_chief):  # chief amplitudes: z of the Table 3.3 guess scaled, then corrected
+    chiefs.append(jaxff.Chief.from_orbit(jaxff.correct_halo(jaxff.SUN_EARTH_THESIS.mu, jnp.array(guess * [1, 1, s, 1, 1, 1]), 1.53, fix="x")))
+rhos = np.geomspace(1.0, 1000.0, 10) / jaxff.SUN_EARTH_THESIS.length_km
+grid = np.radians(np.linspace(0.0, 180.0, 100))
+kw = dict(chunk=4096, n_samples=n_samples)
+jaxff.formation_sweep(chiefs[:1], rhos[:1], grid[:2], grid[:2], **kw)  # compiled: the chunk shape is the same
+t = time.perf_counter()
+sweep = jaxff.formation_sweep(chiefs, rhos, grid, grid, **kw)
+jax.block_until_ready(sweep.sigma)
+dt = time.perf_counter() - t
+print(json.dumps(dict(seconds=dt, designs=int(sweep.sigma.size), failed=sweep.n_failed,
+                      maxrss_gib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)))
+"""
+
+
+def _sweep_run(n_proc, n_chief, n_samples):
+    # One sweep by `n_proc` fresh processes on this host (jax.distributed, gloo): each one's JSON line.
+    import socket
+    import subprocess
+
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        coordinator = f"localhost:{s.getsockname()[1]}"
+    code = _SWEEP_CHILD % (GUESS.tolist(),)
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}  # one CPU device per process
+    args = [str(n_proc), coordinator, str(n_chief), str(n_samples)]
+    procs = [
+        subprocess.Popen([sys.executable, "-c", code, str(k), *args], env=env, stdout=subprocess.PIPE, text=True)
+        for k in range(n_proc)
+    ]
+    return [json.loads(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
+
+
+def case_sweep(repeats, n_chief=10, n_samples=4000):
+    # 10 chiefs × 10 ρ × 100 β × 100 α = 10⁶ designs, linear, one process and two processes
+    # (fresh processes; the sweep timed after a small warm-up sweep compiled its chunk).
+    one = _sweep_run(1, n_chief, n_samples)[0]
+    two = _sweep_run(2, n_chief, n_samples)
+    n = one["designs"]
+    t2 = max(r["seconds"] for r in two)
+    return dict(
+        case=f"{n_chief} chiefs x 10 rho x 100 x 100 sweep ({n:.0e} designs), linear, {n_samples} samples",
+        jaxff_s=one["seconds"],
+        jaxff_first_s=None,
+        two_process_s=t2,
+        us_per_design_1p=one["seconds"] / n * 1e6,
+        us_per_design_2p=t2 / n * 1e6,
+        speedup_2p=one["seconds"] / t2,
+        peak_rss_gib_1p=one["maxrss_gib"],
+        peak_rss_gib_2p=[r["maxrss_gib"] for r in two],
+        failed=one["failed"],
+        load_1min=_load(),
+        goal="two processes faster than one; peak memory per process <= 4 GiB",
+        met=t2 < one["seconds"] and max(r["maxrss_gib"] for r in two + [one]) <= 4,
+    )
+
+
 def case_family(repeats):
     azs = jnp.linspace(1.0e5, 8.0e5, 400) / KM
     run = lambda: jax.block_until_ready(jaxff.halo_family_richardson(MU, 1, azs).state0)  # noqa: E731
@@ -869,6 +937,7 @@ CASES = dict(
     optics=case_optics,
     scan19=case_scan19,
     scan181=case_scan181,
+    sweep=case_sweep,
     family=case_family,
     leo=case_leo,
     gradient=case_gradient,
@@ -1023,6 +1092,14 @@ def main(argv=None):
             "thesis",
             "converged",
             "peak_rss_gib",
+            *(
+                "two_process_s",
+                "us_per_design_1p",
+                "us_per_design_2p",
+                "speedup_2p",
+                "peak_rss_gib_1p",
+                "peak_rss_gib_2p",
+            ),
             "forward_s",
             "ratio_scipy_over_jaxff",
             "ratio_scipy_over_jaxff_cpu",
