@@ -146,8 +146,8 @@ def formation_sweep(
 
     - `chiefs`: `Chief`s or periodic orbits (e.g. the members of a halo family,
       `[family.orbit(i) for i in ...]`: the chief amplitude axis). An epoch axis is a
-      list of chiefs too: each chief's `args` carries its model's epoch (a
-      `DisturbedModel(jd)`, an ephemeris revolution's chief at its start epoch), so
+      list of chiefs too: each chief's `args` (and `t0`) carry its model's epoch (e.g.
+      `Chief(state0, period, args=DisturbedModel(jd), vector_field=disturbed_rhs)`), so
       chiefs at several epochs are swept as several chiefs.
     - `rhos`: required distances (nondimensional, each > 0); `alphas`, `betas` radians.
     - `chunk`: designs per compiled batch (memory ∝ chunk × n_samples; rounded up to a
