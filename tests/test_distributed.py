@@ -174,6 +174,44 @@ def test_jaxff_scan_on_two_processes_equals_one(tmp_path):
     assert json.loads((tmp_path / "two" / "results.json").read_text())["n_points"] == 7 * 5
 
 
+MISMATCH = textwrap.dedent(
+    """
+    import sys
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    import jaxff
+    k = int(sys.argv[1])
+    jaxff.initialize_distributed(sys.argv[2], 2, k)
+    chief = jaxff.Chief(np.array([0.988863916985417, 0, 0.002283164826074, 0, 0.009797574474637, 0]), 3.06)
+    try:  # process 1 asks for another ρ: refused in both, before anything is computed
+        jaxff.formation_scan(chief, (1.0 + k) * 6.7e-9, [0.0], [0.0], method="linear", n_samples=20)
+    except jaxff.JaxffInputError as e:
+        print(e)
+    """
+)
+
+
+def test_processes_given_different_scans_are_refused(tmp_path):
+    script = tmp_path / "mismatch.py"
+    script.write_text(MISMATCH)
+    coordinator = f"localhost:{_port()}"
+    procs = [
+        subprocess.Popen(
+            [sys.executable, str(script), str(k), coordinator], env=_env(), stdout=subprocess.PIPE, text=True
+        )
+        for k in (0, 1)
+    ]
+    try:
+        outs = [p.communicate(timeout=240)[0] for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    for out in outs:
+        assert "process 1 was called with a different formation_scan than process 0" in out, out
+
+
 def test_launch_flags_are_checked():
     from jaxff._cli import main
 

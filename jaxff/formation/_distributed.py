@@ -111,6 +111,27 @@ def _from_process_0(tree):
     return jax.tree_util.tree_unflatten(treedef, [np.array(g[0]) for g in got])
 
 
+def _check_same_call(what: str, key: dict) -> None:
+    """Refuse (JaxffInputError, in every process) a multi-process call whose processes were
+    given different scans: the sha256 of each one's `key` (a JSON object: grid, ρ, chief,
+    vector field, settings) is all-gathered and compared. A no-op for one process."""
+    import hashlib
+    import json
+
+    if jax.process_count() == 1:
+        return
+    from jax.experimental import multihost_utils
+
+    mine = np.frombuffer(hashlib.sha256(json.dumps(key, sort_keys=True).encode()).digest(), dtype=np.uint8)
+    every = np.asarray(multihost_utils.process_allgather(mine))
+    other = [k for k in range(every.shape[0]) if not np.array_equal(every[k], every[0])]
+    if other:
+        raise JaxffInputError(
+            f"{what} on {every.shape[0]} processes: process {other[0]} was called with a different {what} "
+            "than process 0 (every process must make the same call)"
+        )
+
+
 def _barrier(name: str) -> None:
     # All processes wait here (a no-op for one process).
     if jax.process_count() > 1:

@@ -50,7 +50,7 @@ from .._errors import JaxffInputError, JaxffWarning
 from .._io import atomic_savez_arrays, atomic_write_bytes, folder_lock, remove_temporaries
 from .._propagate import Integrator, _rk8_dense, _sampled, _ys, variational_rhs
 from .._status import Status, combine_status, solver_status
-from ._distributed import _from_process_0, _gather_chunks, _layout, _owner, _process_folder
+from ._distributed import _check_same_call, _from_process_0, _gather_chunks, _layout, _owner, _process_folder
 from ._metrics import (
     N_SAMPLES,
     STATISTICS,
@@ -849,14 +849,17 @@ def formation_scan(
     ts = _samples(chief, int(n_samples))
     shape = (betas.shape[0], alphas.shape[0])
     key = None
-    if checkpoint is not None:
+    proc, n_proc = _layout()
+    if checkpoint is not None or n_proc > 1:
         key = checkpoint_key(chief, rho, alphas, betas, n_samples, chunk, tol, max_iter, integrator, method)
         if method == "auto":
             key["accuracy"] = float(accuracy)
+        _check_same_call("formation_scan", key)
+        if checkpoint is None:
+            key = None
     refined = bound = None
     # Several processes (jax.distributed): this one computes its chunks (`_owner`), keeps them
     # in its own folder (checkpoint/p<k>/) and receives the others' by an all-gather.
-    proc, n_proc = _layout()
     owned = None if n_proc == 1 else functools.partial(_owns, proc, n_proc)
     folder = _process_folder(checkpoint, proc, n_proc)
     if method == "linear":

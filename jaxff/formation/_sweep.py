@@ -18,7 +18,7 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from .._errors import JaxffInputError, check_x64
 from .._status import Status
-from ._distributed import _gather_chunks, _layout, _owner, _process_folder
+from ._distributed import _check_same_call, _gather_chunks, _layout, _owner, _process_folder
 from ._metrics import N_SAMPLES, STATISTICS, FormationStatistics, _as_chief, _samples
 from ._optics import Chief, _offset, _warn_degrees, _warn_rho
 from ._scan import (
@@ -195,9 +195,11 @@ def formation_sweep(
     folder = _process_folder(checkpoint, proc, n_proc)
     n_total = n_c * per_chunks
     ckpt = None
-    if checkpoint is not None:
+    if checkpoint is not None or n_proc > 1:
         key = json.loads(json.dumps(_sweep_key(chiefs, rhos, alphas, betas, int(n_samples), chunk, float(tol))))
-        ckpt = _SweepCheckpoint(folder, key, n_total, chunk, n_total * chunk)
+        _check_same_call("formation_sweep", key)
+        if checkpoint is not None:
+            ckpt = _SweepCheckpoint(folder, key, n_total, chunk, n_total * chunk)
     tol_ = np.asarray(tol, dtype=float)
 
     def run(ckpt, done):
