@@ -92,7 +92,7 @@ def save(result, path: str | os.PathLike, **metadata) -> None:
     **Arguments:**
 
     - `result`: a registered result (`jaxff._io.registered_results()`: `PeriodicOrbit`,
-      `OrbitFamily`, `FormationDesign`, `FormationScan`, `FormationMetrics`,
+      `OrbitFamily`, `FormationDesign`, `FormationScan`, `FormationSweep`, `FormationMetrics`,
       `AlphaOptimisation`, `leo.LEODesign`, `leo.RelativeTrajectory`, `leo.KeepingResult`, …).
     - `path`: the file, written atomically and durably (a unique temporary file beside
       it, `fsync`, a rename; a symlink at `path` is replaced, not followed). A missing

@@ -13,7 +13,7 @@ import pytest
 import jaxff
 from jaxff import JaxffInputError, leo
 from jaxff._io import register_result, registered_results
-from jaxff.formation import FormationDesign, FormationMetrics, FormationScan
+from jaxff.formation import FormationDesign, FormationMetrics, FormationScan, FormationSweep
 from jaxff.formation._optimise import AlphaOptimisation
 from jaxff.periodic import OrbitFamily, PeriodicOrbit
 
@@ -90,6 +90,15 @@ SAMPLES = {
         converged=jnp.ones((2, 3), bool),
         status=_i(2, 3),
         state0=_r(2, 3, 6),
+    ),
+    "FormationSweep": lambda: _make(
+        FormationSweep,
+        rhos=_r(2),
+        alphas=_r(3),
+        betas=_r(2),
+        **{k: _r(1, 2, 2, 3) for k in ("sigma", "sigma_req", "max_dev", "rho_min", "rho_max", "residual")},
+        converged=jnp.ones((1, 2, 2, 3), bool),
+        status=_i(1, 2, 2, 3),
     ),
     "FormationMetrics": lambda: _make(
         FormationMetrics,
