@@ -47,8 +47,8 @@ WORKER = textwrap.dedent(
     if a["P"] > 1:
         assert jaxff.initialize_distributed(a["coordinator"], a["P"], a["k"]) == (a["k"], a["P"])
     import jax.numpy as jnp, numpy as np
-    chiefs = [jaxff.Chief.from_orbit(jaxff.correct_halo(jaxff.SUN_EARTH_THESIS.mu, jnp.array(g), 1.53, fix="x"))
-              for g in a["guesses"]]
+    # The test's chiefs, exactly (JSON floats round-trip), as Chief.from_orbit makes them.
+    chiefs = [jaxff.Chief(jnp.array(s), jnp.array(p), args=jnp.array(mu)) for s, p, mu in a["chiefs"]]
     grid = np.array(a["grid"])
     scan = jaxff.formation_scan(chiefs[0], a["rho"], grid, grid, checkpoint=a["out"] + "/scan", **a["scan"])
     scan.save(a["out"] + f"/scan_{a['k']}.npz")
@@ -89,11 +89,16 @@ def _launch(commands, timeout=240):
     return [err for _, err in outs]
 
 
-def _workers(tmp_path, n_proc=2, **task):
+def _as_json(chiefs):
+    return [[np.asarray(c.state0).tolist(), float(c.period), float(c.args)] for c in chiefs]
+
+
+def _workers(tmp_path, chiefs, n_proc=2, grid=GRID, **task):
     script = tmp_path / "worker.py"
     script.write_text(WORKER)
     coordinator = f"localhost:{_port()}"
-    args = dict(guesses=GUESSES, grid=GRID.tolist(), out=str(tmp_path), P=n_proc, coordinator=coordinator, **task)
+    args = dict(chiefs=_as_json(chiefs), grid=grid.tolist(), out=str(tmp_path), P=n_proc, coordinator=coordinator)
+    args.update(task)
     return _launch([[sys.executable, str(script), json.dumps(dict(args, k=k))] for k in range(n_proc)])
 
 
@@ -128,7 +133,7 @@ def test_two_processes_scan_and_sweep_bit_for_bit_and_resume(tmp_path, chiefs):
     ref = jaxff.formation_scan(chiefs[0], KM, GRID, GRID, devices=one, **SCAN)
     ref_sweep = jaxff.formation_sweep(chiefs, RHOS, GRID, GRID, devices=one, **SWEEP)
     task = dict(rho=KM, scan=SCAN, rhos=RHOS.tolist(), sweep=SWEEP)
-    _workers(tmp_path, **task)
+    _workers(tmp_path, chiefs, **task)
     for k in (0, 1):  # every process returns the whole scan and sweep
         _equal(jaxff.load(tmp_path / f"scan_{k}.npz"), ref, SCAN_FIELDS)
         _equal(jaxff.load(tmp_path / f"sweep_{k}.npz"), ref_sweep, SWEEP_FIELDS)
@@ -146,7 +151,7 @@ def test_two_processes_scan_and_sweep_bit_for_bit_and_resume(tmp_path, chiefs):
 
     # A rerun resumes: nothing recomputed but the one chunk removed (by its owner, process 1).
     (tmp_path / "scan" / "p1" / "chunk_000003.npz").unlink()
-    _workers(tmp_path, **task)
+    _workers(tmp_path, chiefs, **task)
     after = _chunk_files(tmp_path / "scan")
     assert sorted(after) == sorted(scan_files)
     assert [f for f in after if after[f] != scan_files[f]] == ["p1/chunk_000003.npz"]
@@ -231,11 +236,6 @@ def test_two_processes_auto_scan_bit_for_bit(tmp_path, chiefs):
     grid = GRID[::2][:3]
     ref = jaxff.formation_scan(chiefs[0], 1000 * KM, grid, grid, devices=jax.local_devices()[:1], **kw)
     assert np.asarray(ref.refined).all()
-    script = tmp_path / "worker.py"
-    script.write_text(WORKER)
-    coordinator = f"localhost:{_port()}"
-    args = dict(guesses=GUESSES, grid=grid.tolist(), out=str(tmp_path), P=2, coordinator=coordinator)
-    args.update(rho=1000 * KM, scan=kw)
-    _launch([[sys.executable, str(script), json.dumps(dict(args, k=k))] for k in (0, 1)])
+    _workers(tmp_path, chiefs, grid=grid, rho=1000 * KM, scan=kw)
     for k in (0, 1):
         _equal(jaxff.load(tmp_path / f"scan_{k}.npz"), ref, SCAN_FIELDS)
