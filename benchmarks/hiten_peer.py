@@ -15,11 +15,14 @@ Each library runs with its documented defaults.
 from __future__ import annotations
 
 import json
-import statistics
+import os
 import sys
 import time
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _timing import timeit  # noqa: E402
 
 AZ = 0.05  # nondimensional (units of the Earth–Moon distance)
 AZ_FAMILY = (0.01, 0.05)  # the 100-member family spans this A_z range
@@ -32,15 +35,8 @@ N_TUBE_SAMPLES = int(T_MANIFOLD / 1e-3) + 1  # hiten's samples per tube trajecto
 
 
 def _time(fn, repeats):
-    t = time.perf_counter()
-    out = fn()
-    first = time.perf_counter() - t
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return dict(warm_s=statistics.median(times), first_s=first, runs_s=times), out
+    median, first, times, out = timeit(fn, repeats)
+    return dict(warm_s=median, first_s=first, runs_s=times), out
 
 
 def _jacobi_drift(states, mu):

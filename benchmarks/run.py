@@ -32,6 +32,9 @@ import numpy as np  # noqa: E402
 import jaxff  # noqa: E402
 from jaxff import leo  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _timing import timeit  # noqa: E402
+
 MU = jaxff.SUN_EARTH_THESIS.mu
 KM = jaxff.SUN_EARTH_THESIS.length_km
 GUESS = np.array([0.991841763696132, 0, -0.001871684394736, 0, -0.011750780966904, 0])  # Table 3.3 guess
@@ -43,15 +46,8 @@ THESIS_TIMES = {  # Appendix I (Matlab 2012a), as published
 
 
 def _timeit(fn, repeats):
-    t = time.perf_counter()
-    out = fn()
-    first = time.perf_counter() - t
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), first, out
+    median, first, _, out = timeit(fn, repeats)
+    return median, first, out
 
 
 # --------------------------------------------------------------------------------------
