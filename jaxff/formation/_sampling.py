@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._propagate import _DOPRI8_B_ERROR, _dopri8_step_rolled, _rms
+from .._propagate import _DOPRI8_B_ERROR, _dopri8_step_rolled
 
 #: Dense-output coefficients (6, 14): p(θ) = Σ_d θ^(5−d) Σ_s C[d, s] h k_s.
 _DENSE = np.asarray(diffrax.Dopri8.interpolation_cls.eval_coeffs, dtype=float).T

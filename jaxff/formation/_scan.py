@@ -58,7 +58,18 @@ from ._metrics import (
     _samples,
     _stats,
 )
-from ._optics import Chief, _check_resolved, _first_guess, _offset, _solve_one, _warn_degrees, _warn_rho
+from ._optics import (
+    Chief,
+    _check_resolved,
+    _deputy_tol,
+    _first_guess,
+    _monodromy,
+    _offset,
+    _solve_one,
+    _warn_degrees,
+    _warn_rho,
+)
+from ._sampling import dopri8_sampled
 
 __all__ = ["FormationScan", "checkpoint_key", "formation_scan"]
 
@@ -321,10 +332,10 @@ def _second_order_bound(g, offsets):
 
 
 @eqx.filter_jit
-def _refine_chunk(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref=None):
-    # Newton from the given seeds (the linear solution plus its second-order correction),
-    # then the nonlinear ρ(t). A root farther than `vlim` from its seed (in velocity; from
-    # `vref` when given) is a distant root, not this deputy's OPTICs: DIVERGED.
+def _refine_chunk_vmapped(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref=None):
+    # The previous refinement (kept as the reference of tests/test_formation_newton.py): every
+    # lane's Newton in one vmapped while loop (run as long as the slowest lane), then ρ(t) by
+    # diffrax's SaveAt(ts). A root farther than `vlim` from its seed is DIVERGED.
     vref = v0 if vref is None else vref
 
     def core(offsets, v0, vlim, vref):
@@ -340,6 +351,179 @@ def _refine_chunk(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrat
     batch = NamedSharding(mesh, PartitionSpec("devices"))
     offsets, v0, vlim, vref = (jax.lax.with_sharding_constraint(a, batch) for a in (offsets, v0, vlim, vref))
     return jax.lax.with_sharding_constraint(core(offsets, v0, vlim, vref), batch)
+
+
+def _constrain(mesh, *arrays):
+    # The batch axis of each array split over the mesh's devices (nothing without a mesh).
+    if mesh is None:
+        return arrays
+    batch = NamedSharding(mesh, PartitionSpec("devices"))
+    return tuple(jax.lax.with_sharding_constraint(a, batch) for a in arrays)
+
+
+@eqx.filter_jit
+def _chief_samples(chief, ts, integrator):
+    # The chief's positions at `ts` and its end state, by the sampler of the deputies (so
+    # their integration errors are alike), once per chunk.
+    r, y1, _, overflow = dopri8_sampled(
+        chief.vector_field,
+        chief.state0[None],
+        ts,
+        chief.args,
+        integrator.rtol,
+        integrator.atol,
+        integrator.max_steps,
+        keep=3,
+    )
+    return r[0], y1[0], overflow
+
+
+@eqx.filter_jit
+def _sampled_pass(chief, offsets, v, chief_r, chief_end, rho_req, ts, tol, integrator, mesh):
+    # Each deputy (r_c(t₀) + offset, v) integrated once, sampled at `ts` (`dopri8_sampled`):
+    # its ρ(t) statistics and, from the step loop's own end state (that of the chief's
+    # return map when `integrator` is the chief's), its return residual (eq. 4-18; the
+    # relative one for a `relative` chief) and whether it meets the deputy's tolerance.
+    offsets, v = _constrain(mesh, offsets, v)
+    states = jnp.concatenate([chief.state0[:3] + offsets, v], axis=-1)
+    r, y1, _, overflow = dopri8_sampled(
+        chief.vector_field, states, ts, chief.args, integrator.rtol, integrator.atol, integrator.max_steps, keep=3
+    )
+    stats = _stats(jnp.linalg.norm(r - chief_r[None], axis=-1), rho_req)
+    ret = y1[:, :3] - (chief_end[:3] + offsets if chief.relative else states[:, :3])
+    res = jnp.where(jnp.all(jnp.isfinite(ret), axis=-1), jnp.max(jnp.abs(ret), axis=-1), jnp.inf)
+    ok = res <= jax.vmap(lambda o: _deputy_tol(o, tol))(offsets)
+    out = _constrain(mesh, states, res, ok, *stats)
+    return out[:3], out[3:], overflow
+
+
+@eqx.filter_jit
+def _newton_batch(chief, offsets, v0, tol, max_iter, mesh):
+    # OPTICs by Newton for a batch of deputies (one vmapped while loop): velocities, residuals,
+    # status.
+    offsets, v0 = _constrain(mesh, offsets, v0)
+    states, info = jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter))(offsets, v0)
+    return _constrain(mesh, states[:, 3:], info[:, 1], info[:, 2].astype(jnp.int32))
+
+
+@eqx.filter_jit
+def _chief_condition(chief):
+    # cond(Φ_rv(T)) of the chief: the condition of the deputies whose seed already meets the
+    # tolerance (no Jacobian of theirs is formed; at formation sizes theirs equals the chief's).
+    return jnp.linalg.cond(_monodromy(chief)[:3, 3:])
+
+
+def _buckets(chunk: int, n_dev: int):
+    # The compiled batch sizes of the compacted passes: chunk/16, chunk/4 and chunk, each a
+    # multiple of the device count (three compilations at most, whatever the straggler count).
+    sizes = {max(n_dev, -(-max(chunk // q, 1) // n_dev) * n_dev) for q in (16, 4, 1)}
+    return sorted(s for s in sizes if s <= chunk) or [chunk]
+
+
+def _take(a, idx, size):
+    # a[idx] padded to `size` rows with copies of its last row (one compiled shape per bucket).
+    return jnp.asarray(_pad(np.asarray(a)[idx], size))
+
+
+#: Newton's first round of accepted steps before the compaction: the lanes still short of the
+#: tolerance after it are gathered into a smaller batch for the rest of `max_iter` (the vmapped
+#: while loop otherwise runs every lane as long as the slowest).
+_FIRST_ROUND = 1
+
+
+def _refine_chunk(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref=None):
+    """Newton refinement of a chunk of deputies from their seeds (the linear solution plus its
+    second-order correction), then their nonlinear ρ(t) statistics: `(state0, residual,
+    status, σ, σ_req, max_dev, ρ_min, ρ_max)`, as `_refine_chunk_vmapped` computes them.
+
+    1. Fused seed pass (when the sampling `integrator` is the chief's adaptive Dopri8): each
+       seed is integrated once, sampled at `ts` (`dopri8_sampled`); a seed whose return
+       residual (the step loop's end state, the return map's own computation) meets the
+       deputy's tolerance is converged with 0 Newton steps, and its ρ(t) is that same
+       integration: no Jacobian, no second integration. At ρ = 1 km, 340 of 361 seeds.
+    2. The others: Newton (`_solve_one`, the OPTICs solve) for `_FIRST_ROUND` step on the
+       compacted batch, then the rest of `max_iter` for those still short of the tolerance,
+       compacted again (a Newton restarted at an accepted iterate takes the same steps:
+       its state there is h = 1, no halvings). Each batch is padded to one of `_buckets`.
+    3. Their ρ(t) by the same sampler, from the final states.
+
+    A root farther than `vlim` from its seed (in velocity; from `vref` when given) is a
+    distant root, not this deputy's OPTICs: DIVERGED. A sampler that would need more than
+    `_MAX_ROWS` stored steps (never for a halo period) falls back to `_refine_chunk_vmapped`.
+    """
+    m = offsets.shape[0]
+    vref = np.asarray(v0 if vref is None else vref)
+    n_dev = 1 if mesh is None else mesh.devices.size
+    sizes = _buckets(m, n_dev)
+    tol_j = jnp.asarray(tol, dtype=float)
+    sampled = integrator.method == "dopri8" and integrator.steps is None
+    if not sampled:
+        return _refine_chunk_vmapped(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref)
+    chief_r, chief_end, overflow = _chief_samples(chief, ts, integrator)
+    if bool(overflow):
+        return _refine_chunk_vmapped(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref)
+    offsets_np, v = np.asarray(offsets), np.array(v0, dtype=float)
+    res = np.full(m, np.inf)
+    status = np.full(m, int(Status.MAX_ITERATIONS), dtype=np.int32)
+    stats = [np.full(m, np.nan) for _ in _STATS]
+    fused = integrator == chief.integrator
+    if fused:
+        (states, r, ok), st, overflow = _sampled_pass(
+            chief, jnp.asarray(offsets_np), jnp.asarray(v), chief_r, chief_end, rho_req, ts, tol_j, integrator, mesh
+        )
+        if bool(overflow):
+            return _refine_chunk_vmapped(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref)
+        ok = np.asarray(ok)
+        res[ok] = np.asarray(r)[ok]
+        cond = _chief_condition(chief)
+        status[ok] = np.asarray(solver_status(jnp.ones(int(ok.sum()), bool), res[ok], cond))
+        for s_, a in zip(stats, st):
+            s_[ok] = np.asarray(a)[ok]
+        todo = np.flatnonzero(~ok)
+    else:
+        todo = np.arange(m)
+    newton = todo
+    first = min(_FIRST_ROUND, int(max_iter))
+    for it in (first, int(max_iter) - first):
+        if todo.size == 0 or (it == 0 and todo is not newton):
+            break
+        size = next((b for b in sizes if b >= todo.size), sizes[-1])
+        out = [], [], []
+        for i in range(0, todo.size, size):
+            part = todo[i : i + size]
+            got = _newton_batch(chief, _take(offsets_np, part, size), _take(v, part, size), tol_j, np.asarray(it), mesh)
+            for o, g in zip(out, got):
+                o.append(np.asarray(g)[: part.size])
+        v[todo], res[todo], status[todo] = (np.concatenate(o) for o in out)
+        todo = todo[status[todo] == int(Status.MAX_ITERATIONS)]
+    if newton.size:
+        size = next((b for b in sizes if b >= newton.size), sizes[-1])
+        for i in range(0, newton.size, size):
+            part = newton[i : i + size]
+            _, st, overflow = _sampled_pass(
+                chief,
+                _take(offsets_np, part, size),
+                _take(v, part, size),
+                chief_r,
+                chief_end,
+                rho_req,
+                ts,
+                tol_j,
+                integrator,
+                mesh,
+            )
+            if bool(overflow):
+                return _refine_chunk_vmapped(
+                    chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref
+                )
+            for s_, a in zip(stats, st):
+                s_[part] = np.asarray(a)[: part.size]
+    far = np.sqrt(np.sum((v - vref) ** 2, axis=-1)) > np.asarray(vlim)
+    status = np.where((status == int(Status.CONVERGED)) & far, int(Status.DIVERGED), status).astype(np.int32)
+    states = np.concatenate([np.asarray(chief.state0)[:3] + offsets_np, v], axis=-1)
+    bad = ~np.all(np.isfinite(np.stack(stats)), axis=0)
+    status = np.where((status == int(Status.CONVERGED)) & bad, int(Status.NONFINITE), status).astype(np.int32)
+    return (states, res, status, *stats)
 
 
 #: A refined root is flagged DIVERGED when it leaves its seed (in velocity) by more than this
