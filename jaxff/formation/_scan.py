@@ -393,7 +393,7 @@ def _sampled_pass(chief, offsets, v, chief_r, chief_end, rho_req, ts, tol, integ
     ret = y1[:, :3] - (chief_end[:3] + offsets if chief.relative else states[:, :3])
     res = jnp.where(jnp.all(jnp.isfinite(ret), axis=-1), jnp.max(jnp.abs(ret), axis=-1), jnp.inf)
     ok = res <= jax.vmap(lambda o: _deputy_tol(o, tol))(offsets)
-    out = _constrain(mesh, states, res, ok, *stats)
+    out = _constrain(mesh, ret, res, ok, *stats)
     return out[:3], out[3:], overflow
 
 
@@ -407,17 +407,20 @@ def _newton_batch(chief, offsets, v0, tol, max_iter, mesh):
 
 
 @eqx.filter_jit
-def _chief_condition(chief):
-    # cond(Φ_rv(T)) of the chief: the condition of the deputies whose seed already meets the
-    # tolerance (no Jacobian of theirs is formed; at formation sizes theirs equals the chief's).
-    return jnp.linalg.cond(_monodromy(chief)[:3, 3:])
+def _chief_rv(chief):
+    # Φ_rv(T) of the chief and its condition number: the chord iterations' Jacobian, and the
+    # condition reported for the deputies they converge (their own Φ_rv is not formed; at
+    # formation sizes it equals the chief's to O(ρ)).
+    rv = _monodromy(chief)[:3, 3:]
+    return rv, jnp.linalg.cond(rv)
 
 
 def _buckets(chunk: int, n_dev: int):
     # The compiled batch sizes of the compacted passes: chunk/16, chunk/4 and chunk, each a
     # multiple of the device count (three compilations at most, whatever the straggler count).
     sizes = {max(n_dev, -(-max(chunk // q, 1) // n_dev) * n_dev) for q in (16, 4, 1)}
-    return sorted(s for s in sizes if s <= chunk) or [chunk]
+    top = -(-chunk // n_dev) * n_dev
+    return sorted(s for s in sizes if s <= top)
 
 
 def _take(a, idx, size):
@@ -430,77 +433,70 @@ def _take(a, idx, size):
 #: while loop otherwise runs every lane as long as the slowest).
 _FIRST_ROUND = 1
 
+#: Chord steps (Newton steps with the chief's Φ_rv(T) as the Jacobian) before a deputy still
+#: short of the tolerance goes to Newton. Their contraction factor is ‖Φ_rv,c⁻¹ Φ_rv,d − I‖ =
+#: O(ρ): ~1e-2 at 1 000 km for the L1 halo (3 steps from the seed), ~1e-5 at 1 km (1 step).
+_CHORD_STEPS = 8
+
 
 def _refine_chunk(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref=None):
     """Newton refinement of a chunk of deputies from their seeds (the linear solution plus its
     second-order correction), then their nonlinear ρ(t) statistics: `(state0, residual,
-    status, σ, σ_req, max_dev, ρ_min, ρ_max)`, as `_refine_chunk_vmapped` computes them.
+    status, σ, σ_req, max_dev, ρ_min, ρ_max)`, the fields `_refine_chunk_vmapped` computes.
 
-    1. Fused seed pass (when the sampling `integrator` is the chief's adaptive Dopri8): each
-       seed is integrated once, sampled at `ts` (`dopri8_sampled`); a seed whose return
-       residual (the step loop's end state, the return map's own computation) meets the
-       deputy's tolerance is converged with 0 Newton steps, and its ρ(t) is that same
-       integration: no Jacobian, no second integration. At ρ = 1 km, 340 of 361 seeds.
-    2. The others: Newton (`_solve_one`, the OPTICs solve) for `_FIRST_ROUND` step on the
-       compacted batch, then the rest of `max_iter` for those still short of the tolerance,
-       compacted again (a Newton restarted at an accepted iterate takes the same steps:
-       its state there is h = 1, no halvings). Each batch is padded to one of `_buckets`.
-    3. Their ρ(t) by the same sampler, from the final states.
+    When the sampling `integrator` is the chief's adaptive Dopri8 (the default):
 
-    A root farther than `vlim` from its seed (in velocity; from `vref` when given) is a
-    distant root, not this deputy's OPTICs: DIVERGED. A sampler that would need more than
-    `_MAX_ROWS` stored steps (never for a halo period) falls back to `_refine_chunk_vmapped`.
+    1. Sampled passes: each deputy is integrated once per pass, sampled at `ts`
+       (`dopri8_sampled`); the step loop's end state is the return map's own computation,
+       so the pass gives the return residual F (eq. 4-18) and ρ(t) from one integration.
+       A deputy whose residual meets its tolerance (`_deputy_tol`, as `optics`) is
+       converged, with the statistics of that very integration: at ρ = 1 km, 340 of 361
+       seeds at once (0 steps), no Jacobian, no second integration.
+    2. The others take a chord step v ← v − Φ_rv,c⁻¹ F (Φ_rv,c the chief's Φ_rv(T): a
+       simplified Newton step, no tangents; the next pass evaluates it), up to
+       `_CHORD_STEPS` = min(8, max_iter), only the unconverged lanes compacted into each
+       pass. A deputy whose residual stops decreasing (or that uses them all) goes back
+       to its best iterate and on to:
+    3. Newton (`_solve_one`, the OPTICs solve), `max_iter` steps, compacted after
+       `_FIRST_ROUND` (a Newton restarted at an accepted iterate takes the same steps: its
+       state there is h = 1, no halvings); then one more sampled pass for its ρ(t).
+
+    Any other sampling integrator: step 3 for every deputy, then its ρ(t) sampled. Every
+    compacted batch is padded to one of `_buckets`. Converged means what it meant: the
+    return residual ≤ the deputy's tolerance, by the chief's integrator. A root farther
+    than `vlim` from its seed (in velocity; from `vref` when given) is a distant root, not
+    this deputy's OPTICs: DIVERGED. A sampler that would need more than `_MAX_ROWS` stored
+    steps (never for a halo period) falls back to `_refine_chunk_vmapped`.
     """
     m = offsets.shape[0]
+    fallback = lambda: _refine_chunk_vmapped(  # noqa: E731
+        chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref
+    )
     vref = np.asarray(v0 if vref is None else vref)
     n_dev = 1 if mesh is None else mesh.devices.size
     sizes = _buckets(m, n_dev)
     tol_j = jnp.asarray(tol, dtype=float)
-    sampled = integrator.method == "dopri8" and integrator.steps is None
-    if not sampled:
-        return _refine_chunk_vmapped(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref)
+    if not (integrator.method == "dopri8" and integrator.steps is None):
+        return fallback()
     chief_r, chief_end, overflow = _chief_samples(chief, ts, integrator)
     if bool(overflow):
-        return _refine_chunk_vmapped(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref)
+        return fallback()
     offsets_np, v = np.asarray(offsets), np.array(v0, dtype=float)
     res = np.full(m, np.inf)
     status = np.full(m, int(Status.MAX_ITERATIONS), dtype=np.int32)
     stats = [np.full(m, np.nan) for _ in _STATS]
-    fused = integrator == chief.integrator
-    if fused:
-        (states, r, ok), st, overflow = _sampled_pass(
-            chief, jnp.asarray(offsets_np), jnp.asarray(v), chief_r, chief_end, rho_req, ts, tol_j, integrator, mesh
-        )
-        if bool(overflow):
-            return _refine_chunk_vmapped(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref)
-        ok = np.asarray(ok)
-        res[ok] = np.asarray(r)[ok]
-        cond = _chief_condition(chief)
-        status[ok] = np.asarray(solver_status(jnp.ones(int(ok.sum()), bool), res[ok], cond))
-        for s_, a in zip(stats, st):
-            s_[ok] = np.asarray(a)[ok]
-        todo = np.flatnonzero(~ok)
-    else:
-        todo = np.arange(m)
-    newton = todo
-    first = min(_FIRST_ROUND, int(max_iter))
-    for it in (first, int(max_iter) - first):
-        if todo.size == 0 or (it == 0 and todo is not newton):
-            break
-        size = next((b for b in sizes if b >= todo.size), sizes[-1])
-        out = [], [], []
-        for i in range(0, todo.size, size):
-            part = todo[i : i + size]
-            got = _newton_batch(chief, _take(offsets_np, part, size), _take(v, part, size), tol_j, np.asarray(it), mesh)
-            for o, g in zip(out, got):
-                o.append(np.asarray(g)[: part.size])
-        v[todo], res[todo], status[todo] = (np.concatenate(o) for o in out)
-        todo = todo[status[todo] == int(Status.MAX_ITERATIONS)]
-    if newton.size:
-        size = next((b for b in sizes if b >= newton.size), sizes[-1])
-        for i in range(0, newton.size, size):
-            part = newton[i : i + size]
-            _, st, overflow = _sampled_pass(
+
+    def batches(lanes):
+        size = next((b for b in sizes if b >= lanes.size), sizes[-1])
+        return size, [lanes[i : i + size] for i in range(0, lanes.size, size)]
+
+    def sampled(lanes):
+        # One sampled pass over `lanes` at their current v: (F, residual, ok, stats), or None
+        # when the sampler's buffer overflows.
+        size, parts = batches(lanes)
+        outs = []
+        for part in parts:
+            (f, r, ok), st, over = _sampled_pass(
                 chief,
                 _take(offsets_np, part, size),
                 _take(v, part, size),
@@ -512,14 +508,62 @@ def _refine_chunk(chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrat
                 integrator,
                 mesh,
             )
-            if bool(overflow):
-                return _refine_chunk_vmapped(
-                    chief, offsets, v0, vlim, rho_req, ts, tol, max_iter, integrator, mesh, vref
-                )
+            if bool(over):
+                return None
+            outs.append([np.asarray(a)[: part.size] for a in (f, r, ok, *st)])
+        return [np.concatenate(c) for c in zip(*outs)]
+
+    newton = np.arange(m)
+    if integrator == chief.integrator:
+        rv, cond = (np.asarray(a) for a in _chief_rv(chief))
+        todo, newton = np.arange(m), []
+        best, v_best = np.full(m, np.inf), v.copy()
+        steps = min(_CHORD_STEPS, int(max_iter))
+        for k in range(steps + 1):
+            if todo.size == 0:
+                break
+            got = sampled(todo)
+            if got is None:
+                return fallback()
+            f, r, ok, *st = got
+            done = todo[ok]
+            res[done] = r[ok]
+            status[done] = np.asarray(solver_status(np.ones(done.size, bool), r[ok], cond))
             for s_, a in zip(stats, st):
-                s_[part] = np.asarray(a)[: part.size]
+                s_[done] = a[ok]
+            better = ~ok & (r < best[todo])
+            stuck = todo[~ok & ~better]  # no progress: back to the best iterate, then Newton
+            v[stuck] = v_best[stuck]
+            go = todo[better]
+            if k == steps:
+                newton.append(go)
+            else:
+                best[go], v_best[go] = r[better], v[go]
+                v[go] = v[go] - np.linalg.solve(rv, f[better].T).T
+            newton.append(stuck)
+            todo = go if k < steps else todo[:0]
+        newton = np.sort(np.concatenate(newton)) if newton else np.arange(0)
+    todo = newton
+    first = min(_FIRST_ROUND, int(max_iter))
+    for it in (first, int(max_iter) - first):
+        if todo.size == 0 or (it == 0 and todo is not newton):
+            break
+        size, parts = batches(todo)
+        out = [], [], []
+        for part in parts:
+            got = _newton_batch(chief, _take(offsets_np, part, size), _take(v, part, size), tol_j, np.asarray(it), mesh)
+            for o, g in zip(out, got):
+                o.append(np.asarray(g)[: part.size])
+        v[todo], res[todo], status[todo] = (np.concatenate(o) for o in out)
+        todo = todo[status[todo] == int(Status.MAX_ITERATIONS)]
+    if newton.size:
+        got = sampled(newton)
+        if got is None:
+            return fallback()
+        for s_, a in zip(stats, got[3:]):
+            s_[newton] = a
     far = np.sqrt(np.sum((v - vref) ** 2, axis=-1)) > np.asarray(vlim)
-    status = np.where((status == int(Status.CONVERGED)) & far, int(Status.DIVERGED), status).astype(np.int32)
+    status = np.where((status == int(Status.CONVERGED)) & far, int(Status.DIVERGED), status)
     states = np.concatenate([np.asarray(chief.state0)[:3] + offsets_np, v], axis=-1)
     bad = ~np.all(np.isfinite(np.stack(stats)), axis=0)
     status = np.where((status == int(Status.CONVERGED)) & bad, int(Status.NONFINITE), status).astype(np.int32)
