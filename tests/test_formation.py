@@ -80,7 +80,9 @@ def test_optics_periodicity_and_batch(chief, scan):
 def test_metrics_and_scan(chief, scan):
     assert scan.sigma_req.shape == (2, 7) and bool(np.all(scan.converged))
     m = jaxff.formation_metrics(chief, scan.state0[0], 1.0 / KM, n_samples=500, integrator=jaxff.Integrator())
-    np.testing.assert_allclose(m.sigma_req, scan.sigma_req[0], rtol=1e-12)
+    # The scan samples ρ(t) by jaxff's Dopri8 loop and its dense output, formation_metrics by
+    # diffrax's SaveAt(ts): two rtol = 1e-13 integrations, 3.0e-14 apart here (4.5e-6 ρ).
+    np.testing.assert_allclose(m.sigma_req, scan.sigma_req[0], rtol=0, atol=1e-5 / KM)
     rho = np.asarray(m.rho[2])
     # ρ(0) = 1 km to the float64 spacing of positions near 1 AU (~1e-16 AU = 15 nm, times
     # cancellation); ρ(T) = 1 km to the OPTICs tolerance (1e-13 AU = 1.5 cm) plus the
