@@ -986,7 +986,12 @@ def formation_scan(
       Newton starts from the linear solution plus its second-order velocity correction δv₂
       (not the chief's velocity), and a root farther from that seed than 100 |δv₂| +
       1e-3 |δv₁| (in velocity) is a distant root of the return map, not this deputy's:
-      `Status.DIVERGED`, NaN statistics.
+      `Status.DIVERGED`, NaN statistics. With the default integrators each refinement pass
+      integrates a deputy once, sampled at the ρ(t) times: a seed that meets the tolerance
+      keeps that integration's statistics (no Jacobian, no second solve); the others take
+      chord steps (the chief's Φ_rv(T) as Newton's Jacobian), then Newton where those stall,
+      only the unconverged deputies in each later pass (`_refine_chunk`). Converged means
+      the same return residual ≤ tol.
     - `accuracy`: `"auto"`'s accepted error bound, relative to ρ (default 1e-4: at 1 km the
       Newton scan's own reproducibility is ~2.5e-4 ρ, its noise floor, so Newton is not
       more accurate there).
