@@ -413,6 +413,16 @@ def case_scan19(repeats):
         )
 
     fm, _, sig_fast = _timeit(fast, 1)
+    # The previous Newton refinement (every lane in one vmapped Newton, rho(t) by diffrax's
+    # SaveAt(ts)), same scan, for the same-run ratio.
+    from jaxff.formation import _scan as _scan_mod
+
+    current = _scan_mod._refine_chunk
+    _scan_mod._refine_chunk = _scan_mod._refine_chunk_vmapped
+    try:
+        pm, _, sig_prev = _timeit(new, 1)
+    finally:
+        _scan_mod._refine_chunk = current
     am1, af1, auto1 = _timeit(auto(1.0), repeats)
     am1000, af1000, auto1000 = _timeit(auto(1000.0), 1)
     row = dict(
@@ -437,6 +447,10 @@ def case_scan19(repeats):
         auto_1000km_refined=int(np.sum(np.asarray(auto1000.refined))),
         auto_1000km_failed=int(auto1000.n_failed),
         auto_1000km_sigma_req_max_km=float(np.nanmax(np.asarray(auto1000.sigma_req)) * KM),
+        newton_previous_s=pm,
+        newton_vs_previous_sigma_max_rel=float(
+            np.nanmax(np.abs(np.asarray(sig) - np.asarray(sig_prev)) / np.asarray(sig_prev))
+        ),
         newton_fast_s=fm,
         newton_fast_vs_newton_sigma_max_rel=float(
             np.nanmax(np.abs(np.asarray(sig_fast) - np.asarray(sig)) / np.asarray(sig))
@@ -461,6 +475,7 @@ def case_scan19(repeats):
         offs1000 = np.asarray(jaxff.formation_offset(1000.0 / KM, a.ravel(), b.ravel()))
         row["heyoka_batch_1000km_s"], _, _ = _timeit(lambda: _heyoka_scan_batch(s0, T, offs1000, n), 1)
         row["auto_1km_vs_heyoka_newton"] = am1 / min(row["heyoka_serial_s"], row["heyoka_batch_s"])
+        row["newton_vs_heyoka_batch"] = nm / row["heyoka_batch_s"]  # goal <= 1 (issue 19)
         row["auto_1000km_vs_heyoka_batch_1000km"] = am1000 / row["heyoka_batch_1000km_s"]
         row["heyoka_vs_jaxff_sigma_max_rel"] = float(np.nanmax(np.abs(hs - sig_n) / sig_n))
         row["heyoka_batch_vs_serial_sigma_max_rel"] = float(np.nanmax(np.abs(hb - hs) / hs))
