@@ -95,7 +95,7 @@ SCAN_DEFAULTS = dict(
     beta_step_deg=10.0,
     chunk=64,
     samples=2000,
-    method="newton",
+    method="auto",
     fresh=False,
     out="jaxff-out/scan",
 )
@@ -293,9 +293,10 @@ def _parser():
     s.add_argument("--chunk", type=int, default=None, help="grid points per compiled batch (memory ∝ chunk × samples)")
     s.add_argument(
         "--method",
-        choices=["newton", "linear"],
+        choices=["auto", "newton", "linear"],
         default=None,
-        help="newton: OPTICs + nonlinear ρ(t) per deputy; linear: about the chief's STM, ~50× faster",
+        help="auto: linear, with Newton where the computed second-order error bound exceeds 1e-4 ρ (every point "
+        "from ~1 000 km); newton: OPTICs + nonlinear ρ(t) per deputy; linear: about the chief's STM, ~100× faster",
     )
     s.add_argument(
         "--fresh",
@@ -643,6 +644,9 @@ SCAN_BYTES_PER_CHUNK_SAMPLE = 400
 #: Rough scan rates, deputies per second on one CPU core (measured ~100 and ~1.6e5 at 2 000
 #: samples): for the time estimate only.
 SCAN_RATE = {"newton": 100.0, "linear": 1.6e5}
+#: For the estimate of "auto": up to this ρ (km) its points stay linear (the second-order bound
+#: is below 1e-4 ρ at L1 up to ~10 km), beyond it they are counted as Newton points.
+AUTO_LINEAR_RHO_KM = 10.0
 #: Rough bytes per LEO sample (four designs' states and ρ and the figures' copies) and
 #: seconds per flown orbit (the four propagations and two formation-keeping runs;
 #: measured 34 s for 300 orbits).
@@ -1912,7 +1916,7 @@ def _scan(opts, log, ctx, launch=None):
     da, db = _positive(opts, "alpha_step_deg"), _positive(opts, "beta_step_deg")
     chunk = _at_least(opts, "chunk", 1)
     samples = _at_least(opts, "samples", 10)
-    method = _choice(opts, "method", ("newton", "linear"))
+    method = _choice(opts, "method", ("auto", "newton", "linear"))
     inp = _chief_inputs(opts)
     na, nb = _grid_count(da), _grid_count(db)
     n = na * nb
@@ -1921,12 +1925,16 @@ def _scan(opts, log, ctx, launch=None):
         BASE_MEMORY
         + n * SCAN_BYTES_PER_POINT
         + chunk * samples * SCAN_BYTES_PER_CHUNK_SAMPLE
-        + (samples * 36 * 8 * 3 if method == "linear" else 0)
+        + (samples * 36 * 8 * 3 if method != "newton" else 0)  # the chief's sampled STM
     )
+    if method == "auto":
+        rate = SCAN_RATE["linear" if rho_km <= AUTO_LINEAR_RHO_KM else "newton"]
+    else:
+        rate = SCAN_RATE[method]
     estimate = _check_size(
         f"a scan of {nb}×{na} = {n} deputies (chunks of {chunk}, {samples} samples)",
         need,
-        n / SCAN_RATE[method] * max(1.0, samples / 2000),
+        n / rate * max(1.0, samples / 2000),
         "use larger --alpha-step-deg/--beta-step-deg, a smaller --chunk or fewer --samples",
     )
     if not isinstance(opts["fresh"], bool):
@@ -2009,6 +2017,10 @@ def _scan(opts, log, ctx, launch=None):
     arrays = dict(alphas=np.asarray(scan.alphas), betas=np.asarray(scan.betas), **scan.statistics())
     arrays["converged"] = np.asarray(scan.converged)
     arrays["status"] = np.asarray(scan.status)
+    arrays["refined"] = np.asarray(scan.refined)
+    if scan.error_bound is not None:
+        arrays["error_bound_km"] = np.asarray(scan.error_bound) * km
+    n_refined = int(arrays["refined"].sum())
     results = dict(
         command="scan",
         warnings=ctx["warnings"],
@@ -2017,6 +2029,7 @@ def _scan(opts, log, ctx, launch=None):
         rho_km=rho_km,
         n_points=int(arrays["sigma"].size),
         n_failed=int(scan.n_failed),
+        n_refined=n_refined,
         best_alpha_deg_per_beta=best,
         n_samples=int(opts["samples"]),
         runtime_s=time.perf_counter() - t_start,
@@ -2029,7 +2042,12 @@ def _scan(opts, log, ctx, launch=None):
         f"after one period |r(T) − r(0)| = {meta['chief_closure']['position_km']:.2e} km, "
         f"|v(T) − v(0)| = {meta['chief_closure']['velocity_m_s']:.2e} m/s",
         *[f"- **WARNING: {w}**" for w in ctx["warnings"]],
-        f"- grid: α 0–180° step {da}°, β 0–180° step {db}° ({arrays['sigma'].size} points, {results['n_failed']} failed), method {method}",
+        f"- grid: α 0–180° step {da}°, β 0–180° step {db}° ({arrays['sigma'].size} points, {results['n_failed']} failed), method {method}"
+        + (
+            f" ({n_refined} of {arrays['sigma'].size} points refined by Newton: second-order error bound > 1e-4 ρ)"
+            if method == "auto"
+            else ""
+        ),
         f"- minimum σ_req = {arrays['sigma_req'][i, j] * km:.4f} km at α = {alphas[j]:.1f}°, β = {betas[i]:.1f}°",
         "",
         "| β [deg] | best α for σ | best α for σ_req | best α for max dev |",

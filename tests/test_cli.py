@@ -115,15 +115,26 @@ def test_scan_interrupted_with_ctrl_c_resumes_to_the_same_arrays(tmp_path):
         assert np.array_equal(a[k], b[k]), k  # bit for bit
 
 
-def test_scan_linear_method_agrees_with_newton(tmp_path):
+def test_scan_default_auto_agrees_with_newton_and_linear(tmp_path):
+    # Issue 19: `jaxff scan` defaults to --method auto (it was newton). At ρ = 1 km every point's
+    # second-order bound is below 1e-4 ρ, so auto is the linear scan: bit for bit equal to
+    # --method linear; the previous default (newton) agrees within 5e-4 ρ (0.5 m for ρ = 1 km),
+    # as tests/test_formation_ch4.py for the library call.
     base = ["scan", "--alpha-step-deg", "30", "--beta-step-deg", "45", "--samples", "300"]
-    assert main(base + ["--out", str(tmp_path / "n")]) == 0
+    assert main(base + ["--out", str(tmp_path / "a")]) == 0
+    assert main(base + ["--method", "newton", "--out", str(tmp_path / "n")]) == 0
     assert main(base + ["--method", "linear", "--out", str(tmp_path / "l")]) == 0
-    a, b = np.load(tmp_path / "n" / "arrays.npz"), np.load(tmp_path / "l" / "arrays.npz")
+    a, n, lin = (np.load(tmp_path / k / "arrays.npz") for k in ("a", "n", "l"))
     km = 149597870.66
-    # Within 5e-4 ρ (0.5 m for ρ = 1 km), as tests/test_formation_ch4.py for the library call.
-    np.testing.assert_allclose(b["sigma"], a["sigma"], rtol=0, atol=5e-4 / km)
+    np.testing.assert_allclose(a["sigma"], n["sigma"], rtol=0, atol=5e-4 / km)
+    np.testing.assert_allclose(lin["sigma"], n["sigma"], rtol=0, atol=5e-4 / km)
+    for k in ("sigma", "sigma_req", "max_dev", "status"):
+        np.testing.assert_array_equal(a[k], lin[k])
+    assert not a["refined"].any() and n["refined"].all() and not lin["refined"].any()
+    assert np.all(a["error_bound_km"] < 1e-4 * 1.0)  # the bound that kept every point linear
+    assert "method auto (0 of 35 points refined by Newton" in (tmp_path / "a" / "report.md").read_text()
     assert "method linear" in (tmp_path / "l" / "report.md").read_text()
+    assert json.loads((tmp_path / "a" / "results.json").read_text())["n_refined"] == 0
 
 
 def test_design_disturbed_chief_closes_and_its_band_matches_cr3bp(tmp_path):
