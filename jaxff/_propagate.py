@@ -10,6 +10,7 @@ equal to the solution of the variational equations to integrator tolerance.
 from __future__ import annotations
 
 import math
+import types
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -20,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
-from ._errors import JaxffInputError, check_finite_scalar, check_precision, check_state, check_x64
+from ._errors import JaxffInputError, check_finite_scalar, check_precision, check_state, check_x64, is_concrete
 from ._status import Status
 
 __all__ = [
@@ -103,12 +104,73 @@ def _solver(method: str):
     raise JaxffInputError(f"unknown method {method!r}; choose one of {_METHODS}")
 
 
+class _NoRuntimeChecks:
+    """`equinox.internal` as `diffeqsolve` sees it in `_DIFFEQSOLVE_UNCHECKED`: the same
+    module, except that `error_if` returns its value unchanged. diffrax's `error_if` checks
+    (`SaveAt(ts)` increasing and within [t0, t1], the sign of dt0) are host callbacks on
+    traced values (a `jax.pure_callback` inside a `lax.cond`), and JAX does not write a
+    program with a host callback to the persistent compilation cache: every sampled solve
+    was compiled again in every process. jaxff checks those conditions itself (in Python on
+    concrete input, `_check_ts`; by construction on its own sample grids)."""
+
+    def __init__(self, inner):
+        self._inner = inner
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+    @staticmethod
+    def error_if(x, pred, msg, **kwargs):
+        del pred, msg, kwargs
+        return x
+
+
+def _unchecked(fn):
+    # A copy of `fn` (diffrax's `diffeqsolve`, without its `eqx.filter_jit`) whose global
+    # `eqxi` is `_NoRuntimeChecks`: diffrax's module is not touched (its own `diffeqsolve` keeps
+    # every check, for everyone else), and the copy is traced inline in jaxff's `_solve` jit.
+    # Every `eqxi.error_if` of diffrax's `_integrate` module is in `diffeqsolve`'s own body or
+    # its nested functions, which see the copy's globals.
+    raw = getattr(fn, "__wrapped__", fn)
+    if "eqxi" not in raw.__globals__:  # another diffrax layout: the checked solve (tests/test_cache.py fails)
+        return fn
+    g = dict(raw.__globals__, eqxi=_NoRuntimeChecks(raw.__globals__["eqxi"]))
+    copy = types.FunctionType(raw.__code__, g, raw.__name__, raw.__defaults__, raw.__closure__)
+    copy.__kwdefaults__ = raw.__kwdefaults__
+    return copy
+
+
+_DIFFEQSOLVE_UNCHECKED = _unchecked(diffrax.diffeqsolve)
+
+
 @eqx.filter_jit
-def _solve(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_steps, dense, adjoint, throw):
+def _solve(
+    vector_field,
+    state0,
+    t0,
+    t1,
+    args,
+    ts,
+    *,
+    method,
+    rtol,
+    atol,
+    dt,
+    max_steps,
+    dense,
+    adjoint,
+    throw,
+    ts_checked=True,
+):
+    """One diffrax solve. `ts_checked=True` (jaxff's own callers: sample grids built as
+    `linspace(t0, t1, n)`, and `propagate`'s concrete `ts` after `_check_ts`) drops diffrax's
+    runtime checks of `ts` and dt0, so the compiled program has no host callback (with
+    `throw=False`) and JAX's persistent cache keeps it; `False` (a traced `ts` given to
+    `propagate` under a user's `jit`) keeps them."""
     solver = _solver(method)
     if method == "rk4":
         controller = diffrax.ConstantStepSize()
-        dt0 = jnp.where(t1 >= t0, dt, -dt)
+        dt0 = jnp.where(t1 >= t0, dt, -dt)  # the sign diffrax's dt0 check asks for
     else:
         controller = diffrax.PIDController(rtol=rtol, atol=atol)
         dt0 = None
@@ -116,7 +178,8 @@ def _solve(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, ma
         saveat = diffrax.SaveAt(t0=True, t1=True, dense=dense)
     else:
         saveat = diffrax.SaveAt(ts=ts, dense=dense)
-    return diffrax.diffeqsolve(
+    solve = _DIFFEQSOLVE_UNCHECKED if ts_checked else diffrax.diffeqsolve
+    return solve(
         diffrax.ODETerm(vector_field),
         solver,
         t0=t0,
@@ -425,11 +488,31 @@ def _check_common(state0, t0, t1, method, dt, args=None, ts=None):
     check_precision(args, "args")  # a float32 μ inside args is as bad as a float32 state
     if ts is not None:
         check_state(ts, None, "ts")  # before any conversion: a float32 ts is refused, not upcast
+    if ts is not None:
+        _check_ts(ts, t0, t1)
     if method not in _METHODS:
         raise JaxffInputError(f"unknown method {method!r}; choose one of {_METHODS}")
     if method == "rk4":
         if dt is None or not (float(dt) > 0 and math.isfinite(float(dt))):
             raise JaxffInputError("method='rk4' needs a fixed step dt > 0 (same units as t)")
+
+
+def _check_ts(ts, t0, t1):
+    """`ts` (concrete) one-dimensional, monotone in the direction t0 → t1 and within
+    [t0, t1]: what diffrax's runtime checks of `SaveAt(ts)` asked (`_solve` leaves those
+    out of the compiled program). Traced values are left to diffrax's checks."""
+    if not is_concrete((ts, t0, t1)):
+        return
+    a, lo, hi = np.asarray(ts, dtype=float), float(t0), float(t1)
+    if a.ndim != 1 or a.size == 0:
+        raise JaxffInputError(f"ts must be a non-empty one-dimensional array of times; got shape {a.shape}")
+    sign = 1.0 if hi >= lo else -1.0
+    if np.any(sign * np.diff(a) < 0):
+        raise JaxffInputError(
+            f"ts must be {'increasing' if sign > 0 else 'decreasing'} from t0 to t1 (non-strictly); got {a!r}"
+        )
+    if np.any(sign * (a - lo) < 0) or np.any(sign * (a - hi) > 0):
+        raise JaxffInputError(f"ts must lie within [t0, t1] = [{lo!r}, {hi!r}]; got {a.min()!r} … {a.max()!r}")
 
 
 def _default_max_steps(t0, t1, method, dt, max_steps):
@@ -454,9 +537,10 @@ def _as_arrays(args):
 
 def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_steps, dense, adjoint, throw):
     _check_common(state0, t0, t1, method, dt, args, ts)
+    ts_checked = ts is None or is_concrete((ts, t0, t1))  # checked in Python by _check_ts
     if ts is not None:
         ts = jnp.asarray(ts, dtype=float)
-    return _solve(
+    sol = _solve(
         vector_field,
         jnp.asarray(state0, dtype=float),
         jnp.asarray(t0, dtype=float),
@@ -470,8 +554,24 @@ def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_
         max_steps=_default_max_steps(t0, t1, method, dt, max_steps),
         dense=dense,
         adjoint=adjoint,
-        throw=throw,
+        throw=False,
+        ts_checked=ts_checked,
     )
+    if throw:
+        # `throw` outside the compiled solve: diffrax's `throw=True` is a host callback (an
+        # `error_if` on the result), which keeps a program out of the persistent cache. On
+        # concrete results the check runs here, and only a failure compiles diffrax's check
+        # (which raises the same `EquinoxRuntimeError` with diffrax's message); under a
+        # user's `jit`/`vmap` the check is traced into their program as before.
+        if not is_concrete(sol.result) or not bool(jnp.all(diffrax.is_okay(sol.result))):
+            sol = _raise_if_failed(sol)
+    return sol
+
+
+@eqx.filter_jit
+def _raise_if_failed(sol):
+    # diffrax's own `throw=True` check (EquinoxRuntimeError with its message).
+    return sol.result.error_if(sol, jnp.invert(diffrax.is_okay(sol.result)))
 
 
 def propagate(
