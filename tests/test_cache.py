@@ -107,3 +107,128 @@ def test_the_suites_folder_is_kept_in_process(monkeypatch):
     assert jaxff.enable_compilation_cache() == os.path.abspath(suite)
     assert jax.config.jax_compilation_cache_dir == suite
     assert jax.config.jax_persistent_cache_min_compile_time_secs == min_time
+
+
+# ---- sampled solves are cacheable (issue 19 item 2) ----------------------------------------
+# JAX writes no program with a host callback to the persistent cache, and diffrax's runtime
+# checks of SaveAt(ts) (and its throw=True) are host callbacks: every sampled solve was
+# compiled again in every process. The child below runs a sampled `propagate` (throw=True,
+# the default) and `formation_metrics` (a vmapped sampled solve), counting JAX's cache events
+# around that work only: '/jax/compilation_cache/compile_requests_use_cache' (every program
+# compiled with the cache on) and '.../cache_hits' (read back from disk), recorded in
+# jax/_src/compiler.py; a program with a host callback is requested, not written, never hit.
+# A control program with a host callback (an eqx.error_if: what diffrax's checks are) shows
+# that the count does catch one.
+
+_SAMPLED = """
+import collections, json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp, numpy as np, equinox as eqx
+import jaxff
+jaxff.enable_compilation_cache(sys.argv[1])
+from jax import monitoring
+counts = collections.Counter()
+monitoring.register_event_listener(lambda e, **k: counts.update([e]))
+def events():
+    c = dict(counts); counts.clear()
+    return {k.rsplit("/", 1)[-1]: v for k, v in c.items() if "compilation_cache/" in k}
+out = {}
+mu = jaxff.SUN_EARTH_THESIS.mu
+x0 = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
+tr = jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.5, mu, ts=jnp.linspace(0.0, 1.5, 30), rtol=1e-10, atol=1e-10)
+tr.ys.block_until_ready()
+out["propagate"] = events()
+chief = jaxff.Chief(x0, 3.06, args=mu)
+m = jaxff.formation_metrics(chief, x0 + jnp.array([1e-8, 0, 0, 0, 0, 0]), 1e-8, n_samples=40,
+                            integrator=jaxff.Integrator(rtol=1e-10, atol=1e-10))
+m.relative.block_until_ready()
+out["formation_metrics"] = events()
+x = jnp.ones(3)
+events()
+eqx.filter_jit(lambda x: eqx.error_if(x, x > 2, "big"))(x).block_until_ready()
+out["callback"] = events()
+out["ys"] = np.asarray(tr.ys).tolist()
+print(json.dumps(out))
+"""
+
+
+def test_a_second_process_reads_every_sampled_solve_from_the_cache(tmp_path):
+    import json
+
+    import matplotlib
+
+    env = _clean_env(HOME=str(tmp_path / "home"), MPLCONFIGDIR=matplotlib.get_configdir())
+    runs = []
+    for _ in range(2):
+        out = subprocess.run(
+            [sys.executable, "-c", _SAMPLED, str(tmp_path / "cache")],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
+        assert out.returncode == 0, out.stderr
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    cold, warm = runs
+    for work in ("propagate", "formation_metrics"):
+        requests = warm[work].get("compile_requests_use_cache", 0)
+        assert cold[work].get("compile_requests_use_cache", 0) == requests >= 1, (work, cold[work], warm[work])
+        assert warm[work].get("cache_hits", 0) == requests, (work, warm[work])  # a host callback: one fewer
+    # The control: a program with a host callback is not written, so the second process compiles it.
+    assert warm["callback"].get("compile_requests_use_cache", 0) == 1, warm["callback"]
+    assert warm["callback"].get("cache_hits", 0) == 0, warm["callback"]
+    # The cached program gives the same samples (bit for bit: one executable).
+    assert cold["ys"] == warm["ys"]
+
+
+def test_unchecked_solve_equals_diffrax_and_ts_is_checked_in_python():
+    import diffrax
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+    import pytest
+
+    mu = jaxff.SUN_EARTH_THESIS.mu
+    x0 = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
+    ts = jnp.linspace(0.0, 1.5, 25)
+    tr = jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.5, mu, ts=ts, rtol=1e-10, atol=1e-10)
+    # diffrax's own (checked) diffeqsolve, the same solve: identical samples (the copy leaves
+    # out only the error_if checks, which change no value).
+    ref = diffrax.diffeqsolve(
+        diffrax.ODETerm(jaxff.cr3bp_rhs),
+        diffrax.Dopri8(),
+        0.0,
+        1.5,
+        None,
+        x0,
+        jnp.asarray(mu),
+        saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=diffrax.PIDController(rtol=1e-10, atol=1e-10),
+        max_steps=200_000,
+    )
+    np.testing.assert_array_equal(np.asarray(tr.ys), np.asarray(ref.ys))
+    # Backwards in time: ts decreasing from t0 to t1.
+    back = jaxff.propagate(jaxff.cr3bp_rhs, tr.ys[-1], 1.5, 0.0, mu, ts=ts[::-1], rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(back.ys[-1]), np.asarray(x0), atol=1e-8)  # 1e-10 tolerance, 1.5 TU
+    # What diffrax checked at run time, jaxff checks in Python.
+    with pytest.raises(jaxff.JaxffInputError, match="increasing"):
+        jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.5, mu, ts=ts[::-1])
+    with pytest.raises(jaxff.JaxffInputError, match="within"):
+        jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.5, mu, ts=jnp.array([0.0, 1.0, 1.6]))
+    with pytest.raises(jaxff.JaxffInputError, match="decreasing"):
+        jaxff.propagate(jaxff.cr3bp_rhs, x0, 1.5, 0.0, mu, ts=ts)
+    # A traced ts (a user's jit) keeps diffrax's runtime check.
+    bad = jnp.array([0.0, 1.0, 0.5])
+    f = eqx.filter_jit(lambda t: jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.5, mu, ts=t, rtol=1e-8, atol=1e-8).ys)
+    with pytest.raises(Exception, match="increasing or decreasing"):
+        jax.block_until_ready(f(bad))
+    # throw=True (the default) still raises diffrax's error on a failed solve, eagerly and under jit.
+    with pytest.raises(eqx.EquinoxRuntimeError, match="(?i)max.?steps"):
+        jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.5, mu, ts=ts, max_steps=3)
+    g = eqx.filter_jit(lambda x: jaxff.propagate(jaxff.cr3bp_rhs, x, 0.0, 1.5, mu, ts=ts, max_steps=3).ys)
+    with pytest.raises(eqx.EquinoxRuntimeError, match="(?i)max.?steps"):
+        jax.block_until_ready(g(x0))
+    ok = jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.5, mu, ts=ts, max_steps=3, throw=False)
+    assert not bool(ok.successful)
