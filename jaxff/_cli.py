@@ -1518,8 +1518,8 @@ def _design(opts, log, ctx):
     m = jaxff.formation_metrics(chief, design.state0, jnp.asarray(rho_req), n_samples=samples)
     rel = np.asarray(m.relative)
     days = sysm.time_s / 86400
-    dist, pairs = jaxff.pair_distances(jnp.asarray(rel))
-    plane = jaxff.formation_plane(jnp.asarray(rel)) if len(form) >= 3 else None
+    dist, pairs = _pair_distances(rel)
+    plane = len(form) >= 3  # the figure fits the deputies' plane itself (plot_formation_planes)
 
     figures = {}
     with plotting.style():
@@ -1579,7 +1579,7 @@ def _design(opts, log, ctx):
                 title=f"Distances between the deputies over one chief period{rev}",
             )
             figures["pair_distances.png"] = (ax.figure, "Distances between each pair of deputies")
-        if plane is not None:
+        if plane:
             ax = plotting.plot_formation_planes(
                 rel,
                 scale=km,
@@ -1713,6 +1713,19 @@ def _design(opts, log, ctx):
         f"wrote {opts['out']}/ (results.json, arrays.npz, report.md{', report.html' if opts['html'] else ''}, "
         f"{len(figures)} figures) in {results['runtime_s']:.1f} s"
     )
+
+
+def _pair_distances(rel):
+    """`jaxff.pair_distances` as one compiled program (eagerly it is ~6 small ones: each a
+    trace, a lowering and a cache read in every fresh process); its pairs, every (i, j)."""
+    import itertools
+
+    import jax
+
+    import jaxff
+
+    pairs = list(itertools.combinations(range(rel.shape[0]), 2))
+    return jax.jit(lambda r: jaxff.pair_distances(r, pairs)[0])(rel), pairs
 
 
 def _band_check(stats, rho_req_km, band) -> dict[str, Any]:

@@ -137,7 +137,7 @@ def _unchecked(fn):
     g = dict(raw.__globals__, eqxi=_NoRuntimeChecks(raw.__globals__["eqxi"]))
     copy = types.FunctionType(raw.__code__, g, raw.__name__, raw.__defaults__, raw.__closure__)
     copy.__kwdefaults__ = raw.__kwdefaults__
-    return copy
+    return eqx.filter_jit(copy)  # its own trace cache, as diffrax's (a vmapped solve reuses the trace)
 
 
 _DIFFEQSOLVE_UNCHECKED = _unchecked(diffrax.diffeqsolve)

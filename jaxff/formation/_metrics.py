@@ -184,16 +184,21 @@ def formation_metrics(
     chief = _as_chief(chief)
     integrator = _check_sampling(integrator)
     check_state(deputy_state0, None, "deputy_state0")
-    states = jnp.atleast_2d(jnp.asarray(deputy_state0, dtype=float))
-    ts = _samples(chief, int(n_samples))
-    rel = _batch_relative(chief, states, ts, integrator)
+    single = jnp.ndim(deputy_state0) == 1
+    states, req = jnp.asarray(deputy_state0, dtype=float), jnp.asarray(rho_req, dtype=float)
+    return _metrics(chief, states, req, int(n_samples), integrator, single)
+
+
+@eqx.filter_jit
+def _metrics(chief, states, req, n_samples, integrator, single):
+    # formation_metrics in one compiled program (its eager sampling grid, norm, statistics and
+    # indexing were ~20 small programs, each traced, lowered and read from the compilation
+    # cache in every fresh process).
+    ts = _samples(chief, n_samples)
+    rel = _batch_relative(chief, jnp.atleast_2d(states), ts, integrator)
     rho = jnp.linalg.norm(rel, axis=-1)
-    req = jnp.asarray(rho_req, dtype=float)
-    stats = _stats(rho, req[..., None] if req.ndim else req)
-    out = (rel, rho) + stats
-    if jnp.ndim(deputy_state0) == 1:
-        out = tuple(o[0] for o in out)
-    return FormationMetrics(ts, *out)
+    out = (rel, rho) + _stats(rho, req[..., None] if req.ndim else req)
+    return FormationMetrics(ts, *(tuple(o[0] for o in out) if single else out))
 
 
 def pair_distances(relative: Float[Array, "n nt 3"], pairs=None) -> tuple[Array, list]:
