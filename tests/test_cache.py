@@ -232,3 +232,35 @@ def test_unchecked_solve_equals_diffrax_and_ts_is_checked_in_python():
         jax.block_until_ready(g(x0))
     ok = jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.5, mu, ts=ts, max_steps=3, throw=False)
     assert not bool(ok.successful)
+
+
+def test_fused_programs_give_the_eager_answers():
+    # formation_metrics is one compiled program now (_metrics) and the command's pair distances
+    # another (_cli._pair_distances); the previous form, op by op, must agree to 1e-14 relative
+    # (the same float64 operations, fused by XLA; 1e-14 leaves room for a reordered reduction).
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxff._cli import _pair_distances
+    from jaxff.formation._metrics import _batch_relative, _samples, _stats
+
+    mu = jaxff.SUN_EARTH_THESIS.mu
+    x0 = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
+    chief = jaxff.Chief(x0, 3.06, args=mu)
+    integ = jaxff.Integrator(rtol=1e-10, atol=1e-10)
+    states = x0 + jnp.array([[1e-8, 0, 0, 0, 0, 0], [0, 0, 1e-8, 0, 0, 0], [0, -1e-8, 0, 0, 0, 0]])
+    req = jnp.array([1e-8, 1e-8, 2e-8])
+    m = jaxff.formation_metrics(chief, states, req, n_samples=60, integrator=integ)
+    ts = _samples(chief, 60)
+    rel = _batch_relative(chief, states, ts, integ)
+    rho = jnp.linalg.norm(rel, axis=-1)
+    eager = (ts, rel, rho) + _stats(rho, req[:, None])
+    for got, want in zip((m.ts, m.relative, m.rho, m.sigma, m.sigma_req, m.max_dev, m.rho_min, m.rho_max), eager):
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-14, atol=0)
+    one = jaxff.formation_metrics(chief, states[1], 1e-8, n_samples=60, integrator=integ)  # a single deputy
+    np.testing.assert_allclose(np.asarray(one.rho), np.asarray(rho[1]), rtol=1e-14, atol=0)
+    assert one.sigma.shape == ()
+    dist, pairs = _pair_distances(np.asarray(rel))
+    want, want_pairs = jaxff.pair_distances(rel)
+    assert pairs == want_pairs
+    np.testing.assert_allclose(np.asarray(dist), np.asarray(want), rtol=1e-14, atol=0)
