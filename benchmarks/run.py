@@ -894,10 +894,16 @@ def _skip(*a, **k):
     raise ImportError("peer skipped")
 run._scipy_flow_stm = _skip  # the scipy peer (scipy itself stays: jax.scipy imports it)
 folder = jaxff.enable_compilation_cache()
+from jax import monitoring
+events = {}
+def count(event, **kw):
+    events[event.rsplit("/", 1)[-1]] = events.get(event.rsplit("/", 1)[-1], 0) + 1
+monitoring.register_event_listener(count)
 t1 = time.perf_counter()
 row = run.CASES[%r](1)
 t2 = time.perf_counter()
-print(json.dumps(dict(first_s=row.get("jaxff_first_s"), import_s=t1 - t0, case_s=t2 - t1, cache=folder)))
+print(json.dumps(dict(first_s=row.get("jaxff_first_s"), import_s=t1 - t0, case_s=t2 - t1, cache=folder,
+                      requests=events.get("compile_requests_use_cache", 0), hits=events.get("cache_hits", 0))))
 """
 
 
@@ -906,7 +912,10 @@ def cold_warm(names):
     cache (cold), then with the cache that run filled (warm). Peers are skipped (heyoka and
     the CR3BP scipy propagations fail in the child as if not installed; the ephemeris case's
     scipy peer, a separate module, still runs); `case_s` is the whole
-    case (every jaxff call in it, one warm repeat), `first_s` its own `jaxff_first_s`.
+    case (every jaxff call in it, one warm repeat), `first_s` its own `jaxff_first_s`;
+    `requests`/`hits` JAX's compile requests with the cache on and the ones read from it
+    (jax.monitoring: a warm run with hits < requests compiled a program the cache did not
+    keep, e.g. one with a host callback).
     Each row is printed as soon as it is measured."""
     import subprocess
     import tempfile
@@ -915,9 +924,10 @@ def cold_warm(names):
     rows = []
     print(f"\ncold vs warm compilation cache, fresh process per run, load {_load():.2f} at the start\n")
     print(
-        "| case | first call, cold | first call, warm | whole case, cold | whole case, warm | process, warm | goal | met |"
+        "| case | first call, cold | first call, warm | whole case, cold | whole case, warm | process, warm "
+        "| warm hits / requests | goal | met |"
     )
-    print("|---|---|---|---|---|---|---|---|", flush=True)
+    print("|---|---|---|---|---|---|---|---|---|", flush=True)
     with tempfile.TemporaryDirectory(prefix="jaxff-cold-warm-") as tmp:
         for name in names:
             folder = os.path.join(tmp, name)
@@ -942,7 +952,8 @@ def cold_warm(names):
             met = w.get("first_s") is not None and w["first_s"] <= 1.0
             print(
                 f"| {name} | {_fmt(c.get('first_s'))} | {_fmt(w.get('first_s'))} | {_fmt(c.get('case_s'))} | "
-                f"{_fmt(w.get('case_s'))} | {_fmt(w.get('wall_s'))} | first call <= 1 s warm | {'yes' if met else 'no'} |",
+                f"{_fmt(w.get('case_s'))} | {_fmt(w.get('wall_s'))} | {w.get('hits', '—')} / {w.get('requests', '—')} "
+                f"| first call <= 1 s warm | {'yes' if met else 'no'} |",
                 flush=True,
             )
             for label in ("cold", "warm"):
