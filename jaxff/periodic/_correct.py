@@ -515,7 +515,9 @@ def correct_halo_crossing(
     )
 
 
-_CROSSING_FREE = np.array(_KINDS["halo-free"][0])  # x, z, ẏ (NumPy: importing jaxff starts no JAX backend, so jax.distributed can follow)
+_CROSSING_FREE = np.array(
+    _KINDS["halo-free"][0]
+)  # x, z, ẏ (NumPy: importing jaxff starts no JAX backend, so jax.distributed can follow)
 
 
 @eqx.filter_jit
