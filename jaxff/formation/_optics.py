@@ -29,9 +29,9 @@ from jaxtyping import Array, ArrayLike, Float
 from .._cr3bp import cr3bp_rhs
 from .._errors import JaxffInputError, JaxffWarning, check_state, check_x64, dynamic, is_concrete
 from .._propagate import Integrator
-from .._root import Newton, newton_solve
+from .._root import Newton, _condition, newton_solve
 from .._solution import SolverResult
-from .._status import Status, raise_if_failed
+from .._status import Status, raise_if_failed, solver_status
 
 __all__ = ["OPTICS_RTOL", "RESOLVED_OFFSET", "Chief", "FormationDesign", "formation_offset", "optics"]
 
@@ -334,6 +334,81 @@ def _implicit_velocity_jvp(condition, primals, tangents):
     return (v, info), (dv, jnp.zeros_like(info))
 
 
+#: Chord steps of the single-deputy solve (`_chord_velocity`) before Newton takes over: the
+#: contraction factor is ‖Φ_rv(v₀)⁻¹ Φ_rv(v) − I‖ = O(|v − v₀|), ~1e-5 for a 1-km deputy
+#: (two steps from the chief's velocity reach 1e-13), ~1e-2 at 1 000 km.
+_CHORD_STEPS = 8
+
+
+def _chord_primal(chief, offset, v0, tol, max_iter, condition):
+    """The OPTICs velocity by chord steps, then Newton: `(v*, info)` as `_implicit_velocity`.
+
+    One forward pass with three tangents gives F(v₀) and Φ_rv(v₀) (autodiff, as Newton's;
+    for a chief that carries its `stm`, the chief's Φ_rv(T) and one plain pass); then chord
+    steps v ← v − Φ_rv(v₀)⁻¹ F(v), each one plain return map (no tangents, ~1/7
+    of a Newton evaluation), while the residual decreases, up to min(`_CHORD_STEPS`,
+    `max_iter`). Converged means what it means for Newton: max|F| ≤ `tol` by the chief's
+    integrator. A deputy the chord steps do not converge goes on by Newton (`newton_solve`,
+    the previous path) from its best iterate with the iterations left. `iterations` counts
+    chord and Newton steps; `condition` is that of the chord Jacobian when the chord steps
+    converge (it differs from the answer's Φ_rv's by O(|v* − v₀|), or O(ρ) for the chief's).
+    """
+
+    if chief.stm is not None:  # the chief's own Φ_rv(T): no tangents at all (contraction O(ρ))
+        jac, f0 = chief.stm[:3, 3:], _return_residual(chief, offset, v0)
+    else:
+
+        def first(w):
+            r = _return_residual(chief, offset, v0 + w)
+            return r, r
+
+        jac, f0 = jax.jacfwd(first, has_aux=True)(jnp.zeros(3))
+    lu = jax.scipy.linalg.lu_factor(jac)
+    steps = jnp.minimum(_CHORD_STEPS, max_iter)
+    res0 = jnp.max(jnp.abs(f0))
+    res0 = jnp.where(jnp.isfinite(res0), res0, jnp.inf)
+
+    def cond(c):
+        k, _, _, res, stalled = c
+        return (k < steps) & (res > tol) & ~stalled
+
+    def body(c):
+        k, v, f, res, _ = c
+        v_new = v - jax.scipy.linalg.lu_solve(lu, f)
+        f_new = _return_residual(chief, offset, v_new)
+        r_new = jnp.max(jnp.abs(f_new))
+        better = jnp.isfinite(r_new) & (r_new < res)
+        keep = lambda a, b: jnp.where(better, a, b)  # noqa: E731
+        return k + better.astype(k.dtype), keep(v_new, v), keep(f_new, f), keep(r_new, res), ~better
+
+    k, v, _, res, _ = jax.lax.while_loop(cond, body, (jnp.asarray(0, jnp.asarray(max_iter).dtype), v0, f0, res0, False))
+
+    def done():
+        cnd = _condition(jac) if condition else jnp.asarray(jnp.nan)
+        status = solver_status(True, res, cnd if condition else None)
+        return v, jnp.stack([k, res, status, cnd]).astype(float)
+
+    def newton():
+        sol = newton_solve(_residual, v, (chief, offset), solver=Newton(tol, max_iter - k), condition=condition)
+        info = _info(sol)
+        return sol.value, info.at[0].add(k)
+
+    return jax.lax.cond(res <= tol, done, newton)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(5,))
+def _chord_velocity(chief, offset, v0, tol, max_iter, condition):
+    """`_implicit_velocity` solved by `_chord_primal` (the single-deputy default of
+    `optics`). Its derivative is `_implicit_velocity`'s rule, unchanged: under `jacfwd`/`grad`
+    the primal is Newton's, as before."""
+    return _chord_primal(chief, offset, v0, tol, max_iter, condition)
+
+
+@functools.partial(_chord_velocity.defjvp, symbolic_zeros=True)
+def _chord_velocity_jvp(condition, primals, tangents):
+    return _implicit_velocity_jvp(condition, primals, tangents)
+
+
 def _deputy_tol(offset, tol, rtol=OPTICS_RTOL):
     """min(tol, rtol·|offset|) for a nonzero offset, `tol` for the chief itself (zero
     offset). A setting, not differentiated."""
@@ -341,10 +416,12 @@ def _deputy_tol(offset, tol, rtol=OPTICS_RTOL):
     return jnp.where(n > 0, jnp.minimum(tol, rtol * n), tol)
 
 
-def _solve_one(chief, offset, v0, tol, max_iter, condition=True):
+def _solve_one(chief, offset, v0, tol, max_iter, condition=True, chord=False):
     """One deputy: `(state0, info)`, info = (iterations, residual, status, condition).
-    `tol` is the absolute cap; the deputy's tolerance is `_deputy_tol`."""
-    v, info = _implicit_velocity(chief, offset, v0, _deputy_tol(offset, tol), max_iter, condition)
+    `tol` is the absolute cap; the deputy's tolerance is `_deputy_tol`. `chord`: solve by
+    `_chord_velocity` (chord steps, then Newton) instead of Newton alone."""
+    solve = _chord_velocity if chord else _implicit_velocity
+    v, info = solve(chief, offset, v0, _deputy_tol(offset, tol), max_iter, condition)
     return jnp.concatenate([chief.state0[:3] + offset, v]), info
 
 
@@ -362,7 +439,7 @@ def _optics_batch(chief, offsets, v0s, tol, max_iter, condition=True):
 
 
 @eqx.filter_jit
-def _optics_design(chief, offset, velocity_guess, tol, max_iter):
+def _optics_design(chief, offset, velocity_guess, tol, max_iter, chord=True):
     # The whole of `optics` after its input checks, as one compiled call: the first guesses,
     # the batch of solves and the result's fields (eagerly these dozen small operations
     # cost as much as the solve itself for one deputy).
@@ -372,7 +449,13 @@ def _optics_design(chief, offset, velocity_guess, tol, max_iter):
         v0 = jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
     else:
         v0 = _first_guess(chief, flat)
-    states, info = _optics_batch(chief, flat, v0, tol, max_iter)
+    if flat.shape[0] == 1 and chord:
+        # One deputy: chord steps with one Jacobian, then Newton only if they stall (a real
+        # branch here; under vmap both sides of a lax.cond would run, so batches keep Newton).
+        state, info = _solve_one(chief, flat[0], v0[0], tol, max_iter, chord=True)
+        states, info = state[None], info[None]
+    else:
+        states, info = _optics_batch(chief, flat, v0, tol, max_iter)
     status = info[:, 2].astype(jnp.int32).reshape(batch)
     return FormationDesign(
         state0=states.reshape(batch + (6,)),
@@ -392,6 +475,7 @@ def optics(
     velocity_guess: Float[ArrayLike, "... 3"] | None = None,
     tol: float = 1e-13,
     max_iter: int = 30,
+    method: str = "chord",
     throw: bool = True,
 ) -> FormationDesign:
     """OPTICs: deputy initial velocities for position periodicity over one chief period.
@@ -412,6 +496,13 @@ def optics(
       chief itself) uses `tol`. A nonzero offset below `RESOLVED_OFFSET` (5e-11: 7.5 m for
       Sun–Earth) is refused: the barycentric return map does not resolve it.
     - `max_iter`: Newton iteration limit (0 evaluates the guess).
+    - `method`: "chord" (default): a single deputy (offset `(3,)` or `(1, 3)`) takes chord
+      steps — Φ_rv from one forward pass with three tangents at the first guess, then
+      v ← v − Φ_rv⁻¹ Δr with one plain return map each (~1/7 of a Newton evaluation) —
+      and goes on by Newton only where they stall; its `condition` is then Φ_rv's at the
+      first guess. Batches, and "newton", take Newton steps throughout (eq. 4-22; the
+      previous default). Both converge by the same residual test; the answers agree to
+      the return map's noise (tests/test_optics_defaults.py).
     - `throw`: raise `ConvergenceError` if any deputy fails (inside `jit`, an
       `EquinoxRuntimeError` through `eqx.error_if`); with `throw=False` a failure is
       reported in `status` and never raises.
@@ -429,7 +520,9 @@ def optics(
         norms = np.linalg.norm(np.asarray(offset), axis=-1)
         _warn_rho(norms, "|offset|")
         _check_resolved(norms, "|offset|")
-    design = _optics_design(chief, offset, velocity_guess, dynamic(tol), dynamic(max_iter, int))
+    if method not in ("chord", "newton"):
+        raise JaxffInputError(f"method must be 'chord' or 'newton'; got {method!r}")
+    design = _optics_design(chief, offset, velocity_guess, dynamic(tol), dynamic(max_iter, int), method == "chord")
     concrete = is_concrete((tol, max_iter))
     detail = (
         f"residual is max|r(t0 + T) - r(t0)| (nondimensional), tol = min({tol:.1e}, {OPTICS_RTOL:g} |offset|)"
