@@ -231,19 +231,26 @@ def _chief():
 
 
 def case_optics(repeats):
-    chief, orbit = _chief()
-    plain = jaxff.optics(chief, jaxff.formation_offset(1.0 / KM, math.radians(-30.0), math.radians(90.0)))
-    # The chief's monodromy (once per chief) seeds Newton; 120 fixed Dopri8 steps per period.
-    chief = jaxff.Chief(chief.state0, chief.period, args=chief.args, integrator=jaxff.Integrator(steps=120)).with_stm()
+    """The default call `optics(Chief.from_orbit(orbit), offset)` (chord steps with one autodiff
+    Jacobian, adaptive Dopri8), beside the previous default (`method="newton"`) and the opt-in
+    STM seed + `Integrator(steps=120)`, in the same run."""
+    plain, orbit = _chief()
     off = jaxff.formation_offset(1.0 / KM, math.radians(-30.0), math.radians(90.0))
-    med, first, d = _timeit(lambda: jax.block_until_ready(jaxff.optics(chief, off)), repeats)
+    med, first, d = _timeit(lambda: jax.block_until_ready(jaxff.optics(plain, off)), repeats)
+    nm, _, nd = _timeit(lambda: jax.block_until_ready(jaxff.optics(plain, off, method="newton")), repeats)
+    # The chief's monodromy (once per chief) seeds Newton; 120 fixed Dopri8 steps per period.
+    chief = jaxff.Chief(plain.state0, plain.period, args=plain.args, integrator=jaxff.Integrator(steps=120)).with_stm()
+    fm, _, fd = _timeit(lambda: jax.block_until_ready(jaxff.optics(chief, off)), repeats)
     row = dict(
-        case="one deputy OPTICs (Table 4.1, 1 km), STM seed, Integrator(steps=120)",
+        case="one deputy OPTICs (Table 4.1, 1 km), default",
         jaxff_s=med,
         jaxff_first_s=first,
-        fixed_vs_adaptive_v=float(jnp.max(jnp.abs(d.state0 - plain.state0))),
         jaxff_residual=float(d.residual),
         jaxff_iterations=int(d.iterations),
+        previous_default_s=nm,
+        default_vs_previous_v=float(jnp.max(jnp.abs(d.state0 - nd.state0))),
+        stm_fixed120_s=fm,
+        stm_fixed120_vs_default_v=float(jnp.max(jnp.abs(fd.state0 - d.state0))),
         goal="<= 5 ms",
         met=med <= 5e-3,
     )
@@ -616,16 +623,16 @@ def case_leo(repeats):
             leo.propagate_relative(c, d.state0, 90, integrator=jaxff.Integrator(steps=50 * 90)).states
         )
 
-    am, _, ref = _timeit(adaptive, repeats)
-    med, first, fx = _timeit(fixed, repeats)
+    am, af, ref = _timeit(adaptive, repeats)
+    med, _, fx = _timeit(fixed, repeats)
     return dict(
-        case="LEO OPTICs + 90-orbit J2 relative propagation (fixed steps, 50/orbit)",
-        jaxff_s=med,
-        jaxff_first_s=first,
-        adaptive_s=am,
+        case="LEO OPTICs + 90-orbit J2 relative propagation (default: adaptive Dopri8)",
+        jaxff_s=am,
+        jaxff_first_s=af,
+        fixed50_s=med,
         fixed_vs_adaptive_max_km=float(jnp.max(jnp.abs(fx[:, :3] - ref[::2, :3]))),
         goal="<= 50 ms",
-        met=med <= 0.05,
+        met=am <= 0.05,
         thesis=THESIS_TIMES["leo"],
     )
 
