@@ -125,3 +125,21 @@ def test_jacfwd_through_optics_is_unchanged(chief):
     new = np.asarray(jax.jacfwd(f("chord"))(off))
     old = np.asarray(jax.jacfwd(f("newton"))(off))
     np.testing.assert_allclose(new, old, rtol=0, atol=1e-9 * np.max(np.abs(old)))
+
+
+def test_a_batch_takes_the_same_chord_steps(chief):
+    # Under vmap the chord solve's branch runs both sides; each lane still converges by the
+    # same residual test, within the module's bound of the previous (Newton) batch, and
+    # equal to the single-deputy calls to vmap's rounding (1e-15 measured for Newton batches).
+    c = chief.with_stm()
+    offs = jaxff.formation_offset(1.0 / KM, np.radians([-30.0, 45.0, 100.0]), np.radians([90.0, 0.0, 20.0]))
+    new = jaxff.optics(chief, offs)
+    old = jaxff.optics(chief, offs, method="newton")
+    assert np.all(np.asarray(new.converged))
+    for k in range(3):
+        one = jaxff.optics(chief, offs[k])
+        dv = float(jnp.max(jnp.abs(new.state0[k] - old.state0[k])))
+        assert dv <= 2.0 * math.sqrt(3.0) * np.linalg.norm(np.linalg.inv(np.asarray(c.stm)[:3, 3:]), 2) * (
+            float(new.residual[k]) + float(old.residual[k])
+        )
+        np.testing.assert_allclose(np.asarray(new.state0[k]), np.asarray(one.state0), rtol=0, atol=1e-14)

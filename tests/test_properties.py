@@ -99,10 +99,15 @@ def test_vmap_of_optics_equals_a_loop():
     batch = jaxff.optics(chief, offs)
     for k in range(3):
         one = jaxff.optics(chief, offs[k])
-        # vmap changes XLA's fusion and so the rounding inside each Newton step (a residual
-        # at the 1e-13 tolerance may then take one step more or less): measured ≤ 1.4e-15
-        # apart (velocities ~1e-2); 1e-14 bounds it.
-        np.testing.assert_allclose(batch.state0[k], one.state0, rtol=0, atol=1e-14)
+        # vmap changes XLA's fusion and so the rounding inside each step (a residual at the
+        # 1e-13 tolerance may then take one step more or less). Newton throughout: measured
+        # ≤ 1.4e-15 apart (velocities ~1e-2). The default chord steps converge linearly, so a
+        # lane stopping one step apart lands on a different iterate under the tolerance:
+        # measured 1.6e-14 (issue 19); 5e-14 bounds it, far inside the residual test's own
+        # bound ‖Φ_rv⁻¹‖·2·tol ≈ 2e-11.
+        np.testing.assert_allclose(batch.state0[k], one.state0, rtol=0, atol=5e-14)
+        nb = jaxff.optics(chief, offs, method="newton")
+        np.testing.assert_allclose(nb.state0[k], jaxff.optics(chief, offs[k], method="newton").state0, atol=1e-14)
 
 
 _DETERMINISM = """

@@ -434,8 +434,8 @@ def _first_guess(chief, offsets):
 
 
 @eqx.filter_jit
-def _optics_batch(chief, offsets, v0s, tol, max_iter, condition=True):
-    return jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter, condition))(offsets, v0s)
+def _optics_batch(chief, offsets, v0s, tol, max_iter, condition=True, chord=False):
+    return jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter, condition, chord))(offsets, v0s)
 
 
 @eqx.filter_jit
@@ -449,13 +449,15 @@ def _optics_design(chief, offset, velocity_guess, tol, max_iter, chord=True):
         v0 = jnp.broadcast_to(jnp.asarray(velocity_guess, dtype=float), batch + (3,)).reshape(-1, 3)
     else:
         v0 = _first_guess(chief, flat)
-    if flat.shape[0] == 1 and chord:
-        # One deputy: chord steps with one Jacobian, then Newton only if they stall (a real
-        # branch here; under vmap both sides of a lax.cond would run, so batches keep Newton).
-        state, info = _solve_one(chief, flat[0], v0[0], tol, max_iter, chord=True)
+    if flat.shape[0] == 1:
+        # One deputy: no vmap, so the chord solve's lax.cond is a real branch (Newton runs only
+        # where the chord steps stall).
+        state, info = _solve_one(chief, flat[0], v0[0], tol, max_iter, chord=chord)
         states, info = state[None], info[None]
     else:
-        states, info = _optics_batch(chief, flat, v0, tol, max_iter)
+        # A batch: under vmap the lax.cond runs both sides (Newton's check pass for the lanes
+        # the chord steps converged), still fewer tangent passes than Newton throughout.
+        states, info = _optics_batch(chief, flat, v0, tol, max_iter, chord=chord)
     status = info[:, 2].astype(jnp.int32).reshape(batch)
     return FormationDesign(
         state0=states.reshape(batch + (6,)),
@@ -496,13 +498,13 @@ def optics(
       chief itself) uses `tol`. A nonzero offset below `RESOLVED_OFFSET` (5e-11: 7.5 m for
       Sun–Earth) is refused: the barycentric return map does not resolve it.
     - `max_iter`: Newton iteration limit (0 evaluates the guess).
-    - `method`: "chord" (default): a single deputy (offset `(3,)` or `(1, 3)`) takes chord
-      steps — Φ_rv from one forward pass with three tangents at the first guess, then
-      v ← v − Φ_rv⁻¹ Δr with one plain return map each (~1/7 of a Newton evaluation) —
-      and goes on by Newton only where they stall; its `condition` is then Φ_rv's at the
-      first guess. Batches, and "newton", take Newton steps throughout (eq. 4-22; the
-      previous default). Both converge by the same residual test; the answers agree to
-      the return map's noise (tests/test_optics_defaults.py).
+    - `method`: "chord" (default): each deputy takes chord steps — Φ_rv from one forward
+      pass with three tangents at the first guess (the chief's Φ_rv(T) when it carries its
+      `stm`), then v ← v − Φ_rv⁻¹ Δr with one plain return map each (no tangents) — and goes
+      on by Newton where they stall; `condition` is then the chord Jacobian's. "newton":
+      Newton steps throughout (eq. 4-22; the previous default). Both converge by the same
+      residual test; the answers agree to the return map's noise
+      (tests/test_optics_defaults.py).
     - `throw`: raise `ConvergenceError` if any deputy fails (inside `jit`, an
       `EquinoxRuntimeError` through `eqx.error_if`); with `throw=False` a failure is
       reported in `status` and never raises.
