@@ -7,7 +7,9 @@ position one chief period later equals its initial position:
     r_d(t₀ + T; v) − r_d(t₀) = 0,      v ← v − Φ_rv⁻¹ Δr      (eq. 4-21, 4-22)
 
 with Φ_rv = ∂r(T)/∂v from `jax.jacfwd` through the solve (the thesis's D_f of eq. 4-22),
-solved by the library's one root finder (`jaxff._root.newton_solve`). The first guess is
+solved by chord steps (Φ_rv from one autodiff pass at the first guess, then plain return
+maps; `_chord_primal`) and, where they stall, the library's one root finder
+(`jaxff._root.newton_solve`; `method="newton"` uses it throughout). The first guess is
 the chief's velocity (as the thesis). Works for any vector field f(t, y, args): the
 CR3BP, or the disturbed model of thesis 4.2 (`perturbations`), where a zero offset
 corrects the chief itself by the same position return (Table 4.1).
@@ -128,8 +130,8 @@ class Chief(eqx.Module):
 
     `Chief.from_orbit(orbit)` wraps a CR3BP `PeriodicOrbit`. With `stm`
     (`chief.with_stm()`), `optics` starts each deputy from the linearised solution
-    δv = Φ_rv⁻¹ (I − Φ_rr) δr instead of the chief's velocity: for km-size offsets one
-    Newton step then reaches the tolerance (half the solves).
+    δv = Φ_rv⁻¹ (I − Φ_rr) δr instead of the chief's velocity, and its chord steps use the
+    chief's Φ_rv(T) (no tangents): for km-size offsets one step then reaches the tolerance.
     """
 
     state0: Float[Array, "6"]
