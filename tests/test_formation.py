@@ -73,8 +73,13 @@ def test_optics_periodicity_and_batch(chief, scan):
     assert np.all(err < 1e-5), err
     # ρ = 0: OPTICs on the chief itself returns (to tol) the periodic chief's velocity.
     np.testing.assert_allclose(d.state0[3], chief.state0, atol=1e-10)
-    # The same solves as the scan's β = 0 row.
-    np.testing.assert_allclose(np.delete(np.asarray(d.state0), 3, 0), np.delete(scan.state0[0], 3, 0), atol=1e-14)
+    # The same solves as the scan's β = 0 row (Newton): `method="newton"` to 1e-14; the default
+    # chord steps stop on another iterate under the same tolerance, measured 8.7e-14 apart
+    # (1e-12 allowed, inside the residual test's bound ‖Φ_rv⁻¹‖·2·tol ≈ 2e-11).
+    row = np.delete(scan.state0[0], 3, 0)
+    newton = jaxff.optics(chief, offs, method="newton")
+    np.testing.assert_allclose(np.delete(np.asarray(newton.state0), 3, 0), row, atol=1e-14)
+    np.testing.assert_allclose(np.delete(np.asarray(d.state0), 3, 0), row, atol=1e-12)
 
 
 def test_metrics_and_scan(chief, scan):
