@@ -191,11 +191,12 @@ def dopri8_sampled_counted(
     # Each sample's step polynomial at θ = (τ − t_step) / h_step, by Horner's rule.
     lane = jnp.arange(b)[:, None]
     theta = ((ts[None] - starts[owner, lane]) / sizes[owner, lane])[..., None]
-    rs = rows[owner, lane]  # (B, n, 7, k)
-    p = rs[..., 1, :]
+    flat = rows.reshape((rows_max * b, 7, k))
+    index = owner * b + lane  # (B, n): the flat row of each sample, gathered per coefficient
+    p = flat[index, 1]
     for q in range(2, 7):
-        p = p * theta + rs[..., q, :]
-    samples = jnp.where(ok[:, None, None], rs[..., 0, :] + theta * p, jnp.inf)
+        p = p * theta + flat[index, q]
+    samples = jnp.where(ok[:, None, None], flat[index, 0] + theta * p, jnp.inf)
     y = jnp.where(ok[:, None], y, jnp.inf)
     n_acc = jnp.where(done, n_acc, max_steps)
     overflow = jnp.any(active(c))
