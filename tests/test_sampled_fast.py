@@ -116,7 +116,8 @@ def test_manifold_fast_tube_matches_diffrax_tube():
         orbit.mu, m.seeds, t_final=-1.5, n_samples=N, integrator=jaxff.Integrator(rtol=1e-15, atol=1e-15)
     )
     e_fast, e_slow = _err(m.ys, ref), _err(slow, ref)
-    # Bound: within 2× diffrax's own error plus 1e-11 (rtol) of slack.
+    # Measured: fast 1.98e-10, diffrax 1.99e-10 from the reference, 2.6e-10 apart. Bound: within
+    # 2× diffrax's own error plus 1e-11 (rtol) of slack.
     assert e_fast <= 2 * e_slow + 1e-11, (e_fast, e_slow)
     np.testing.assert_allclose(np.asarray(m.ts[0]), np.linspace(0.0, -1.5, N), atol=1e-15)
 
