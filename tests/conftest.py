@@ -10,6 +10,13 @@ _cache = os.environ.get("JAXFF_TEST_CACHE", os.path.join(os.path.expanduser("~")
 if _cache:
     jax.config.update("jax_compilation_cache_dir", _cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    # The same folder for the Python subprocesses the tests start (the reproduction table,
+    # the SIGKILL/Ctrl-C resume runs, `python -m jaxff`, the notebooks' kernels): JAX reads
+    # these variables at import, and jaxff.enable_compilation_cache keeps a folder JAX has.
+    # (tests/test_cache.py starts its children without any JAX_/JAXFF_ variable.)
+    # Measured: tools/reproduction_table.py --check 43.6 s of CPU alone, 14.5 s with the cache warm.
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = _cache
+    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
 
 import pytest  # noqa: E402
 
