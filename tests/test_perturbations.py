@@ -263,12 +263,14 @@ def test_disturbed_flow_stm_vmap_and_epoch_derivative(l1_state):
         return jaxff.flow(disturbed_rhs, x, 0.0, 0.5, m)
 
     epoch = EPOCH_3_7
-    stm = jax.vmap(lambda x: jax.jacfwd(lambda s: final(epoch, s))(x))(xs)
+    # One compiled program for both derivatives (the state's STM and d/d epoch, under vmap):
+    # each disturbed-field jacfwd compiles for ~10 s.
+    d_epochs, stm = jax.vmap(jax.jacfwd(final, argnums=(0, 1)), in_axes=(None, 0))(jnp.asarray(epoch), xs)
     assert stm.shape == (2, 6, 6) and bool(jnp.all(jnp.isfinite(stm)))
     h = 1e-6
     fd = (final(epoch, x0.at[2].add(h)) - final(epoch, x0.at[2].add(-h))) / (2 * h)
     np.testing.assert_allclose(stm[0][:, 2], fd, rtol=1e-5, atol=1e-8)
-    d_epoch = jax.jacfwd(final)(epoch, x0)  # per day
+    d_epoch = d_epochs[0]  # per day
     he = 0.05  # day: the planets move slowly, truncation ~he² |x'''| is negligible
     fd_e = (final(epoch + he, x0) - final(epoch - he, x0)) / (2 * he)
     np.testing.assert_allclose(d_epoch, fd_e, rtol=1e-4, atol=1e-14)
