@@ -65,25 +65,63 @@ def pytest_collection_modifyitems(config, items):
             if name == "test_notebooks" and callspec is not None:
                 name = f"notebook-{callspec.id}"
             item.add_marker(pytest.mark.xdist_group(name))
-    # The longest groups first (measured with --durations: the notebooks 30–70 s each, then
-    # these files), so the two workers do not end with one long group running alone
-    # (longest-processing-time-first: the workers take groups in collection order).
+    # The longest groups first, longest-processing-time-first (pyproject's
+    # --no-loadscope-reorder keeps this order; each worker takes the next group when it has
+    # ≤ 2 tests left), so the two workers do not end with one long group running alone.
+    # Order: the group totals of `--durations=80` at 12:30 UTC, 15 Dec 2026 (a loaded
+    # machine: 30 min in all), longest first; "notebook-NN_" names a notebook by its number.
     heavy = (
-        "notebook-",
-        "test_to_ephemeris",
-        "test_cli",
-        "test_reproduction",
-        "test_formation_ch4",
-        "test_persistence",
-        "test_cli_ephemeris",
+        "notebook-05_",
+        "notebook-04_",
+        "notebook-03_",
+        "notebook-04b_",
+        "notebook-03b_",
+        "test_sections",
+        "test_formation_auto",
         "test_perturbations",
+        "test_reproduction",
+        "test_cache",
+        "test_nbody",
+        "test_cli",
+        "test_formation",
+        "test_family",
+        "notebook-08_",
+        "notebook-02_",
+        "test_ephemeris",
+        "test_correct_methods",
+        "test_formation_ch4",
+        "test_richardson_jit",
+        "test_cli_ephemeris",
+        "test_errata_ch3",
+        "test_status",
+        "test_station_keeping_mc",
+        "test_to_ephemeris",
+        "test_frames",
+        "test_persistence",
+        "test_report_html",
     )
 
     def rank(item):
         group = item.get_closest_marker("xdist_group").args[0]
         for k, h in enumerate(heavy):
-            if group == h or (h.endswith("-") and group.startswith(h)):
+            if group == h or (h.endswith("_") and h.startswith("notebook-") and group.startswith(h)):
                 return k
         return len(heavy)
 
     items.sort(key=rank)
+
+
+if os.environ.get("JAXFF_TEST_TIMELINE"):
+    # A measuring aid: JAXFF_TEST_TIMELINE=FILE appends "worker start|finish time nodeid" per
+    # test, for the per-worker wall times of a run (each xdist worker appends its own lines).
+    import time as _time
+
+    def _timeline(kind, nodeid):
+        with open(os.environ["JAXFF_TEST_TIMELINE"], "a") as f:
+            f.write(f"{os.environ.get('PYTEST_XDIST_WORKER', 'main')} {kind} {_time.time():.3f} {nodeid}\n")
+
+    def pytest_runtest_logstart(nodeid, location):
+        _timeline("start", nodeid)
+
+    def pytest_runtest_logfinish(nodeid, location):
+        _timeline("finish", nodeid)
