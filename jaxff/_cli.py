@@ -31,11 +31,13 @@ What the command guarantees (docs/reliability.md):
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import contextlib
 import ctypes
 import datetime as _dt
 import errno
+import gc
 import json
 import math
 import os
@@ -668,10 +670,14 @@ def _check_size(what: str, need_bytes: int | float, seconds: int | float | None,
 
 #: An independent propagation of the corrected chief must return to its start within this
 #: (km) after one period, or the command fails (exit 1). OPTICs' own tolerance is 1e-13
-#: (1.5 cm); a second integration at rtol 1e-12 differs by centimetres to decimetres (the
-#: halo's unstable mode amplifies integration error ~1.5e3-fold per period); thesis
-#: Table 4.1's check is 0.21 m.
+#: (1.5 cm); a second integration differs by its own integration error amplified ~1.5e3-fold
+#: per period by the halo's unstable mode (at rtol 1e-13: ~1e-5 km; at 1e-12: up to ~1 m);
+#: thesis Table 4.1's check is 0.21 m.
 CHIEF_CLOSURE_KM = 1e-2
+#: The tolerance of that second integration: 1e-13, the chief's own (at 1e-12 its error over one
+#: period, ~3e-11 nondimensional from a 1e-15 solve for the Table 3.3 halo, put the miss anywhere
+#: from 0.1 mm to 1 m depending on the step sequence).
+CLOSURE_RTOL = 1e-13
 
 
 #: Radii (km) inside which a chief guess is refused: the Sun's and the Earth's.
@@ -1097,7 +1103,7 @@ def _ephemeris_chief(orbit, inp, meta, log):
 
 def _closure(chief, sysm):
     """The chief over one period by an independent adaptive propagation (rtol = atol =
-    1e-12, 600 samples for the figure) and its closure: position miss |r(T) − r(0)| (km)
+    `CLOSURE_RTOL`, 600 samples for the figure) and its closure: position miss |r(T) − r(0)| (km)
     and velocity miss |v(T) − v(0)| (m/s)."""
     import jax.numpy as jnp
     import numpy as np
@@ -1111,6 +1117,8 @@ def _closure(chief, sysm):
         chief.t0 + chief.period,
         chief.args,
         ts=jnp.linspace(chief.t0, chief.t0 + chief.period, 600),
+        rtol=CLOSURE_RTOL,
+        atol=CLOSURE_RTOL,
         throw=False,
     )
     miss = np.asarray(traj.ys[-1]) - np.asarray(chief.state0)
@@ -1122,7 +1130,7 @@ def _closure(chief, sysm):
         velocity_m_s=vel if math.isfinite(vel) else None,
         tolerance_km=CHIEF_CLOSURE_KM,
         closes=closes,
-        check="independent adaptive Dopri8 propagation over one period, rtol = atol = 1e-12",
+        check=f"independent adaptive Dopri8 propagation over one period, rtol = atol = {CLOSURE_RTOL:g}",
     )
     return closure, traj
 
@@ -2366,8 +2374,31 @@ class _Terminated(KeyboardInterrupt):
     clean-up runs (the staging folder removed, a scan's finished chunks kept)."""
 
 
+def _in_swallowing_frame(frame) -> bool:
+    # A signal handler runs in whatever Python frame is executing; an exception raised inside
+    # a gc callback (JAX's `_xla_gc_callback`) or a `__del__` is printed as "Exception
+    # ignored" and lost, and the command would run on after a SIGTERM.
+    codes = {getattr(cb, "__code__", None) for cb in gc.callbacks}
+    while frame is not None:
+        if frame.f_code in codes or frame.f_code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _on_sigterm(signum, frame):
+    if _in_swallowing_frame(frame):
+        _thread.interrupt_main(signum)  # delivered again once that callback has returned
+        return
     raise _Terminated()
+
+
+def _on_sigint(signum, frame):
+    # Python's own SIGINT handler, with the same guard: KeyboardInterrupt (Ctrl-C).
+    if _in_swallowing_frame(frame):
+        _thread.interrupt_main(signum)
+        return
+    raise KeyboardInterrupt
 
 
 def _interrupted_message(how: str, command: str | None, output: _Output | None) -> str:
@@ -2405,6 +2436,7 @@ def main(argv=None) -> int:
     command = None
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
+    previous_int = signal.signal(signal.SIGINT, _on_sigint) if in_main else None
 
     def show(message, category, filename, lineno, file=None, line=None):
         # A warning (the command's plausibility checks, the library's JaxffWarnings) as one
@@ -2452,6 +2484,7 @@ def main(argv=None) -> int:
     finally:
         if in_main:
             signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGINT, previous_int)
         output = ctx.get("output")
         if output is not None:
             output.discard()

@@ -82,7 +82,19 @@ def test_leo_command(tmp_path):
 
 
 def test_scan_interrupted_with_ctrl_c_resumes_to_the_same_arrays(tmp_path):
-    args = ["scan", "--alpha-step-deg", "20", "--beta-step-deg", "20", "--chunk", "1", "--samples", "300"]
+    args = [
+        "scan",
+        "--alpha-step-deg",
+        "20",
+        "--beta-step-deg",
+        "20",
+        "--chunk",
+        "1",
+        "--samples",
+        "300",
+        "--method",
+        "newton",
+    ]
     ref = tmp_path / "ref"
     assert main(args + ["--out", str(ref)]) == 0  # uninterrupted, in this process
 
@@ -160,8 +172,8 @@ def test_design_disturbed_chief_closes_and_its_band_matches_cr3bp(tmp_path):
     # Issue 22 item 4: the epoch's time scale is stated (UTC; the ephemeris reads the JD as TDB).
     assert rd["epoch_utc"] == "2018-06-01T12:00:00" and rd["epoch_time_scale"].startswith("UTC")
     assert rd["chief_closure"]["position_km"] < 1e-3  # measured 1.5e-5 km (OPTICs tol 1e-13 = 1.5 cm)
-    # An independent check of the reported closure (adaptive Dopri8 at rtol 1e-13, not the
-    # CLI's 1e-12): the position returns within 1 m, the velocity miss (the model has no
+    # An independent check of the reported closure (jaxff.flow's adaptive Dopri8 at rtol 1e-13,
+    # not the CLI's sampled propagation): the position returns within 1 m, the velocity miss (the model has no
     # periodic orbit: measured 0.596 m/s) is the reported one to 1e-4 m/s (the two
     # integrations' difference, amplified ~1.5e3 by the unstable mode, is ~1e-6 m/s).
     km, vel = jaxff.SUN_EARTH_THESIS.length_km, jaxff.SUN_EARTH_THESIS.length_km / jaxff.SUN_EARTH_THESIS.time_s
