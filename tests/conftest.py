@@ -4,9 +4,12 @@ import jax
 
 # jaxff never enables x64 itself; the test suite (like the CLI and notebooks) does.
 jax.config.update("jax_enable_x64", True)
-# JAX's persistent compilation cache: a rerun of the suite reuses compiled programs
-# (JAXFF_TEST_CACHE overrides the folder; an empty value disables the cache).
-_cache = os.environ.get("JAXFF_TEST_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "jaxff", "tests"))
+# JAX's persistent compilation cache for the suite: OFF unless JAXFF_TEST_CACHE names a folder
+# (e.g. ~/.cache/jaxff/tests: a rerun then reuses compiled programs). Off by default since two
+# full runs on 2026-12-15, with every sampled solve now cacheable, each lost an xdist worker to a
+# crash inside XLA (a segfault in `deserialize_executable` reading an entry, an abort compiling
+# one to write); neither reproduced alone. tests/test_cache.py tests the cache in its own folders.
+_cache = os.environ.get("JAXFF_TEST_CACHE", "")
 if _cache:
     jax.config.update("jax_compilation_cache_dir", _cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
@@ -17,6 +20,11 @@ if _cache:
     # Measured: tools/reproduction_table.py --check 43.6 s of CPU alone, 14.5 s with the cache warm.
     os.environ["JAX_COMPILATION_CACHE_DIR"] = _cache
     os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
+else:
+    # Off for the command run in-process and for every subprocess too (empty = off,
+    # jaxff.enable_compilation_cache), not redirected to the user's ~/.cache/jaxff.
+    os.environ["JAXFF_CACHE_DIR"] = ""
+    os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
 
 import pytest  # noqa: E402
 

@@ -6,6 +6,8 @@ import pathlib
 import subprocess
 import sys
 
+import pytest
+
 import jaxff
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -101,7 +103,7 @@ def test_the_suites_folder_is_kept_in_process(monkeypatch):
 
     suite = jax.config.jax_compilation_cache_dir
     if not suite:
-        return  # JAXFF_TEST_CACHE= (cache off): calling it would set the user's folder
+        pytest.skip("the suite runs without a persistent cache (set JAXFF_TEST_CACHE to a folder)")
     monkeypatch.delenv("JAXFF_CACHE_DIR", raising=False)
     min_time = jax.config.jax_persistent_cache_min_compile_time_secs
     assert jaxff.enable_compilation_cache() == os.path.abspath(suite)

@@ -67,8 +67,9 @@ def _port() -> int:
 
 def _env():
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}  # one CPU device per process
-    cache = os.path.join(os.path.expanduser("~"), ".cache", "jaxff", "tests")
-    env.update(PYTHONPATH=ROOT, JAX_COMPILATION_CACHE_DIR=os.environ.get("JAXFF_TEST_CACHE", cache))
+    env.update(PYTHONPATH=ROOT)
+    if os.environ.get("JAXFF_TEST_CACHE"):  # the suite's cache, where it has one (tests/conftest.py)
+        env.update(JAX_COMPILATION_CACHE_DIR=os.environ["JAXFF_TEST_CACHE"])
     return env
 
 

@@ -27,7 +27,8 @@ def test_notebook_executes(path, monkeypatch):
     # 04b at reduced size: 52 s of CPU → 30 s). jaxff's eager `throw=True` still raises
     # (a Python check), jaxff checks `ts` in Python, and a check that would have raised
     # shows up as a NaN, which the outputs must not contain (the stored ones have none).
-    monkeypatch.setenv("EQX_ON_ERROR", "nan")
+    if cache:  # only worth it where programs are cached
+        monkeypatch.setenv("EQX_ON_ERROR", "nan")
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}})
     client.execute()  # raises CellExecutionError on the first failing cell

@@ -23,7 +23,7 @@ def test_reproduction_table_is_current():
     # EQX_ON_ERROR=nan keeps equinox's host callbacks out of its programs so that they are
     # cached too (CPU 16.9 s → 12.5 s warm). The table's numbers are printed, so a check that
     # returned NaN instead of raising would show up as a stale table.
-    env = dict(os.environ, EQX_ON_ERROR="nan")
+    env = dict(os.environ, EQX_ON_ERROR="nan") if os.environ.get("JAX_COMPILATION_CACHE_DIR") else dict(os.environ)
     r = subprocess.run([sys.executable, str(SCRIPT), "--check"], capture_output=True, text=True, timeout=600, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
 
