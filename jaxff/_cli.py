@@ -2386,19 +2386,20 @@ def _in_swallowing_frame(frame) -> bool:
     return False
 
 
-def _on_sigterm(signum, frame):
-    if _in_swallowing_frame(frame):
-        _thread.interrupt_main(signum)  # delivered again once that callback has returned
-        return
-    raise _Terminated()
+def _raising(exc):
+    # A signal handler raising `exc` in the main thread, unless the interrupted frame is one
+    # that would swallow it: then the signal is delivered again once that callback has returned.
+    def handler(signum, frame):
+        if _in_swallowing_frame(frame):
+            _thread.interrupt_main(signum)
+            return
+        raise exc()
+
+    return handler
 
 
-def _on_sigint(signum, frame):
-    # Python's own SIGINT handler, with the same guard: KeyboardInterrupt (Ctrl-C).
-    if _in_swallowing_frame(frame):
-        _thread.interrupt_main(signum)
-        return
-    raise KeyboardInterrupt
+_on_sigterm = _raising(_Terminated)
+_on_sigint = _raising(KeyboardInterrupt)  # Python's own SIGINT behaviour (Ctrl-C), with the guard
 
 
 def _interrupted_message(how: str, command: str | None, output: _Output | None) -> str:
