@@ -67,14 +67,15 @@ class Trajectory(eqx.Module):
     - `successful`: False if the solve stopped early (max steps, step collapse); then
       `ts[-1]` is the time reached, not `t1`, and `status` is `Status.NONFINITE`.
     - `solution`: the diffrax `Solution` (holds the dense interpolant when
-      `dense=True`, then `evaluate(t)` works).
+      `dense=True`, then `evaluate(t)` works), or `None` where `propagate` sampled
+      through jaxff's own Dopri8 loop (the default for concrete `ts`, see `propagate`).
     """
 
     ts: Array
     ys: Array
     num_steps: Array
     successful: Array
-    solution: diffrax.Solution
+    solution: diffrax.Solution | None
 
     @property
     def status(self) -> Array:
@@ -84,7 +85,7 @@ class Trajectory(eqx.Module):
 
     def evaluate(self, t):
         """Dense-output state at time `t` (needs `propagate(..., dense=True)`)."""
-        if self.solution.interpolation is None:
+        if self.solution is None or self.solution.interpolation is None:
             raise ValueError("call propagate(..., dense=True) to evaluate between samples")
         return self.solution.evaluate(t)
 
@@ -615,6 +616,17 @@ def propagate(
       and `max_steps` replace the four arguments of those names.
 
     **Returns:** a `Trajectory`.
+
+    **Sampling path.** With concrete `ts` (not under `jit`, `vmap` or a derivative), Dopri8
+    and `dense=False`, the samples come from jaxff's own adaptive Dopri8 loop
+    (`jaxff._sampling.sampled_states`: diffrax's `PIDController` rules, Hairer's initial
+    step, each sample evaluated on its step's 8th-order dense-output polynomial after the
+    loop), not from `diffrax.diffeqsolve(SaveAt(ts))`, which stops its loop at every sample
+    (10 000 samples of 10 halo periods: several times faster). `Trajectory.solution` is
+    then `None` and `num_steps` counts the attempted steps (accepted and rejected), as
+    diffrax's `num_steps`. A solve that fails there (max steps, a non-finite step) is run
+    again on diffrax, which raises (`throw=True`) or reports it as before; `dense=True`,
+    traced input, other methods, `t0 == t1` and very large requests use diffrax.
     """
     if integrator is not None:
         if integrator.steps is not None:
@@ -623,6 +635,9 @@ def propagate(
                 "(Integrator.flow or flow(..., integrator=...))"
             )
         method, rtol, atol, max_steps = integrator.method, integrator.rtol, integrator.atol, integrator.max_steps
+    fast = _propagate_fast(vector_field, state0, t0, t1, args, ts, method, rtol, atol, dt, max_steps, dense)
+    if fast is not None:
+        return fast
     sol = _run(
         vector_field,
         state0,
@@ -646,6 +661,42 @@ def propagate(
         num_steps=sol.stats["num_steps"],
         successful=sol.result == diffrax.RESULTS.successful,
         solution=sol,
+    )
+
+
+def _propagate_fast(vector_field, state0, t0, t1, args, ts, method, rtol, atol, dt, max_steps, dense):
+    """`propagate` through `jaxff._sampling.sampled_states` where it applies (see
+    `propagate`'s "Sampling path"); `None` where diffrax is to run (not applicable, or failed)."""
+    if ts is None or dense or method != "dopri8" or not is_concrete((state0, t0, t1, args, ts)):
+        return None
+    from ._sampling import fast_path_fits, sampled_states  # _sampling imports this module
+
+    _check_common(state0, t0, t1, method, dt, args, ts)
+    lo, hi = float(t0), float(t1)
+    y0 = np.asarray(state0, dtype=float)
+    tsa = np.asarray(ts, dtype=float)
+    if lo == hi or not fast_path_fits(tsa.size, max(y0.size, 1)):
+        return None
+    # The loop runs from ts[0] to ts[-1]: t0 and t1 are added as samples and dropped.
+    grid = np.concatenate([[lo], tsa, [hi]])
+    samples, _, _, n_att, ok, overflow = sampled_states(
+        vector_field,
+        jnp.asarray(y0[None]),
+        jnp.asarray(grid),
+        _as_arrays(args),
+        rtol=float(rtol),
+        atol=float(atol),
+        max_steps=_default_max_steps(t0, t1, method, dt, max_steps),
+        backward=hi < lo,
+    )
+    if bool(overflow) or not bool(ok[0]):  # overflow cannot happen with n rows; kept as a guard
+        return None
+    return Trajectory(
+        ts=jnp.asarray(tsa),
+        ys=samples[0, 1:-1],
+        num_steps=n_att[0],
+        successful=jnp.asarray(True),
+        solution=None,
     )
 
 

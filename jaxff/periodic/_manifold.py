@@ -8,7 +8,10 @@ vᵢ = Φ(tᵢ, 0) v (the eigenvector of Φ(tᵢ + T, tᵢ)); the seeds are
     X(tᵢ) ± ε vᵢ / ‖vᵢ[:3]‖,
 
 so ε is a position offset (nondimensional; ε = 1e-6 is 150 km for Sun–Earth).
-Unstable seeds are integrated forward, stable ones backward, all as one `vmap` batch.
+Unstable seeds are integrated forward, stable ones backward, all as one batch: jaxff's
+hand-batched adaptive Dopri8 (`jaxff._sampling.sampled_states`, each sample on its step's
+dense-output polynomial), with diffrax's `SaveAt(ts)` under `vmap` as the fallback where a
+lane fails or the step buffer overflows.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from jaxtyping import Array, Float
 from .._cr3bp import cr3bp_rhs
 from .._errors import JaxffInputError, check_x64
 from .._propagate import Integrator, _sampled, _ys
+from .._sampling import _MAX_BUFFER, sampled_states
 from ._correct import PeriodicOrbit
 from ._stability import monodromy
 
@@ -106,30 +110,50 @@ def manifold(
     v0 = jnp.asarray(np.real(v[:, k]))
     phases = jnp.linspace(0.0, orbit.period, n_points, endpoint=False)
     b = jnp.asarray(branches, dtype=float)
-    seeds, ts, ys = _tube(
-        orbit.mu,
-        orbit.state0,
-        v0,
-        phases,
-        b,
-        eps=float(eps),
-        t_final=float(t_final) if kind == "unstable" else -float(t_final),
-        n_samples=int(n_samples),
-        integrator=integrator,
-    )
+    tf = float(t_final) if kind == "unstable" else -float(t_final)
+    seeds = _seeds(orbit.mu, orbit.state0, v0, phases, b, eps=float(eps), integrator=integrator)
+    ts = jnp.linspace(0.0, tf, int(n_samples))
+    lanes = seeds.shape[0]
+    # Step-buffer rows (sample-holding steps of the batch): 512 first (a tube of 4.7 time
+    # units takes ~330 attempted steps), 4× more where that overflows, then diffrax.
+    rows, limit = min(int(n_samples), 512), max(2, min(int(n_samples), _MAX_BUFFER // (7 * 6 * lanes)))
+    while True:
+        samples, _, _, _, ok, overflow = sampled_states(
+            cr3bp_rhs,
+            seeds,
+            ts,
+            orbit.mu,
+            rtol=integrator.rtol,
+            atol=integrator.atol,
+            max_steps=integrator.max_steps,
+            backward=tf < 0,
+            max_rows=rows,
+        )
+        if not bool(overflow) or rows >= limit:
+            break
+        rows = min(4 * rows, limit)
+    if bool(overflow) or not bool(jnp.all(ok)):  # diffrax: NaN only past each failure
+        ys = _tube_diffrax(orbit.mu, seeds, t_final=tf, n_samples=int(n_samples), integrator=integrator)
+    else:
+        ys = samples
+    ts = jnp.broadcast_to(ts, (lanes, int(n_samples)))
     nb = len(branches)
     return Manifold(seeds=seeds, phases=jnp.repeat(phases, nb), branch=jnp.tile(b, n_points), ts=ts, ys=ys, kind=kind)
 
 
 @eqx.filter_jit
-def _tube(mu, state0, v0, phases, branches, *, eps, t_final, n_samples, integrator):
+def _seeds(mu, state0, v0, phases, branches, *, eps, integrator):
     def seed_at(t):
         f = lambda x: integrator.flow(cr3bp_rhs, x, 0.0, t, mu)  # noqa: E731
         xt, vt = jax.jvp(f, (state0,), (v0,))  # X(tᵢ) and Φ(tᵢ, 0) v in one solve
         return xt, vt / jnp.linalg.norm(vt[:3])
 
     xs, vs = jax.vmap(seed_at)(phases)
-    seeds = (xs[:, None, :] + eps * branches[None, :, None] * vs[:, None, :]).reshape(-1, 6)
+    return (xs[:, None, :] + eps * branches[None, :, None] * vs[:, None, :]).reshape(-1, 6)
+
+
+@eqx.filter_jit
+def _tube_diffrax(mu, seeds, *, t_final, n_samples, integrator):
     ts = jnp.linspace(0.0, t_final, n_samples)
 
     def run(s):
@@ -149,5 +173,4 @@ def _tube(mu, state0, v0, phases, branches, *, eps, t_final, n_samples, integrat
         ys = _ys(sol)
         return jnp.where(jnp.isfinite(ys), ys, jnp.nan)
 
-    ys = jax.vmap(run)(seeds)
-    return seeds, jnp.broadcast_to(ts, (seeds.shape[0], n_samples)), ys
+    return jax.vmap(run)(seeds)
