@@ -237,11 +237,20 @@ def fast_path_fits(n_samples: int, size: int, lanes: int = 1) -> bool:
 
 
 @eqx.filter_jit
-def sampled_states(vector_field, y0s, ts, args, *, rtol, atol, max_steps, backward, max_rows=None, unroll=True):
+def sampled_states(vector_field, y0s, ts, args, *, rtol, atol, max_steps, backward, max_rows=None, unroll=False):
     """Adaptive Dopri8 of `y0s` `(B, *shape)` from ts[0] to ts[-1] (decreasing when `backward`),
     sampled at `ts` through each step's dense-output polynomial (`dopri8_sampled_counted`,
     in time −t when `backward`). One compiled program without host callbacks (the persistent
     compilation cache keeps it).
+
+    `unroll=False` (the default, what `propagate` and `manifold` run): the 13 stages in a
+    `fori_loop` (`_dopri8_step_rolled`, the step of `Integrator.flow`), the field traced
+    once. `unroll=True`, straight-line stages, was the first version (merge 580c6ed) and was
+    reverted: compiling it crashed XLA (jaxlib 0.10.2, a segfault and an abort inside
+    `backend_compile_and_load`) in 2 of 3 full suite runs; its programs are 2.3–4.6× larger
+    (StableHLO lines: 1 945 against 759 for test_symmetry's CR3BP propagation, 23 076 against
+    5 054 for test_oem's disturbed field) and compile 2–3× longer. Rolled is ~1.3× slower per
+    step for one CR3BP lane and ~2× for the 100-lane tube (docs/sampling.md).
 
     **Returns:** `(samples (B, n, *shape), y1 (B, *shape), accepted (B,), attempted (B,),
     ok (B,), overflow ())`: `ok` where the lane reached ts[-1] with finite states."""
@@ -269,7 +278,7 @@ def sampled_states(vector_field, y0s, ts, args, *, rtol, atol, max_steps, backwa
     )
 
 
-def dopri8_sampled_one(vector_field, y0, ts, args, rtol, atol, max_steps, unroll: bool = True):
+def dopri8_sampled_one(vector_field, y0, ts, args, rtol, atol, max_steps, unroll: bool = False):
     """One trajectory of `dopri8_sampled_counted`, without the batch bookkeeping: the loop of
     `jaxff._propagate._dopri8_adaptive_counted` (the same rules, so the same steps as
     `Integrator.flow`), storing each sample-holding step's dense-output polynomial in row r

@@ -131,3 +131,41 @@ def test_formation_wrapper_keeps_its_rows_setting(monkeypatch):
     monkeypatch.setattr(FS, "_MAX_ROWS", 4)
     *_, overflow = FS.dopri8_sampled(jaxff.cr3bp_rhs, X0[None], ts, MU, 1e-12, 1e-12, 200_000, keep=3)
     assert bool(overflow)
+
+
+def test_default_stages_are_rolled_and_match_the_unrolled_version():
+    # The unrolled stages (merge 580c6ed, reverted) crashed XLA while compiling in 2 of 3 full
+    # suite runs; the default traces the field once per step (a fori_loop over the 13 stages):
+    # f0 and f1 of the initial step, one stage body. The unrolled version traces it 2 + 13 times,
+    # so this fails if the default goes back to it.
+    from jaxff import _sampling as S
+
+    calls = []
+
+    def field(t, y, args):
+        calls.append(1)
+        return jaxff.cr3bp_rhs(t, y, args)
+
+    ts = jnp.linspace(0.0, HALO_PERIOD_APPROX, N)
+    kw = dict(rtol=1e-12, atol=1e-12, max_steps=100_000, backward=False)
+
+    def traces(y0s, rows=None, **unroll):
+        calls.clear()
+        jax.make_jaxpr(lambda y: S.sampled_states(field, y, ts, MU, **kw, max_rows=rows, **unroll)[0])(y0s)
+        return len(calls)
+
+    two = jnp.stack([X0, X0])
+    # Measured: 4 rolled (one lane and the batched manifold loop), 16 unrolled.
+    assert traces(X0[None]) <= 4 and traces(two, N) <= 4, (traces(X0[None]), traces(two, N))
+    assert traces(X0[None], unroll=True) >= 15  # the control: the check sees the unrolled stages
+    # Rolled against unrolled: the same step rules in another summation order (zero tableau
+    # entries included), so the same steps (measured: 27 accepted, 31/32 attempted, equal) and
+    # samples equal to rounding amplified over one period: measured 9.8e-14 (one lane), 4.0e-13
+    # (two lanes); bound 1e-11, 25× measured and 3× below either's distance from the rtol 1e-15
+    # reference (3.2e-11).
+    for y0s, rows in ((X0[None], None), (jnp.stack([X0, X0.at[0].add(1e-6)]), N)):
+        a = S.sampled_states(jaxff.cr3bp_rhs, y0s, ts, MU, **kw, max_rows=rows)
+        b = S.sampled_states(jaxff.cr3bp_rhs, y0s, ts, MU, **kw, max_rows=rows, unroll=True)
+        assert np.all(np.asarray(a[4])) and np.all(np.asarray(b[4]))
+        assert _err(a[0], b[0]) <= 1e-11, _err(a[0], b[0])
+        assert np.all(np.abs(np.asarray(a[2]) - np.asarray(b[2])) <= 1)  # accepted steps
