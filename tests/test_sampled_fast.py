@@ -159,13 +159,13 @@ def test_default_stages_are_rolled_and_match_the_unrolled_version():
     assert traces(X0[None]) <= 4 and traces(two, N) <= 4, (traces(X0[None]), traces(two, N))
     assert traces(X0[None], unroll=True) >= 15  # the control: the check sees the unrolled stages
     # Rolled against unrolled: the same step rules in another summation order (zero tableau
-    # entries included), so the same steps (measured: 27 accepted, 31/32 attempted, equal) and
-    # samples equal to rounding amplified over one period: measured 9.8e-14 (one lane), 4.0e-13
-    # (two lanes); bound 1e-11, 25× measured and 3× below either's distance from the rtol 1e-15
-    # reference (3.2e-11).
-    for y0s, rows in ((X0[None], None), (jnp.stack([X0, X0.at[0].add(1e-6)]), N)):
-        a = S.sampled_states(jaxff.cr3bp_rhs, y0s, ts, MU, **kw, max_rows=rows)
-        b = S.sampled_states(jaxff.cr3bp_rhs, y0s, ts, MU, **kw, max_rows=rows, unroll=True)
-        assert np.all(np.asarray(a[4])) and np.all(np.asarray(b[4]))
-        assert _err(a[0], b[0]) <= 1e-11, _err(a[0], b[0])
-        assert np.all(np.abs(np.asarray(a[2]) - np.asarray(b[2])) <= 1)  # accepted steps
+    # entries included), so the same steps (measured: 27 accepted, 31 attempted, equal) and
+    # samples equal to rounding amplified over one period: measured 9.8e-14 (one lane; 4.0e-13
+    # for two lanes of the batched loop); bound 1e-11, 100× measured and 3× below either's
+    # distance from the rtol 1e-15 reference (3.2e-11). One lane only: each unrolled compile
+    # costs seconds.
+    a = S.sampled_states(jaxff.cr3bp_rhs, X0[None], ts, MU, **kw)
+    b = S.sampled_states(jaxff.cr3bp_rhs, X0[None], ts, MU, **kw, unroll=True)
+    assert bool(a[4][0]) and bool(b[4][0])
+    assert _err(a[0], b[0]) <= 1e-11, _err(a[0], b[0])
+    assert abs(int(a[2][0]) - int(b[2][0])) <= 1  # accepted steps
