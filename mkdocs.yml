@@ -101,7 +101,7 @@ nav:
       - "Figures and reports": figures.md
       - "Reliability: what converged promises": reliability.md
       - "Performance: the compilation cache": performance.md
-      - "Sampled propagation: the fast path": sampling.md
+      - "Sampled manifold tubes": sampling.md
       - Basins of convergence: basins.md
       - Checkpoints and saved files: checkpoints.md
       - "Several processes: distributed scans and sweeps": distributed.md

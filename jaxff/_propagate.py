@@ -67,15 +67,14 @@ class Trajectory(eqx.Module):
     - `successful`: False if the solve stopped early (max steps, step collapse); then
       `ts[-1]` is the time reached, not `t1`, and `status` is `Status.NONFINITE`.
     - `solution`: the diffrax `Solution` (holds the dense interpolant when
-      `dense=True`, then `evaluate(t)` works), or `None` where `propagate` sampled
-      through jaxff's own Dopri8 loop (the default for concrete `ts`, see `propagate`).
+      `dense=True`, then `evaluate(t)` works).
     """
 
     ts: Array
     ys: Array
     num_steps: Array
     successful: Array
-    solution: diffrax.Solution | None
+    solution: diffrax.Solution
 
     @property
     def status(self) -> Array:
@@ -85,7 +84,7 @@ class Trajectory(eqx.Module):
 
     def evaluate(self, t):
         """Dense-output state at time `t` (needs `propagate(..., dense=True)`)."""
-        if self.solution is None or self.solution.interpolation is None:
+        if self.solution.interpolation is None:
             raise ValueError("call propagate(..., dense=True) to evaluate between samples")
         return self.solution.evaluate(t)
 
@@ -616,17 +615,6 @@ def propagate(
       and `max_steps` replace the four arguments of those names.
 
     **Returns:** a `Trajectory`.
-
-    **Sampling path.** With concrete `ts` (not under `jit`, `vmap` or a derivative), Dopri8
-    and `dense=False`, the samples come from jaxff's own adaptive Dopri8 loop
-    (`jaxff._sampling.sampled_states`: diffrax's `PIDController` rules, Hairer's initial
-    step, each sample evaluated on its step's 8th-order dense-output polynomial after the
-    loop), not from `diffrax.diffeqsolve(SaveAt(ts))`, which stops its loop at every sample
-    (10 000 samples of 10 halo periods: several times faster). `Trajectory.solution` is
-    then `None` and `num_steps` counts the attempted steps (accepted and rejected), as
-    diffrax's `num_steps`. A solve that fails there (max steps, a non-finite step) is run
-    again on diffrax, which raises (`throw=True`) or reports it as before; `dense=True`,
-    traced input, other methods, `t0 == t1` and very large requests use diffrax.
     """
     if integrator is not None:
         if integrator.steps is not None:
@@ -635,9 +623,6 @@ def propagate(
                 "(Integrator.flow or flow(..., integrator=...))"
             )
         method, rtol, atol, max_steps = integrator.method, integrator.rtol, integrator.atol, integrator.max_steps
-    fast = _propagate_fast(vector_field, state0, t0, t1, args, ts, method, rtol, atol, dt, max_steps, dense)
-    if fast is not None:
-        return fast
     sol = _run(
         vector_field,
         state0,
@@ -661,42 +646,6 @@ def propagate(
         num_steps=sol.stats["num_steps"],
         successful=sol.result == diffrax.RESULTS.successful,
         solution=sol,
-    )
-
-
-def _propagate_fast(vector_field, state0, t0, t1, args, ts, method, rtol, atol, dt, max_steps, dense):
-    """`propagate` through `jaxff._sampling.sampled_states` where it applies (see
-    `propagate`'s "Sampling path"); `None` where diffrax is to run (not applicable, or failed)."""
-    if ts is None or dense or method != "dopri8" or not is_concrete((state0, t0, t1, args, ts)):
-        return None
-    from ._sampling import fast_path_fits, sampled_states  # _sampling imports this module
-
-    _check_common(state0, t0, t1, method, dt, args, ts)
-    lo, hi = float(t0), float(t1)
-    y0 = np.asarray(state0, dtype=float)
-    tsa = np.asarray(ts, dtype=float)
-    if lo == hi or not fast_path_fits(tsa.size, max(y0.size, 1)):
-        return None
-    # The loop runs from ts[0] to ts[-1]: t0 and t1 are added as samples and dropped.
-    grid = np.concatenate([[lo], tsa, [hi]])
-    samples, _, _, n_att, ok, overflow = sampled_states(
-        vector_field,
-        jnp.asarray(y0[None]),
-        jnp.asarray(grid),
-        _as_arrays(args),
-        rtol=float(rtol),
-        atol=float(atol),
-        max_steps=_default_max_steps(t0, t1, method, dt, max_steps),
-        backward=hi < lo,
-    )
-    if bool(overflow) or not bool(ok[0]):  # overflow cannot happen with n rows; kept as a guard
-        return None
-    return Trajectory(
-        ts=jnp.asarray(tsa),
-        ys=samples[0, 1:-1],
-        num_steps=n_att[0],
-        successful=jnp.asarray(True),
-        solution=None,
     )
 
 
@@ -824,3 +773,51 @@ def flow_stm_variational(
     traj = propagate(variational_rhs, y0, t0, t1, (vector_field, args), **kwargs)
     y1 = traj.ys[-1]
     return y1[:d], y1[d:].reshape(d, d)
+
+
+#: Dopri8's dense output as a polynomial in θ: y(t + θh) = y + h Σ_p θ^(6−p) (Dᵀ K)_p,
+#: rows p = 0 … 5 (θ⁶ … θ¹) of diffrax's `Dopri8` interpolation coefficients, shape (6, 14).
+_DOPRI8_DENSE = np.asarray(diffrax.Dopri8.interpolation_cls.eval_coeffs, dtype=float).T
+
+
+def _dopri8_uniform_sampled(vector_field, y0, ts, n, args, rtol, atol):
+    """`n` equal Dopri8 steps from ts[0] to ts[-1] (a `lax.scan`, unrolled stages, FSAL),
+    sampled at `ts` through the tableau's dense output, and the error test of the adaptive
+    controller at every step.
+
+    The error test is the one `_dopri8_adaptive_counted` (and diffrax's `PIDController`)
+    accepts a step by: e = RMS(h Σ b_errᵢ kᵢ / (atol + rtol·max(|yₙ|, |yₙ₊₁|))) < 1, the
+    embedded 7th-order estimate of the local error (Hairer, Nørsett & Wanner 1993, II.4 and
+    II.10). `e_max ≤ 1` means every uniform step is one the adaptive solve would have
+    accepted at these tolerances; it is +inf where a state or estimate is not finite.
+
+    Samples: a time on the step grid (to 16 ulp) is the step's own state; any other uses
+    the 7th-order interpolant of its step (diffrax's `Dopri8` one, as `SaveAt(ts)` of an
+    adaptive solve). `ts` may be any times within [ts[0], ts[-1]]; `n` static (≥ 1).
+    Returns (ys `(len(ts), *y0.shape)`, e_max)."""
+    ts = jnp.asarray(ts, dtype=float)
+    t0 = ts[0]
+    h = (ts[-1] - t0) / n
+
+    def combine(weights, ks):  # h Σ wᵢ kᵢ with constant weights: one elementwise fusion (a
+        # tensordot of the stacked stages costs ~1 µs more per step on CPU)
+        return h * sum(float(w) * k for w, k in zip(weights, ks) if w != 0)
+
+    def step(carry, i):
+        y, k0 = carry
+        ks, y1 = _dopri8_step(vector_field, t0 + i * h, y, h, args, k0)
+        err = combine(_DOPRI8_B_ERROR, ks)
+        finite = jnp.all(jnp.isfinite(y1)) & jnp.all(jnp.isfinite(err))
+        e = _rms(jnp.where(finite, err, 0.0) / (atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(y1))))
+        poly = jnp.stack([combine(row, ks) for row in _DOPRI8_DENSE])
+        return (y1, ks[-1]), (y, poly, jnp.where(finite, e, jnp.inf))
+
+    (y_n, _), (ys, poly, e) = jax.lax.scan(step, (y0, vector_field(t0, y0, args)), jnp.arange(n))
+    ys = jnp.concatenate([ys, y_n[None]])
+    poly = jnp.concatenate([poly, jnp.zeros_like(poly[:1])])
+    r = (ts - t0) / h
+    i = jnp.clip(jnp.floor(r + 16 * jnp.finfo(float).eps * jnp.maximum(r, 1.0)), 0, n).astype(int)
+    theta = jnp.clip(r - i, 0.0, 1.0)
+    powers = theta[:, None] ** jnp.arange(6, 0, -1)[None, :]
+    samples = ys[i] + jnp.einsum("jp,jp...->j...", powers, poly[i])
+    return samples, jnp.max(e)

@@ -195,24 +195,7 @@ def test_unchecked_solve_equals_diffrax_and_ts_is_checked_in_python():
     mu = jaxff.SUN_EARTH_THESIS.mu
     x0 = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
     ts = jnp.linspace(0.0, 1.5, 25)
-    # propagate's diffrax path (`_run`: concrete ts go to jaxff's own sampler by default since
-    # issue 19 item 4, tests/test_sampled_fast.py), the unchecked copy of diffeqsolve.
-    tr = jaxff._propagate._run(
-        jaxff.cr3bp_rhs,
-        x0,
-        0.0,
-        1.5,
-        mu,
-        ts,
-        method="dopri8",
-        rtol=1e-10,
-        atol=1e-10,
-        dt=None,
-        max_steps=None,
-        dense=False,
-        adjoint=diffrax.RecursiveCheckpointAdjoint(),
-        throw=True,
-    )
+    tr = jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.5, mu, ts=ts, rtol=1e-10, atol=1e-10)
     # diffrax's own (checked) diffeqsolve, the same solve: identical samples (the copy leaves
     # out only the error_if checks, which change no value).
     ref = diffrax.diffeqsolve(

@@ -1,11 +1,10 @@
-"""`propagate(ts=...)` and `manifold` through jaxff's own sampled Dopri8 (`jaxff._sampling`,
-issue 19 item 4) against the diffrax `SaveAt(ts)` path they replaced, and an rtol 1e-15 solve.
+"""`manifold` through jaxff's own sampled Dopri8 (`jaxff._sampling.sampled_states`, issue 19
+item 4) against the diffrax `SaveAt(ts)` path it replaced, and an rtol 1e-15 solve.
 
 The two paths take slightly different step sequences (jaxff's loop is `Integrator.flow`'s;
-diffrax's initial step and end-clipping differ in the last bits: 583 against 587 attempted
-steps over 10 Earth–Moon halo periods), so they agree to integration error, not to rounding:
-each is compared with the 1e-15 reference and the fast path's error must stay within a small
-factor of diffrax's own.
+diffrax's initial step and end-clipping differ in the last bits), so they agree to integration
+error, not to rounding: each is compared with the 1e-15 reference and the sampler's error must
+stay within a small factor of diffrax's own. (`propagate` stays on diffrax: see docs/sampling.md.)
 """
 
 import diffrax
@@ -47,62 +46,45 @@ def _err(a, b):
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
 
 
+def _fast(state0, t0, t1, ts):
+    """One lane through `sampled_states` at rtol = atol = 1e-12, t0 and t1 as extra samples
+    (the loop runs from the first sample to the last): (samples at ts, attempted steps)."""
+    from jaxff import _sampling as S
+
+    grid = jnp.concatenate([jnp.array([t0]), ts, jnp.array([t1])])
+    samples, _, _, n_att, ok, overflow = S.sampled_states(
+        jaxff.cr3bp_rhs, state0[None], grid, MU, rtol=1e-12, atol=1e-12, max_steps=100_000, backward=t1 < t0
+    )
+    assert bool(ok[0]) and not bool(overflow)
+    return samples[0, 1:-1], int(n_att[0])
+
+
 @pytest.mark.parametrize("backward", [False, True])
-def test_fast_path_matches_diffrax_and_reference(backward):
+def test_sampler_matches_diffrax_and_reference(backward):
     # One Sun–Earth halo period, forward and backward, samples strictly inside [t0, t1] too.
     t1 = -HALO_PERIOD_APPROX if backward else HALO_PERIOD_APPROX
     ts = jnp.linspace(0.0, t1, N)
-    fast = jaxff.propagate(jaxff.cr3bp_rhs, X0, 0.0, t1, MU, ts=ts)
-    assert fast.solution is None  # the fast path ran
+    fast, n_att = _fast(X0, 0.0, t1, ts)
     slow = _diffrax(X0, 0.0, t1, ts)
     ref = _diffrax(X0, 0.0, t1, ts, rtol=1e-15)
-    e_fast, e_slow = _err(fast.ys, ref.ys), _err(slow.ys, ref.ys)
+    e_fast, e_slow = _err(fast, ref.ys), _err(slow.ys, ref.ys)
     # Measured (both directions; the backward arc is the forward one's mirror image): fast
     # 3.17e-11, diffrax 3.44e-11 from the reference, the paths 3.31e-11 apart (31 against 32
     # steps). Bounds: within 2× diffrax's own error plus 1e-12 (rtol) of slack; the gap ≤ 1e-10
     # (3× measured: integration error at rtol 1e-12 over a period, not rounding).
     assert e_fast <= 2 * e_slow + 1e-12, (e_fast, e_slow)
-    assert _err(fast.ys, slow.ys) <= 1e-10
-    assert bool(fast.successful) and int(fast.status) == int(jaxff.Status.CONVERGED)
+    assert _err(fast, slow.ys) <= 1e-10
     # Attempted steps: diffrax's `num_steps` meaning; the sequences differ by a few steps.
-    assert abs(int(fast.num_steps) - int(slow.stats["num_steps"])) <= 0.1 * int(slow.stats["num_steps"]) + 2
+    assert abs(n_att - int(slow.stats["num_steps"])) <= 0.1 * int(slow.stats["num_steps"]) + 2
     # Interior samples (neither t0 nor t1 in ts): the same polynomial evaluation.
     inner = ts[10:60]
-    part = jaxff.propagate(jaxff.cr3bp_rhs, X0, 0.0, t1, MU, ts=jnp.concatenate([inner, inner[-1:].repeat(51)]))
-    assert part.solution is None
-    assert _err(part.ys[:50], fast.ys[10:60]) <= 1e-12
+    part, _ = _fast(X0, 0.0, t1, jnp.concatenate([inner, inner[-1:].repeat(51)]))
+    assert _err(part[:50], fast[10:60]) <= 1e-12
     # Jacobi constant along the samples: as conserved as on the diffrax path (measured 5.0e-13
     # against 4.8e-13).
-    c_fast = np.asarray(jaxff.jacobi_constant(fast.ys, MU))
+    c_fast = np.asarray(jaxff.jacobi_constant(fast, MU))
     c_slow = np.asarray(jaxff.jacobi_constant(slow.ys, MU))
     assert np.max(np.abs(c_fast - c_fast[0])) <= max(2 * np.max(np.abs(c_slow - c_slow[0])), 1e-12)
-
-
-def test_failure_falls_back_to_diffrax():
-    ts = jnp.linspace(0.0, HALO_PERIOD_APPROX, N)
-    with pytest.raises(Exception, match="(?i)max.*steps|maximum"):
-        jaxff.propagate(jaxff.cr3bp_rhs, X0, 0.0, HALO_PERIOD_APPROX, MU, ts=ts, max_steps=5)
-    tr = jaxff.propagate(jaxff.cr3bp_rhs, X0, 0.0, HALO_PERIOD_APPROX, MU, ts=ts, max_steps=5, throw=False)
-    assert not bool(tr.successful)
-    assert int(tr.status) == int(jaxff.Status.NONFINITE)
-    assert tr.solution is not None  # reported by the diffrax path, as before
-    assert not np.all(np.isfinite(np.asarray(tr.ys)))
-
-
-def test_dense_and_vmap_use_diffrax():
-    ts = jnp.linspace(0.0, HALO_PERIOD_APPROX, N)
-    fast = jaxff.propagate(jaxff.cr3bp_rhs, X0, 0.0, HALO_PERIOD_APPROX, MU, ts=ts)
-    with pytest.raises(ValueError, match="dense=True"):
-        fast.evaluate(1.0)
-    dense = jaxff.propagate(jaxff.cr3bp_rhs, X0, 0.0, HALO_PERIOD_APPROX, MU, ts=ts, dense=True)
-    assert dense.solution is not None
-    assert _err(dense.evaluate(ts[37]), fast.ys[37]) <= 1e-10  # the two paths' gap (measured 3.3e-11)
-    # vmap: traced states go to diffrax; each lane equals the fast path to the paths' gap
-    # (≤ 1e-10, as above).
-    x0s = jnp.stack([X0, X0.at[0].add(1e-6)])
-    ys = jax.vmap(lambda s: jaxff.propagate(jaxff.cr3bp_rhs, s, 0.0, HALO_PERIOD_APPROX, MU, ts=ts).ys)(x0s)
-    fast1 = jaxff.propagate(jaxff.cr3bp_rhs, x0s[1], 0.0, HALO_PERIOD_APPROX, MU, ts=ts)
-    assert _err(ys[0], fast.ys) <= 1e-10 and _err(ys[1], fast1.ys) <= 1e-10
 
 
 def test_manifold_fast_tube_matches_diffrax_tube():
