@@ -43,6 +43,36 @@ def mu():
     return MU
 
 
+def refine_chunk_args(chief, rho_km, grid, n_samples, tol=1e-13, max_iter=30):
+    """The argument tuple of `jaxff.formation._scan._refine_chunk` for the deputies of a
+    `grid` × `grid` (α, β radians) formation at `rho_km` (Sun–Earth thesis units), seeded
+    and limited by the linear pass, as `formation_scan(method="newton")` builds it (one chunk
+    of every deputy, no mesh)."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxff.formation._metrics import _samples
+    from jaxff.formation._scan import _linear_pass
+
+    rho = rho_km / jaxff.SUN_EARTH_THESIS.length_km
+    bb, aa = np.meshgrid(grid, grid, indexing="ij")
+    off = np.asarray(jaxff.formation_offset(rho, aa, bb)).reshape(-1, 3)
+    ts = _samples(chief, n_samples)
+    _, _, seeds, vlim = _linear_pass(chief, off, ts, rho, tol, None, off.shape[0])
+    return (
+        chief,
+        jnp.asarray(off),
+        jnp.asarray(seeds),
+        jnp.asarray(vlim),
+        rho,
+        ts,
+        tol,
+        max_iter,
+        jaxff.Integrator(),
+        None,
+    )
+
+
 @pytest.fixture(autouse=True)
 def _ill_typed(request):
     # A test marked `ill_typed` passes arguments that violate jaxff's annotations on

@@ -8,7 +8,7 @@ The chief is the Table 4.1 L1 halo of tests/test_formation_ch4.py; the grid is 3
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import MU
+from conftest import MU, refine_chunk_args
 
 import jaxff
 from jaxff.formation._metrics import _batch_stats, _samples
@@ -132,7 +132,7 @@ def test_distant_roots_are_flagged(chief):
     # issue 19 saw such roots reported converged). The flag itself: a root farther than the
     # seed limit from the linear seed is DIVERGED. Checked by moving the reference seed by
     # 2× the limit (every root then "distant") and by the true seed (none).
-    from jaxff.formation._scan import _linear_pass, _refine_chunk
+    from jaxff.formation._scan import _refine_chunk
 
     rho = 1000.0 / KM
     bb, aa = np.meshgrid(GRID, GRID, indexing="ij")
@@ -142,19 +142,8 @@ def test_distant_roots_are_flagged(chief):
     d_stats = np.asarray(_batch_stats(chief, d.state0, rho, ts, jaxff.Integrator())[1]) * KM
     bad = ~(d_stats < 1e4)
     assert bad.sum() == 3 and not np.any(np.asarray(d.converged)[bad]), d_stats[bad]
-    _, _, seeds, vlim = _linear_pass(chief, off, ts, rho, 1e-13, None, off.shape[0])
-    args = (
-        chief,
-        jnp.asarray(off),
-        jnp.asarray(seeds),
-        jnp.asarray(vlim),
-        rho,
-        ts,
-        1e-13,
-        30,
-        jaxff.Integrator(),
-        None,
-    )
+    args = refine_chunk_args(chief, 1000.0, GRID, N)
+    seeds, vlim = np.asarray(args[2]), np.asarray(args[3])
     ok = _refine_chunk(*args)
     assert np.all(np.asarray(ok[2]) == int(jaxff.Status.CONVERGED)) and np.all(np.asarray(ok[4]) * KM < 1e3)
     shift = np.zeros_like(seeds)

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import MU
+from conftest import MU, refine_chunk_args
 
 import jaxff
 from jaxff._cr3bp import cr3bp_rhs
@@ -113,23 +113,7 @@ def test_seeds_at_the_tolerance_take_no_newton_step(chief, scans):
 
 
 def _chunk_args(chief, rho_km, n=N):
-    rho = rho_km / KM
-    bb, aa = np.meshgrid(GRID, GRID, indexing="ij")
-    off = np.asarray(jaxff.formation_offset(rho, aa, bb)).reshape(-1, 3)
-    ts = _samples(chief, n)
-    _, _, seeds, vlim = _scan._linear_pass(chief, off, ts, rho, 1e-13, None, off.shape[0])
-    return (
-        chief,
-        jnp.asarray(off),
-        jnp.asarray(seeds),
-        jnp.asarray(vlim),
-        rho,
-        ts,
-        1e-13,
-        30,
-        jaxff.Integrator(),
-        None,
-    )
+    return refine_chunk_args(chief, rho_km, GRID, n)
 
 
 def test_chord_steps_reach_newtons_root(chief):

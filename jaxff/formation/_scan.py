@@ -854,29 +854,33 @@ def _pad(a, chunk: int):
     return a if len(a) == chunk else np.concatenate([a, np.repeat(a[-1:], chunk - len(a), axis=0)])
 
 
-def _chunk_loop(n, chunk, done, ckpt, progress, what, compute, owned=None):
+def _chunk_loop(n, chunk, done, ckpt, progress, what, compute, owned=None, label="formation_scan"):
     # Every chunk's result arrays: from `done` (verified checkpoint chunks) or `compute(i)` (the
     # padded chunk starting at grid index i), cut to the chunk's length and then written to
-    # the checkpoint; a progress line on stderr per chunk. With `owned` (chunk index → bool,
-    # a multi-process scan), the chunks of other processes are None.
-    outs = []
+    # the checkpoint; a progress line on stderr per chunk (`label: k/n what`, counting this
+    # process's chunks). With `owned` (chunk index → bool, a multi-process scan), the chunks of
+    # other processes are None.
+    mine = [i for i in range(0, n, chunk) if owned is None or owned(i // chunk)]
+    n_mine = sum(min(chunk, n - i) for i in mine)
+    outs, k = [], 0
     t_start = time.time()
     for i in range(0, n, chunk):
         m = min(chunk, n - i)
         if owned is not None and not owned(i // chunk):
             outs.append(None)
-        elif i // chunk in done:
+            continue
+        if i // chunk in done:
             outs.append(done[i // chunk])
         else:
             res = [np.asarray(a)[:m] for a in compute(i)]
             outs.append(res)
             if ckpt is not None:
                 ckpt.write(i // chunk, res)
+        k += m
         if progress:
-            k = min(i + chunk, n)
             el = time.time() - t_start
             print(
-                f"\rformation_scan: {k}/{n} {what}, {el:.1f} s elapsed, ~{el / k * (n - k):.0f} s left",
+                f"\r{label}: {k}/{n_mine} {what}, {el:.1f} s elapsed, ~{el / k * (n_mine - k):.0f} s left",
                 end="",
                 file=_sys.stderr,
             )
@@ -947,9 +951,10 @@ def _owns(proc: int, n_proc: int, j: int) -> bool:
     return _owner(j, n_proc) == proc
 
 
-def _owned_chunks(loop, ckpt, n, chunk, owned):
+def _owned_chunks(loop, ckpt, n, chunk, owned, spec=_CHUNK_SPEC):
     # `loop(ckpt, done, owned)`'s chunks, under the checkpoint folder's lock (held until this
-    # process's chunks are done); with several processes, every chunk gathered from its owner.
+    # process's chunks are done); with several processes, every chunk gathered from its owner
+    # (`spec`: each result array's shape and dtype per grid point).
     if ckpt is None:
         outs = loop(None, {}, owned)
     else:
@@ -957,7 +962,7 @@ def _owned_chunks(loop, ckpt, n, chunk, owned):
             outs = loop(ckpt, done, owned)
     if owned is None:
         return outs
-    return _gather_chunks(outs, [min(chunk, n - i) for i in range(0, n, chunk)], _CHUNK_SPEC, chunk)
+    return _gather_chunks(outs, [min(chunk, n - i) for i in range(0, n, chunk)], spec, chunk)
 
 
 def _local(devices):

@@ -4,10 +4,10 @@ distributed over processes as `formation_scan` (docs/distributed.md)."""
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sys as _sys
-import time
 from collections.abc import Sequence
 
 import equinox as eqx
@@ -18,16 +18,19 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from .._errors import JaxffInputError, check_x64
 from .._status import Status
-from ._distributed import _check_same_call, _gather_chunks, _layout, _owner, _process_folder
+from ._distributed import _check_same_call, _layout, _process_folder
 from ._metrics import N_SAMPLES, STATISTICS, FormationStatistics, _as_chief, _samples
 from ._optics import Chief, _offset, _warn_degrees, _warn_rho
 from ._scan import (
     _Checkpoint,
     _chief_stm_samples,
+    _chunk_loop,
     _digest,
     _linear_core,
     _local,
     _mesh,
+    _owned_chunks,
+    _owns,
     _pad,
     checkpoint_key,
 )
@@ -202,48 +205,26 @@ def formation_sweep(
             ckpt = _SweepCheckpoint(folder, key, n_total, chunk, n_total * chunk)
     tol_ = np.asarray(tol, dtype=float)
 
-    def run(ckpt, done):
-        outs, t_start, k_done = [], time.time(), 0
-        for c, chief in enumerate(chiefs):
-            phis = None
-            for j in range(per_chunks):
-                g = c * per_chunks + j
-                if _owner(g, n_proc) != proc:
-                    outs.append(None)
-                    continue
-                if g in done:
-                    outs.append(done[g])
-                else:
-                    if phis is None:
-                        phis = _chief_stm_samples(chief, _samples(chief, int(n_samples)))
-                    i = j * chunk
-                    off, req = (jax.numpy.asarray(_pad(a[i : i + chunk], chunk)) for a in (offsets, rho_req))
-                    res = [np.asarray(a) for a in _sweep_chunk(phis, chief.state0, off, req, tol_, mesh)]
-                    outs.append(res)
-                    if ckpt is not None:
-                        ckpt.write(g, res)
-                k_done += 1
-                if progress:
-                    el = time.time() - t_start
-                    left = -(-n_total // n_proc) - k_done
-                    print(
-                        f"\rformation_sweep: {k_done} chunks of {chunk} designs, {el:.1f} s elapsed, "
-                        f"~{el / k_done * max(left, 0):.0f} s left",
-                        end="",
-                        file=_sys.stderr,
-                    )
+    phis = {}  # the chief's STM samples, computed when its first missing chunk comes
+
+    def compute(i):
+        c, j = divmod(i // chunk, per_chunks)
+        if c not in phis:
+            phis.clear()
+            phis[c] = _chief_stm_samples(chiefs[c], _samples(chiefs[c], int(n_samples)))
+        i = j * chunk
+        off, req = (jax.numpy.asarray(_pad(a[i : i + chunk], chunk)) for a in (offsets, rho_req))
+        return _sweep_chunk(phis[c], chiefs[c].state0, off, req, tol_, mesh)
+
+    def loop(ckpt, done, owned):
+        outs = _chunk_loop(n_total * chunk, chunk, done, ckpt, progress, "designs", compute, owned, "formation_sweep")
         if progress:
             print(file=_sys.stderr)
         return outs
 
-    if ckpt is None:
-        outs = run(None, {})
-    else:
-        with ckpt as done:
-            outs = run(ckpt, done)
-    if n_proc > 1:
-        spec = [((), np.dtype(np.float64)), ((), np.dtype(np.int32))] + [((), np.dtype(np.float64))] * len(STATISTICS)
-        outs = _gather_chunks(outs, [chunk] * n_total, spec, chunk)
+    owned = None if n_proc == 1 else functools.partial(_owns, proc, n_proc)
+    spec = [((), np.dtype(np.float64)), ((), np.dtype(np.int32))] + [((), np.dtype(np.float64))] * len(STATISTICS)
+    outs = _owned_chunks(loop, ckpt, n_total * chunk, chunk, owned, spec)
     shape = (n_c, n_r, n_b, n_a)
     fields = [np.concatenate(f) for f in zip(*outs)]  # chief-major: each chief's chunks in turn
     res, status, *stats = (f.reshape(n_c, per_chunks * chunk)[:, :per].reshape(shape) for f in fields)
