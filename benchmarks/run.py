@@ -888,6 +888,40 @@ def _cr3bp_np_mu(s, mu):
     return [vx, vy, vz, 2 * vy + x - a * (x + mu) - b * (x - 1 + mu), -2 * vx + y - a * y - b * y, -a * z - b * z]
 
 
+def case_design(repeats):
+    """The `jaxff design` command (its defaults: the Table 4.1 L1 chief, the ISF formation,
+    five figures) as a user runs it: a fresh process each time, first with an empty
+    compilation cache (cold), then `repeats // 3` (≥ 2) times with the cache that run filled
+    (warm, the median). Beside it: the process that only imports the command (jax, diffrax,
+    equinox, jaxff), the floor of any run."""
+    import subprocess
+    import tempfile
+
+    def run(args, env):
+        t = time.perf_counter()
+        subprocess.run(args, env=env, check=True, capture_output=True, text=True)
+        return time.perf_counter() - t
+
+    with tempfile.TemporaryDirectory(prefix="jaxff-design-") as tmp:
+        env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION", "JAX_PERSISTENT"))}
+        env["JAXFF_CACHE_DIR"] = os.path.join(tmp, "cache")
+        cmd = [sys.executable, "-m", "jaxff._cli", "design", "--out", os.path.join(tmp, "out")]
+        cold = run(cmd, env)
+        warm = [run(cmd, env) for _ in range(max(2, repeats // 3))]
+        imp = [run([sys.executable, "-c", "import jaxff._cli"], env) for _ in range(3)]
+    med = statistics.median(warm)
+    return dict(
+        case="`jaxff design` (defaults), fresh process, warm compilation cache",
+        jaxff_s=med,
+        jaxff_first_s=cold,
+        jaxff_warm_runs_s=warm,
+        import_s=statistics.median(imp),
+        load_1min=_load(),
+        goal="<= 5 s warm",
+        met=med <= 5.0,
+    )
+
+
 def case_hiten(repeats):
     """jaxff (default calls) against hiten 0.5.4 (its defaults), Earth–Moon L1 halo, A_z = 0.05."""
     import importlib.util
@@ -961,6 +995,7 @@ CASES = dict(
     gradient=case_gradient,
     ephemeris=case_ephemeris,
     station_keeping=case_station_keeping,
+    design=case_design,
     hiten=case_hiten,
 )
 
@@ -1135,6 +1170,7 @@ def main(argv=None):
             "jaxff_cpu_s",
             "scipy_cpu_s",
             "jaxff_warm_runs_s",
+            "import_s",
             "jaxff_first_in_run_s",
             "jaxff_first_persistent_cache_s",
             "jaxff_max_defect_km_kms",
