@@ -5,7 +5,8 @@ A periodic orbit symmetric about the x–z plane starts on it perpendicularly,
 X₀ = (x, 0, z, 0, ẏ, 0), and crosses it perpendicularly again at τ = T/2:
 y(τ) = ẋ(τ) = ż(τ) = 0. Newton's method solves these three equations for three of
 (x, z, ẏ, τ) with the fourth fixed. The Jacobian D_f is `jax.jacfwd` of the residual
-through the diffrax solve (it equals the thesis's [Φ₄₃ Φ₄₅ f₄; Φ₆₃ Φ₆₅ f₆; Φ₂₃ Φ₂₅ f₂]).
+through the integration (adaptive, or `correct_halo(fixed_start=True)`'s uniform steps; it
+equals the thesis's [Φ₄₃ Φ₄₅ f₄; Φ₆₃ Φ₆₅ f₆; Φ₂₃ Φ₂₅ f₂]).
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ from .._errors import (
     is_concrete,
 )
 from .._errors import dynamic as _dyn
-from .._propagate import Integrator, _dopri8_adaptive_steps, _rk8_fixed_dynamic
-from .._root import Newton, _merit, newton_solve
+from .._propagate import Integrator, _dopri8_adaptive_counted, _rk8_fixed_dynamic
+from .._root import Newton, RootSolution, _merit, newton_solve
 from .._sections import _first_crossing
 from .._solution import SolverResult
 from .._status import Status, combine_status, raise_if_failed, solver_status
@@ -76,19 +77,90 @@ CLOSURE_TOL = 1e-7
 #: off Sun–Earth guess took 938 s with 200 000, 1.3 s with 1 000).
 CORRECTION_INTEGRATOR = Integrator(max_steps=4096)
 
-#: The fixed-step warm start of `correct_halo` (`fixed_start=True`): this many fixed Dopri8 steps
-#: per step the adaptive solver accepts on the guess's half period (a margin: uniform steps
-#: need more than the adaptive sequence for the same error).
+#: `correct_halo(fixed_start=True)`: Newton on this many uniform Dopri8 steps per step the
+#: adaptive `integrator` accepts on the guess's half period (a margin: uniform steps need more
+#: than the adaptive sequence for the same error), at least `_FIXED_MIN_STEPS`.
 FIXED_START_MARGIN = 2
+_FIXED_MIN_STEPS = 16
+#: The fixed-step Newton iterates to this fraction of `tol` (one step more where the last one
+#: lands just below `tol`; the fixed residual's noise floor is ~1e-15).
+_FIXED_POLISH_ABOVE = 0.1
 
 
-class _FixedFlow(eqx.Module):
-    """`Integrator.flow`'s signature on `n` fixed Dopri8 steps, n a traced integer."""
+def _fixed_residual(field, base, kind, integrator, tau_min):
+    """The symmetric residual on uniform Dopri8 steps, `residual(u, density)`: ⌈density·|τ|⌉
+    steps over [0, τ] (a `fori_loop` with a traced count, `_rk8_fixed_dynamic`), so Newton's
+    `jacfwd` pushes one tangent per free variable (x or z, ẏ, τ) through the steps: the
+    Jacobian is the autodiff derivative of the discrete flow, as on the adaptive path.
+    +inf outside the physical region, or where more than `integrator.max_steps` steps would
+    be needed."""
+    free, comps = (jnp.array(c) for c in _KINDS[kind])
+    vf, args, mu = field
+    sg = jax.lax.stop_gradient
 
-    n: Array
+    def residual(u, density):
+        want = jnp.ceil(sg(density * jnp.abs(u[-1])))
+        n = jnp.clip(want, 1, integrator.max_steps).astype(int)
+        x0 = base.at[free].set(u[:-1])
+        xf = _rk8_fixed_dynamic(vf, x0, 0.0, u[-1], n, args)
+        ok = (u[-1] > tau_min) & _clear_of_primaries(x0, mu) & (want <= integrator.max_steps)
+        return jnp.where(ok, xf[comps], jnp.inf)
 
-    def flow(self, vector_field, state0, t0, t1, args=None):
-        return _rk8_fixed_dynamic(vector_field, state0, t0, t1, self.n, args)
+    return residual
+
+
+def _adaptive_legs(field, base, kind, integrator, u, t1, t2):
+    """X(t₁) and X(t₂) from the start of `u` by the adaptive `integrator` (no derivatives; one
+    traced loop for both legs, [0, t₁] then [t₁, t₂]) and the steps accepted on the first."""
+    free = jnp.array(_KINDS[kind][0])
+    vf, args, _ = field
+    sg = jax.lax.stop_gradient
+    x0 = base.at[free].set(sg(u[:-1]))
+
+    def leg(y, ts):
+        y1, n = _dopri8_adaptive_counted(
+            vf, y, ts[0], ts[1], sg(args), integrator.rtol, integrator.atol, integrator.max_steps
+        )
+        return y1, (y1, n)
+
+    ts = jnp.stack([jnp.stack([jnp.zeros_like(t1), t1]), jnp.stack([t1, t2])])
+    x2, (xs, ns) = jax.lax.scan(leg, x0, sg(ts))
+    return xs[0], x2, ns[0]
+
+
+def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator):
+    """Newton on uniform Dopri8 steps, checked by the adaptive `integrator`:
+
+    1. the adaptive integration of the guess over [0, τ] counts its steps (no derivatives):
+       the uniform steps are `FIXED_START_MARGIN` × as many (at least `_FIXED_MIN_STEPS`);
+    2. Newton on those steps (`_fixed_residual`, `jacfwd` Jacobians) to
+       `_FIXED_POLISH_ABOVE` × `tol`: one step past `tol` where the last one lands just below
+       it, so the answer is the fixed-step root to ~|J⁻¹|·0.1·tol, not anywhere below `tol`;
+    3. the answer's adaptive residual at τ and its adaptive X(2τ) (the closure), one more
+       propagation with no derivatives. That residual, not the fixed-step one, is the
+       answer's `residual` and decides `converged`.
+
+    (Each integration is traced once. Putting the adaptive check inside a loop with the
+    Newton solve, to refine the steps and retry, measured ~2 ms slower warm.)
+    Returns (u, iterations, adaptive residual, condition, Jacobian, X(2τ))."""
+    free, comps = (jnp.array(c) for c in _KINDS[kind])
+    vf, args, mu = field
+    sg = jax.lax.stop_gradient
+    tau_min = DEGENERATE_FRACTION * tau
+    x_guess = base.at[free].set(u0[:-1])
+    _, n_acc = _dopri8_adaptive_counted(
+        vf, sg(x_guess), 0.0, sg(u0[-1]), sg(args), integrator.rtol, integrator.atol, integrator.max_steps
+    )
+    density = FIXED_START_MARGIN * jnp.maximum(n_acc, _FIXED_MIN_STEPS / FIXED_START_MARGIN) / sg(u0[-1])
+    residual = _fixed_residual(field, base, kind, integrator, tau_min)
+    sol = newton_solve(residual, u0, density, solver=Newton(tol=_FIXED_POLISH_ABOVE * tol, max_iter=max_iter))
+    u = sol.value
+    x_h, x_t, _ = _adaptive_legs(field, base, kind, integrator, u, u[-1], 2.0 * u[-1])
+    ok = (u[-1] > tau_min) & _clear_of_primaries(base.at[free].set(u[:-1]), mu)
+    res = _merit(jnp.where(ok, x_h[comps], jnp.inf))
+    # A fixed-step solve that did not reach tol (max_iter, a failed trial) keeps its status.
+    res = jnp.where(sol.residual <= tol, res, jnp.maximum(res, sol.residual))
+    return u, sol.iterations, res, sol.condition, sol.jacobian, x_t
 
 
 class PeriodicOrbit(SolverResult):
@@ -184,45 +256,6 @@ def _orbit_status(sol, degenerate, not_closed):
     return combine_status(status, not_closed, Status.NOT_CLOSED)
 
 
-def _fixed_start(field, base, u0, tau, tol, max_iter, kind, integrator):
-    """Newton on fixed Dopri8 steps, their count `FIXED_START_MARGIN` × the steps the adaptive
-    solver accepts on the guess's half period: the correction's cheap iterations. Returns
-    the `RootSolution` and whether it is usable as the adaptive solve's seed (converged,
-    finite, the adaptive pass on the guess not at `max_steps`)."""
-    vf, args, _ = field
-    n_adaptive = _dopri8_adaptive_steps(
-        vf, base, 0.0, tau, args, integrator.rtol, integrator.atol, integrator.max_steps
-    )
-    # Where the adaptive pass fails on the guess, the fixed-step answer is discarded: 1 step.
-    n = jnp.where(n_adaptive < integrator.max_steps, FIXED_START_MARGIN * jnp.maximum(n_adaptive, 8), 1)
-    residual = _symmetric_residual(field, base, kind, _FixedFlow(n), DEGENERATE_FRACTION * tau)
-    sol = newton_solve(residual, u0, solver=Newton(tol=tol, max_iter=max_iter))
-    ok = sol.converged & jnp.all(jnp.isfinite(sol.value)) & (n_adaptive < integrator.max_steps)
-    return sol, ok
-
-
-def _adaptive_check(field, base, kind, integrator, sol, tau_min, tol):
-    """The fixed-step answer checked by the correction's own (adaptive) integrator, with no
-    derivatives: X(τ) over [0, τ] gives the residual, X(2τ) over [τ, 2τ] the closure.
-    Returns the `RootSolution` with that residual, X(τ) as aux and X(T) as extra_aux."""
-    free, comps = (jnp.array(c) for c in _KINDS[kind])
-    vf, args, mu = field
-    u = sol.value
-    x0 = base.at[free].set(u[:-1])
-
-    def leg(y, ts):  # one traced (and compiled) adaptive loop for both half periods
-        y1 = integrator.flow(vf, y, ts[0], ts[1], args)
-        return y1, y1
-
-    xT, (xh, _) = jax.lax.scan(leg, x0, jnp.stack([jnp.stack([0.0, u[-1]]), jnp.stack([u[-1], 2.0 * u[-1]])]))
-    ok = (u[-1] > tau_min) & _clear_of_primaries(x0, mu)
-    res = _merit(jnp.where(ok, xh[comps], jnp.inf))
-    status = solver_status(res <= tol, res, sol.condition)
-    return eqx.tree_at(
-        lambda s: (s.residual, s.status, s.aux, s.extra_aux), sol, (res, status, xh, xT), is_leaf=lambda x: x is None
-    )
-
-
 @eqx.filter_jit
 def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, closure_check, fixed_start=False):
     free = jnp.array(_KINDS[kind][0])
@@ -232,19 +265,18 @@ def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, 
     if not fixed_start:
         sol = newton_solve(residual, u0, solver=solver, has_aux=True)
     else:
-        # Newton on fixed steps, then the adaptive residual and closure of its answer; where
-        # that residual is above tol (or the fixed solve failed), adaptive Newton iterations
-        # from there (or from the guess): the answer is always one the adaptive residual accepts.
-        fixed, usable = _fixed_start(field, base, u0, tau, tol, max_iter, kind, integrator)
-        checked = _adaptive_check(field, base, kind, integrator, fixed, DEGENERATE_FRACTION * tau, tol)
-        done = usable & checked.converged
-
-        def polish(_):
-            seed = jnp.where(usable, fixed.value, u0)
-            sol = newton_solve(residual, seed, solver=solver, has_aux=True)
-            return eqx.tree_at(lambda s: s.iterations, sol, sol.iterations + jnp.where(usable, fixed.iterations, 0))
-
-        sol = jax.lax.cond(done, lambda _: checked, polish, None)
+        u, iters, res, cond, jac, x_t = _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator)
+        status = solver_status(res <= tol, res, cond)
+        sol = RootSolution(
+            value=u,
+            iterations=iters,
+            residual=res,
+            condition=cond,
+            jacobian=jac,
+            status=status,
+            aux=None,
+            extra_aux=x_t,
+        )
     state0, period = base.at[free].set(sol.value[:-1]), 2.0 * sol.value[-1]
     degenerate, closure, not_closed = _orbit_checks(
         field, state0, period, 2.0 * tau, closure_tol, closure_check, final_state=sol.extra_aux
@@ -364,19 +396,19 @@ def correct_halo(
       Default `cr3bp_rhs`, μ. (The symmetric conditions do not make an orbit periodic
       in a time-dependent field: there the closure check reports NOT_CLOSED; correct a
       disturbed chief with `optics(chief, zeros(3))` instead, thesis Table 4.1.)
-    - `fixed_start`: with an adaptive Dopri8 `integrator` (the default), the Newton
-      iterations run on fixed Dopri8 steps over [0, τ], `FIXED_START_MARGIN` (2) × as many
-      as the adaptive solver accepts on the guess's half period; the answer's residual
-      and closure are then those of the adaptive `integrator` (one propagation over
-      [0, τ] and [τ, 2τ], no derivatives), and where that residual is above `tol` (or
-      the fixed-step solve failed) adaptive Newton iterations continue from it (from the
-      guess). So `residual`, `closure` and `converged` mean what they mean with
-      `fixed_start=False` (adaptive Newton throughout, the default), and the answer
-      agrees with that one to ~1e-13 (`tests/test_fast_defaults.py`). Opt-in for now: a
-      Table 3.3 correction takes ~3 ms warm instead of ~5 ms, but its first call compiles
-      three more integrations (measured cold: 5.4–6.0 s instead of 2.2–2.5 s in the CR3BP,
-      58 s instead of 11 s in the disturbed field). `iterations` counts the Newton steps
-      of both stages.
+    - `fixed_start`: with an adaptive Dopri8 `integrator` (the default), `True` runs the
+      Newton iterations on *uniform* Dopri8 steps over [0, τ], `FIXED_START_MARGIN` (2) ×
+      as many as the adaptive solver accepts on the guess's half period (at least 16), the
+      Jacobian by `jax.jacfwd` through those steps (one tangent per unknown), to 0.1 × `tol`;
+      the answer's `residual` and `closure` are then the adaptive `integrator`'s (one
+      propagation over [0, τ] and [τ, 2τ], no derivatives), so `residual`, `closure` and
+      `converged` mean what they mean with `False` (adaptive Newton throughout, the
+      default). Where the uniform steps were too coarse, the adaptive residual is above
+      `tol` and the answer is not converged (no adaptive fallback). Measured: within
+      6e-14 in state of the adaptive answer on three orbits (`tests/test_fast_defaults.py`);
+      a Table 3.3 correction ~0.4–0.65× the adaptive default's warm time, but its first call
+      compiles the unrolled Dopri8 tangents: ~2.2× the default's (10 s against 4.2–5.0 s
+      on a loaded 2-core CPU). Opt-in for that reason.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
