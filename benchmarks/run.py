@@ -184,7 +184,8 @@ def _halo_peers(row, repeats):
 
 def case_halo(repeats):
     """The default call (adaptive Newton throughout), beside the opt-in fixed-step start
-    (`fixed_start=True`: Newton on fixed steps sized by an adaptive pass, adaptive check)."""
+    (`fixed_start=True`: Newton on uniform steps sized by an adaptive pass, jacfwd Jacobians
+    through them, the adaptive residual and closure of the answer)."""
     g = jnp.asarray(GUESS)
     med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
     fm, ff, fo = _timeit(
@@ -202,7 +203,10 @@ def case_halo(repeats):
         goal="<= 1.0x heyoka",
         thesis=THESIS_TIMES["halo"],
     )
-    return _halo_peers(row, repeats)
+    row = _halo_peers(row, repeats)
+    if row.get("heyoka_s"):
+        row["fixed_start_met"] = fm <= row["heyoka_s"]
+    return row
 
 
 def case_halo_fixed(repeats):
