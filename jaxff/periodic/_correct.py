@@ -406,9 +406,10 @@ def correct_halo(
       default). Where the uniform steps were too coarse, the adaptive residual is above
       `tol` and the answer is not converged (no adaptive fallback). Measured: within
       6e-14 in state of the adaptive answer on three orbits (`tests/test_fast_defaults.py`);
-      a Table 3.3 correction ~0.4–0.65× the adaptive default's warm time, but its first call
-      compiles the unrolled Dopri8 tangents: ~2.2× the default's (10 s against 4.2–5.0 s
-      on a loaded 2-core CPU). Opt-in for that reason.
+      a Table 3.3 correction ~0.4–0.75× the adaptive default's warm time, but its first call
+      compiles the unrolled Dopri8 tangents: 1.4–2.4× the default's (6.8–10.2 s against
+      4.2–5.0 s on a loaded 2-core CPU; with a costly `vector_field` more: the unrolled stages hold
+      13 copies of it and its tangents). Opt-in for that reason.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
