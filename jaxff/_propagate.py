@@ -773,3 +773,51 @@ def flow_stm_variational(
     traj = propagate(variational_rhs, y0, t0, t1, (vector_field, args), **kwargs)
     y1 = traj.ys[-1]
     return y1[:d], y1[d:].reshape(d, d)
+
+
+#: Dopri8's dense output as a polynomial in θ: y(t + θh) = y + h Σ_p θ^(6−p) (Dᵀ K)_p,
+#: rows p = 0 … 5 (θ⁶ … θ¹) of diffrax's `Dopri8` interpolation coefficients, shape (6, 14).
+_DOPRI8_DENSE = np.asarray(diffrax.Dopri8.interpolation_cls.eval_coeffs, dtype=float).T
+
+
+def _dopri8_uniform_sampled(vector_field, y0, ts, n, args, rtol, atol):
+    """`n` equal Dopri8 steps from ts[0] to ts[-1] (a `lax.scan`, unrolled stages, FSAL),
+    sampled at `ts` through the tableau's dense output, and the error test of the adaptive
+    controller at every step.
+
+    The error test is the one `_dopri8_adaptive_counted` (and diffrax's `PIDController`)
+    accepts a step by: e = RMS(h Σ b_errᵢ kᵢ / (atol + rtol·max(|yₙ|, |yₙ₊₁|))) < 1, the
+    embedded 7th-order estimate of the local error (Hairer, Nørsett & Wanner 1993, II.4 and
+    II.10). `e_max ≤ 1` means every uniform step is one the adaptive solve would have
+    accepted at these tolerances; it is +inf where a state or estimate is not finite.
+
+    Samples: a time on the step grid (to 16 ulp) is the step's own state; any other uses
+    the 7th-order interpolant of its step (diffrax's `Dopri8` one, as `SaveAt(ts)` of an
+    adaptive solve). `ts` may be any times within [ts[0], ts[-1]]; `n` static (≥ 1).
+    Returns (ys `(len(ts), *y0.shape)`, e_max)."""
+    ts = jnp.asarray(ts, dtype=float)
+    t0 = ts[0]
+    h = (ts[-1] - t0) / n
+
+    def combine(weights, ks):  # h Σ wᵢ kᵢ with constant weights: one elementwise fusion (a
+        # tensordot of the stacked stages costs ~1 µs more per step on CPU)
+        return h * sum(float(w) * k for w, k in zip(weights, ks) if w != 0)
+
+    def step(carry, i):
+        y, k0 = carry
+        ks, y1 = _dopri8_step(vector_field, t0 + i * h, y, h, args, k0)
+        err = combine(_DOPRI8_B_ERROR, ks)
+        finite = jnp.all(jnp.isfinite(y1)) & jnp.all(jnp.isfinite(err))
+        e = _rms(jnp.where(finite, err, 0.0) / (atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(y1))))
+        poly = jnp.stack([combine(row, ks) for row in _DOPRI8_DENSE])
+        return (y1, ks[-1]), (y, poly, jnp.where(finite, e, jnp.inf))
+
+    (y_n, _), (ys, poly, e) = jax.lax.scan(step, (y0, vector_field(t0, y0, args)), jnp.arange(n))
+    ys = jnp.concatenate([ys, y_n[None]])
+    poly = jnp.concatenate([poly, jnp.zeros_like(poly[:1])])
+    r = (ts - t0) / h
+    i = jnp.clip(jnp.floor(r + 16 * jnp.finfo(float).eps * jnp.maximum(r, 1.0)), 0, n).astype(int)
+    theta = jnp.clip(r - i, 0.0, 1.0)
+    powers = theta[:, None] ** jnp.arange(6, 0, -1)[None, :]
+    samples = ys[i] + jnp.einsum("jp,jp...->j...", powers, poly[i])
+    return samples, jnp.max(e)

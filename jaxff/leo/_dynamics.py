@@ -19,6 +19,8 @@ Units: km, km/s, s, radians.
 
 from __future__ import annotations
 
+import math
+
 import diffrax
 import equinox as eqx
 import jax
@@ -27,7 +29,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
-from .._propagate import Integrator, _rk8_fixed, _solve, _ys, propagate
+from .._propagate import Integrator, _check_ts, _dopri8_uniform_sampled, _rk8_fixed, _solve, _ys, propagate
 from .._typing import RealScalarLike
 from ._elements import ChiefOrbit, eci_to_lvlh, elements_to_state, kepler_eccentric_anomaly, lvlh_to_eci
 
@@ -75,7 +77,14 @@ def j2_acceleration(r: Float[Array, "3"], mu, r_earth, j2) -> Float[Array, "3"]:
 
 
 def _gravity(r, mu, r_earth, j2):
-    return -mu * r / jnp.linalg.norm(r) ** 3 + j2_acceleration(r, mu, r_earth, j2)
+    # Two-body + J2 (eq. 6-3 + A-68) for r of shape (..., 3), factored to one division and
+    # one square root: −μ r/r³ · (1 + (3/2) J2 (R/r)² (1 − s, 1 − s, 3 − s)), s = 5 z²/r²
+    # (`j2_acceleration`'s r2**2.5 is a power, exp and log on CPU: the field cost 25 % more).
+    r2 = jnp.sum(r * r, axis=-1, keepdims=True)
+    inv_r2 = 1.0 / r2
+    s = 5.0 * r[..., 2:3] ** 2 * inv_r2
+    q = 1.5 * j2 * r_earth**2 * inv_r2
+    return (-mu * jnp.sqrt(inv_r2) * inv_r2) * r * (1.0 + q * jnp.concatenate([1.0 - s, 1.0 - s, 3.0 - s], axis=-1))
 
 
 def eci_rhs(t, y: Float[Array, "6"], args) -> Float[Array, "6"]:
@@ -91,9 +100,9 @@ def relative_eci_rhs(t, y: Float[Array, "12"], args) -> Float[Array, "12"]:
     δr̈ = g(r_c + δr) − g(r_c), with g the two-body + J2 gravity."""
     del t
     mu, r_earth, j2 = args
-    rc, dr = y[:3], y[6:9]
-    gc = _gravity(rc, mu, r_earth, j2)
-    return jnp.concatenate([y[3:6], gc, y[9:12], _gravity(rc + dr, mu, r_earth, j2) - gc])
+    rc = y[:3]
+    g = _gravity(jnp.stack([rc, rc + y[6:9]]), mu, r_earth, j2)  # chief and deputy as one (2, 3) batch
+    return jnp.concatenate([y[3:6], g[0], y[9:12], g[1] - g[0]])
 
 
 # ---------------------------------------------------------------------------------------
@@ -269,9 +278,23 @@ def initial_joint_state(chief: ChiefOrbit, relative_state, j2: bool):
     return jnp.concatenate([c0, d0]), args
 
 
+def _period(chief) -> float:
+    # `chief.period` in NumPy (a concrete chief): under a user's jit `chief.period` is a jnp
+    # expression, so a tracer even of concrete leaves.
+    a, mu = np.asarray(chief.a, dtype=float), np.asarray(chief.mu, dtype=float)
+    return float(2 * np.pi / np.sqrt(mu / (a * a * a)))
+
+
 def _times(chief, n_orbits, ts, per_orbit=100):
+    # NumPy where the inputs are concrete, also under a user's jit (a jnp array built there
+    # would be a tracer, and the uniform stepping needs the span as a number).
     if ts is None:
-        return jnp.linspace(0.0, n_orbits * chief.period, int(round(per_orbit * n_orbits)) + 1)
+        n = int(round(per_orbit * n_orbits)) + 1
+        if is_concrete((chief, n_orbits)):
+            return np.linspace(0.0, float(n_orbits) * _period(chief), n)
+        return jnp.linspace(0.0, n_orbits * chief.period, n)
+    if is_concrete(ts):
+        return np.asarray(ts, dtype=float)
     return jnp.asarray(ts, dtype=float)
 
 
@@ -308,6 +331,20 @@ def propagate_chief(
 
 
 _MODELS = ("nonlinear", "thesis", "linear_j2")
+_STEPPINGS = ("uniform", "adaptive")
+
+#: Uniform Dopri8 steps per Keplerian chief period of `stepping="uniform"` at rtol 1e-12,
+#: scaled by (1e-12/rtol)^(1/8) (the local error is O(h⁸)) and (1 − e)^(−3) (fitted: e = 0.05
+#: and 0.1 need (1 − e)^(−2.65) for the same largest step error). Largest step error of the
+#: adaptive controller's test (≤ 1 passes), measured: Table 8.1 chief (7092 km, i = 70°) over
+#: 90 orbits 1.97 at 50 steps, 0.83 at 55, 0.70 at 56; 6700 km equatorial 0.87 at 56. 60
+#: leaves a margin (≈ 0.5 there) for 7 % more steps; a miss costs the adaptive solve on top.
+_UNIFORM_PER_ORBIT = 60
+
+#: Above this eccentricity uniform time steps waste work at apogee ((1 − e)^(−3)·60 = 117
+#: steps per orbit at e = 0.2, about twice the adaptive count, where a uniform step is ~2.5×
+#: cheaper), so `stepping="uniform"` integrates adaptively.
+_UNIFORM_MAX_ECCENTRICITY = 0.2
 
 
 def propagate_relative(
@@ -319,6 +356,7 @@ def propagate_relative(
     ts: Float[ArrayLike, " n"] | None = None,
     model: str = "nonlinear",
     integrator: Integrator = LEO_INTEGRATOR,
+    stepping: str = "uniform",
 ) -> RelativeTrajectory:
     """Propagate a deputy's LVLH relative state for `n_orbits` chief periods.
 
@@ -334,8 +372,9 @@ def propagate_relative(
       LVLH — the reference), `"thesis"` (eq. 6-9 / A-62 with the mean-element chief +
       the linearised J2 of A-66), or `"linear_j2"` (eq. 6-9 with a Keplerian chief +
       A-66; bounded where "thesis" is not).
-    - `integrator`: an `Integrator`. Default `LEO_INTEGRATOR`: adaptive Dopri8 at
-      rtol 1e-12, atol 1e-13 (km, km/s on the relative offset), sampled at `ts`.
+    - `integrator`: an `Integrator`. Default `LEO_INTEGRATOR`: Dopri8 at rtol 1e-12,
+      atol 1e-13 (km, km/s on the deputy's ECI offset and the chief's state), sampled at
+      `ts`; how its steps are laid out is `stepping`'s.
       `Integrator(steps=N)` takes N fixed steps of the 8th-order Dormand–Prince tableau
       (no error control) in a compiled `lax.scan` over the *whole* span [0, n_orbits·T]
       — as everywhere in jaxff, `steps` counts the steps over the interval integrated,
@@ -343,6 +382,18 @@ def propagate_relative(
       "nonlinear" model only; at least 8 steps per orbit). 50 steps per orbit, i.e.
       `Integrator(steps=50 * n_orbits)`, agree with the adaptive 1e-12 solve to 1e-8 km
       over 90 orbits and run ~3× faster (benchmarks).
+
+    - `stepping` (adaptive `integrator`, "nonlinear" model): `"uniform"` (default) takes
+      equal Dopri8 steps over [ts[0], ts[-1]], 60 per chief period at rtol 1e-12 (scaled by
+      (1e-12/rtol)^(1/8) and (1 − e)^(−3)), samples them by dense output, and computes
+      at every step the embedded error estimate that the adaptive controller accepts a
+      step by (RMS of err/(atol + rtol·|y|) < 1, same state and tolerances). If any step
+      fails that test, the adaptive solve runs instead (eagerly: only then; under
+      `jit`/`vmap`: a `lax.cond`, both branches under `vmap`), so every answer meets the
+      adaptive solve's local error test. Over 90 orbits of the Table 8.1 chief the two
+      agree to ~1e-8 km and ~1e-11 km/s (tests/test_leo.py) and uniform runs ~3× faster.
+      A traced chief or `ts`, e > 0.2 or a method other than Dopri8 integrate adaptively.
+      `"adaptive"`: the adaptive solve (the previous default).
 
     **Returns:** a `RelativeTrajectory`.
     """
@@ -354,6 +405,8 @@ def propagate_relative(
         raise JaxffInputError(f"n_orbits must be a finite number > 0; got {n_orbits!r}")
     if not isinstance(integrator, Integrator):
         raise JaxffInputError(f"integrator must be a jaxff Integrator; got {type(integrator).__name__}")
+    if stepping not in _STEPPINGS:
+        raise JaxffInputError(f"unknown stepping {stepping!r}; choose one of {_STEPPINGS}")
     rel_state0 = jnp.asarray(rel_state0, dtype=float)
     if integrator.steps is not None:
         if ts is not None or model != "nonlinear":
@@ -384,15 +437,27 @@ def propagate_relative(
             max_steps=integrator.max_steps,
         )
         chief_states = jax.vmap(lambda t: mean_state(chief, t, j2=j2))(ts)
-        return RelativeTrajectory(ts=ts, states=traj.ys, chief=chief_states, model=model)
+        return RelativeTrajectory(ts=jnp.asarray(ts), states=traj.ys, chief=chief_states, model=model)
     check_state(ts, None, "ts")
-    states, chief_states, ok = _reference(chief, rel_state0, ts, bool(j2), integrator)
+    if is_concrete(ts):
+        _check_ts(ts, ts[0], ts[-1])
+    n_uniform = _uniform_count(chief, ts, integrator) if stepping == "uniform" else None
+    if n_uniform is None:
+        states, chief_states, ok = _reference(chief, rel_state0, ts, bool(j2), integrator)
+    elif is_concrete(rel_state0):
+        # Eager: the uniform program alone; the adaptive one is compiled only if its check fails.
+        states, chief_states, e_max = _reference_uniform(chief, rel_state0, ts, bool(j2), integrator, n_uniform)
+        ok = True
+        if not bool(e_max <= 1.0):
+            states, chief_states, ok = _reference(chief, rel_state0, ts, bool(j2), integrator)
+    else:  # under a user's jit/vmap: both in the program, the adaptive one where the check fails
+        states, chief_states, ok = _reference_checked(chief, rel_state0, ts, bool(j2), integrator, n_uniform)
     if is_concrete(ok) and not bool(ok):
         raise JaxffInputError(
             "propagate_relative: the integration stopped early (max_steps reached or step collapse); "
             "raise the Integrator's max_steps or check the initial state"
         )
-    return RelativeTrajectory(ts=ts, states=states, chief=chief_states, model=model)
+    return RelativeTrajectory(ts=jnp.asarray(ts), states=states, chief=chief_states, model=model)
 
 
 @eqx.filter_jit
@@ -429,3 +494,40 @@ def _reference(chief, rel_state0, ts, j2, integrator):
     )
     ys = _ys(sol)
     return _to_lvlh_many(ys[:, :6], ys[:, 6:], args), ys[:, :6], sol.result == diffrax.RESULTS.successful
+
+
+def _uniform_count(chief, ts, integrator):
+    """The number of uniform steps of `stepping="uniform"` over [ts[0], ts[-1]], or None
+    where that path does not apply (then the adaptive solve runs): a traced chief or `ts`
+    (the count is static), an empty span, a method other than Dopri8, or e above
+    `_UNIFORM_MAX_ECCENTRICITY`."""
+    if integrator.method != "dopri8" or not is_concrete((chief, ts)):
+        return None
+    e = float(chief.e)
+    span = float(ts[-1]) - float(ts[0])
+    if not (e <= _UNIFORM_MAX_ECCENTRICITY) or not (span > 0):
+        return None
+    per_orbit = _UNIFORM_PER_ORBIT * (1e-12 / integrator.rtol) ** 0.125 / (1.0 - e) ** 3
+    return max(8, math.ceil(per_orbit * span / _period(chief)))
+
+
+@eqx.filter_jit
+def _reference_uniform(chief, rel_state0, ts, j2, integrator, n_steps):
+    # The 12-state offset form of `_reference` on `n_steps` uniform Dopri8 steps, sampled at
+    # ts by dense output, with the adaptive controller's error test on every step (the same
+    # state, norm and tolerances as `_reference`): returns (states, chief states, e_max).
+    y0, args = initial_joint_state(chief, rel_state0, j2)
+    ys, e_max = _dopri8_uniform_sampled(relative_eci_rhs, y0, ts, n_steps, args, integrator.rtol, integrator.atol)
+    return _to_lvlh_many(ys[:, :6], ys[:, 6:], args), ys[:, :6], e_max
+
+
+@eqx.filter_jit
+def _reference_checked(chief, rel_state0, ts, j2, integrator, n_steps):
+    # Traced callers (jit/vmap): the uniform answer where its check passes, else the adaptive
+    # one (`lax.cond`; under vmap both run, as a select).
+    states, chief_states, e_max = _reference_uniform(chief, rel_state0, ts, j2, integrator, n_steps)
+    return jax.lax.cond(
+        e_max <= 1.0,
+        lambda: (states, chief_states, jnp.asarray(True)),
+        lambda: _reference(chief, rel_state0, ts, j2, integrator),
+    )
