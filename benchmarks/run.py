@@ -613,26 +613,36 @@ def case_leo(repeats):
     pos = jnp.array([0.0, 0.8660254, 0.4330127])
     guess = leo.cw_velocity_guess(c, pos, "xz")
 
-    def adaptive():  # the default: adaptive Dopri8 at rtol 1e-12, 100 samples per orbit
+    def default():  # the default: OPTICs adaptive; 90 orbits on error-checked uniform steps, 100 samples/orbit
         d = leo.optics(c, pos, velocity_guess=guess)
         return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90).states)
 
-    def fixed():  # 50 fixed Dopri8 steps per orbit in a lax.scan (OPTICs and propagation)
+    def adaptive():  # the previous default: the 90 orbits by the adaptive Dopri8 solve (rtol 1e-12)
+        d = leo.optics(c, pos, velocity_guess=guess)
+        return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90, stepping="adaptive").states)
+
+    def fixed():  # 50 fixed Dopri8 steps per orbit in a lax.scan (OPTICs and propagation), no error control
         d = leo.optics(c, pos, velocity_guess=guess, integrator=jaxff.Integrator(steps=50))
         return jax.block_until_ready(
             leo.propagate_relative(c, d.state0, 90, integrator=jaxff.Integrator(steps=50 * 90)).states
         )
 
+    dm, df, new = _timeit(default, repeats)  # first: the first call of the process (OPTICs compiles here)
     am, af, ref = _timeit(adaptive, repeats)
-    med, _, fx = _timeit(fixed, repeats)
+    med, ff, fx = _timeit(fixed, repeats)
     return dict(
-        case="LEO OPTICs + 90-orbit J2 relative propagation (default: adaptive Dopri8)",
-        jaxff_s=am,
-        jaxff_first_s=af,
+        case="LEO OPTICs + 90-orbit J2 relative propagation (default: error-checked uniform Dopri8)",
+        jaxff_s=dm,
+        jaxff_first_s=df,
+        adaptive_s=am,
+        adaptive_first_s=af,
         fixed50_s=med,
+        fixed50_first_s=ff,
+        default_vs_adaptive_max_km=float(jnp.max(jnp.abs(new[:, :3] - ref[:, :3]))),
+        default_vs_adaptive_max_km_s=float(jnp.max(jnp.abs(new[:, 3:] - ref[:, 3:]))),
         fixed_vs_adaptive_max_km=float(jnp.max(jnp.abs(fx[:, :3] - ref[::2, :3]))),
         goal="<= 50 ms",
-        met=am <= 0.05,
+        met=dm <= 0.05,
         thesis=THESIS_TIMES["leo"],
     )
 

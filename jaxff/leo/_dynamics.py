@@ -50,8 +50,10 @@ __all__ = [
 
 
 #: The default `Integrator` of `jaxff.leo` (`optics`, `propagate_relative`,
-#: `formation_keeping`): adaptive Dopri8 at rtol 1e-12, atol 1e-13 (km and km/s on the
-#: deputy's ECI offset from the chief, or on the LVLH state of the thesis's EOM).
+#: `formation_keeping`): Dopri8 at rtol 1e-12, atol 1e-13 (km and km/s on the deputy's ECI
+#: offset from the chief and the chief's state, or on the LVLH state of the thesis's EOM);
+#: adaptive, except `propagate_relative`'s default `stepping="uniform"` (equal steps, each
+#: passing the adaptive controller's error test at these tolerances, else adaptive).
 LEO_INTEGRATOR = Integrator(rtol=1e-12, atol=1e-13)
 
 
@@ -380,8 +382,10 @@ def propagate_relative(
       — as everywhere in jaxff, `steps` counts the steps over the interval integrated,
       not per orbit — and samples the trajectory at every step (`ts` must then be None;
       "nonlinear" model only; at least 8 steps per orbit). 50 steps per orbit, i.e.
-      `Integrator(steps=50 * n_orbits)`, agree with the adaptive 1e-12 solve to 1e-8 km
-      over 90 orbits and run ~3× faster (benchmarks).
+      `Integrator(steps=50 * n_orbits)`, are 2.4e-8 km from the adaptive 1e-12 solve and
+      4.5e-8 km from an rtol-1e-14 one over 90 orbits (the two absolute states are
+      differenced: roundoff of 7 000-km positions), ~2× faster than the default and
+      unchecked.
 
     - `stepping` (adaptive `integrator`, "nonlinear" model): `"uniform"` (default) takes
       equal Dopri8 steps over [ts[0], ts[-1]], 60 per chief period at rtol 1e-12 (scaled by
