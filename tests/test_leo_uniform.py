@@ -109,10 +109,12 @@ def test_step_count_rules():
     # (1 − e)^(−3): e = 0.1 → 82.3 per orbit (one period of that chief is T too: same a).
     ecc = leo.ChiefOrbit.from_degrees(7092, 0.1, 70, 45, 0, 0)
     assert count(ecc, ts, leo.LEO_INTEGRATOR) == math.ceil(600 / 0.9**3)
-    # Adaptive: e > 0.2, another method, an empty span, a traced chief (the count is static).
+    # Adaptive: e > 0.2, another method, an empty span, more steps than max_steps, a traced
+    # chief (the count is static).
     assert count(leo.ChiefOrbit.from_degrees(9000, 0.25, 70, 45, 0, 0), ts, leo.LEO_INTEGRATOR) is None
     assert count(CHIEF, ts, jaxff.Integrator(method="tsit5", rtol=1e-10, atol=1e-10)) is None
     assert count(CHIEF, jnp.zeros(3), leo.LEO_INTEGRATOR) is None
+    assert count(CHIEF, ts, jaxff.Integrator(rtol=1e-12, atol=1e-13, max_steps=599)) is None  # the limit holds
     seen = []
     jax.eval_shape(lambda c: seen.append(count(c, ts, leo.LEO_INTEGRATOR)), CHIEF)
     assert seen == [None]

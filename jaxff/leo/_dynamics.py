@@ -396,7 +396,8 @@ def propagate_relative(
       `jit`/`vmap`: a `lax.cond`, both branches under `vmap`), so every answer meets the
       adaptive solve's local error test. Over 90 orbits of the Table 8.1 chief the two
       agree to ~1e-8 km and ~1e-11 km/s (tests/test_leo.py) and uniform runs ~3× faster.
-      A traced chief or `ts`, e > 0.2 or a method other than Dopri8 integrate adaptively.
+      A traced chief or `ts`, e > 0.2, a method other than Dopri8 or more uniform steps
+      than `integrator.max_steps` integrate adaptively.
       `"adaptive"`: the adaptive solve (the previous default).
 
     **Returns:** a `RelativeTrajectory`.
@@ -503,8 +504,8 @@ def _reference(chief, rel_state0, ts, j2, integrator):
 def _uniform_count(chief, ts, integrator):
     """The number of uniform steps of `stepping="uniform"` over [ts[0], ts[-1]], or None
     where that path does not apply (then the adaptive solve runs): a traced chief or `ts`
-    (the count is static), an empty span, a method other than Dopri8, or e above
-    `_UNIFORM_MAX_ECCENTRICITY`."""
+    (the count is static), an empty span, a method other than Dopri8, e above
+    `_UNIFORM_MAX_ECCENTRICITY`, or more steps than the integrator's `max_steps`."""
     if integrator.method != "dopri8" or not is_concrete((chief, ts)):
         return None
     e = float(chief.e)
@@ -512,7 +513,8 @@ def _uniform_count(chief, ts, integrator):
     if not (e <= _UNIFORM_MAX_ECCENTRICITY) or not (span > 0):
         return None
     per_orbit = _UNIFORM_PER_ORBIT * (1e-12 / integrator.rtol) ** 0.125 / (1.0 - e) ** 3
-    return max(8, math.ceil(per_orbit * span / _period(chief)))
+    n = max(8, math.ceil(per_orbit * span / _period(chief)))
+    return n if n <= integrator.max_steps else None  # the step limit holds (the adaptive solve reports it)
 
 
 @eqx.filter_jit
