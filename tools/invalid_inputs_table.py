@@ -237,6 +237,13 @@ CASES = [
         r"below 8 steps per orbit",
     ),
     (
+        "LEO",
+        "propagate_relative with stepping 'fixed'",
+        lambda: leo.propagate_relative(CHIEF, jnp.zeros(6).at[0].set(0.1), 2, stepping="fixed"),
+        E,
+        r"unknown stepping 'fixed'",
+    ),
+    (
         "disturbed model",
         "keep_halo scheme 'position'",
         lambda: jaxff.perturbations.keep_halo(None, HALO_GUESS, 3.06, scheme="position"),
