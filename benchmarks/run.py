@@ -184,7 +184,8 @@ def _halo_peers(row, repeats):
 
 def case_halo(repeats):
     """The default call (adaptive Newton throughout), beside the opt-in fixed-step start
-    (`fixed_start=True`: Newton on fixed steps sized by an adaptive pass, adaptive check)."""
+    (`fixed_start=True`: Newton on uniform steps sized by an adaptive pass, jacfwd Jacobians
+    through them, the adaptive residual and closure of the answer)."""
     g = jnp.asarray(GUESS)
     med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
     fm, ff, fo = _timeit(
@@ -202,7 +203,10 @@ def case_halo(repeats):
         goal="<= 1.0x heyoka",
         thesis=THESIS_TIMES["halo"],
     )
-    return _halo_peers(row, repeats)
+    row = _halo_peers(row, repeats)
+    if row.get("heyoka_s"):
+        row["fixed_start_met"] = fm <= row["heyoka_s"]
+    return row
 
 
 def case_halo_fixed(repeats):
@@ -613,26 +617,36 @@ def case_leo(repeats):
     pos = jnp.array([0.0, 0.8660254, 0.4330127])
     guess = leo.cw_velocity_guess(c, pos, "xz")
 
-    def adaptive():  # the default: adaptive Dopri8 at rtol 1e-12, 100 samples per orbit
+    def default():  # the default: OPTICs adaptive; 90 orbits on error-checked uniform steps, 100 samples/orbit
         d = leo.optics(c, pos, velocity_guess=guess)
         return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90).states)
 
-    def fixed():  # 50 fixed Dopri8 steps per orbit in a lax.scan (OPTICs and propagation)
+    def adaptive():  # the previous default: the 90 orbits by the adaptive Dopri8 solve (rtol 1e-12)
+        d = leo.optics(c, pos, velocity_guess=guess)
+        return jax.block_until_ready(leo.propagate_relative(c, d.state0, 90, stepping="adaptive").states)
+
+    def fixed():  # 50 fixed Dopri8 steps per orbit in a lax.scan (OPTICs and propagation), no error control
         d = leo.optics(c, pos, velocity_guess=guess, integrator=jaxff.Integrator(steps=50))
         return jax.block_until_ready(
             leo.propagate_relative(c, d.state0, 90, integrator=jaxff.Integrator(steps=50 * 90)).states
         )
 
+    dm, df, new = _timeit(default, repeats)  # first: the first call of the process (OPTICs compiles here)
     am, af, ref = _timeit(adaptive, repeats)
-    med, _, fx = _timeit(fixed, repeats)
+    med, ff, fx = _timeit(fixed, repeats)
     return dict(
-        case="LEO OPTICs + 90-orbit J2 relative propagation (default: adaptive Dopri8)",
-        jaxff_s=am,
-        jaxff_first_s=af,
+        case="LEO OPTICs + 90-orbit J2 relative propagation (default: error-checked uniform Dopri8)",
+        jaxff_s=dm,
+        jaxff_first_s=df,
+        adaptive_s=am,
+        adaptive_first_s=af,
         fixed50_s=med,
+        fixed50_first_s=ff,
+        default_vs_adaptive_max_km=float(jnp.max(jnp.abs(new[:, :3] - ref[:, :3]))),
+        default_vs_adaptive_max_km_s=float(jnp.max(jnp.abs(new[:, 3:] - ref[:, 3:]))),
         fixed_vs_adaptive_max_km=float(jnp.max(jnp.abs(fx[:, :3] - ref[::2, :3]))),
         goal="<= 50 ms",
-        met=am <= 0.05,
+        met=dm <= 0.05,
         thesis=THESIS_TIMES["leo"],
     )
 
@@ -888,6 +902,40 @@ def _cr3bp_np_mu(s, mu):
     return [vx, vy, vz, 2 * vy + x - a * (x + mu) - b * (x - 1 + mu), -2 * vx + y - a * y - b * y, -a * z - b * z]
 
 
+def case_design(repeats):
+    """The `jaxff design` command (its defaults: the Table 4.1 L1 chief, the ISF formation,
+    five figures) as a user runs it: a fresh process each time, first with an empty
+    compilation cache (cold), then `repeats // 3` (≥ 2) times with the cache that run filled
+    (warm, the median). Beside it: the process that only imports the command (jax, diffrax,
+    equinox, jaxff), the floor of any run."""
+    import subprocess
+    import tempfile
+
+    def run(args, env):
+        t = time.perf_counter()
+        subprocess.run(args, env=env, check=True, capture_output=True, text=True)
+        return time.perf_counter() - t
+
+    with tempfile.TemporaryDirectory(prefix="jaxff-design-") as tmp:
+        env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION", "JAX_PERSISTENT"))}
+        env["JAXFF_CACHE_DIR"] = os.path.join(tmp, "cache")
+        cmd = [sys.executable, "-m", "jaxff._cli", "design", "--out", os.path.join(tmp, "out")]
+        cold = run(cmd, env)
+        warm = [run(cmd, env) for _ in range(max(2, repeats // 3))]
+        imp = [run([sys.executable, "-c", "import jaxff._cli"], env) for _ in range(3)]
+    med = statistics.median(warm)
+    return dict(
+        case="`jaxff design` (defaults), fresh process, warm compilation cache",
+        jaxff_s=med,
+        jaxff_first_s=cold,
+        jaxff_warm_runs_s=warm,
+        import_s=statistics.median(imp),
+        load_1min=_load(),
+        goal="<= 5 s warm",
+        met=med <= 5.0,
+    )
+
+
 def case_hiten(repeats):
     """jaxff (default calls) against hiten 0.5.4 (its defaults), Earth–Moon L1 halo, A_z = 0.05."""
     import importlib.util
@@ -961,6 +1009,7 @@ CASES = dict(
     gradient=case_gradient,
     ephemeris=case_ephemeris,
     station_keeping=case_station_keeping,
+    design=case_design,
     hiten=case_hiten,
 )
 
@@ -1135,6 +1184,7 @@ def main(argv=None):
             "jaxff_cpu_s",
             "scipy_cpu_s",
             "jaxff_warm_runs_s",
+            "import_s",
             "jaxff_first_in_run_s",
             "jaxff_first_persistent_cache_s",
             "jaxff_max_defect_km_kms",
