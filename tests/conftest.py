@@ -62,6 +62,20 @@ def _ill_typed(request):
         jaxtyping.config.update("jaxtyping_disable", before)
 
 
+def pytest_runtest_teardown(item, nextitem):
+    # After each test file: free JAX's compiled programs when this process holds more than
+    # half of Linux's memory-mapping limit (vm.max_map_count, 65 530). Each loaded XLA:CPU
+    # executable keeps ~3 mappings per kernel for as long as JAX's jit caches hold it, so a
+    # worker that runs hundreds of tests reaches the limit, and XLA's next compile or cache
+    # read then aborts or segfaults: the two worker crashes of 15 Dec 2026 (tools/cache_stress,
+    # docs/performance.md). Programs used again are read back from the cache (~50 ms) or
+    # compiled again.
+    if nextitem is None or nextitem.path != item.path:
+        from jaxff._cache import relieve_memory_maps
+
+        relieve_memory_maps(0.5)
+
+
 def pytest_collection_modifyitems(config, items):
     # With pytest-xdist's `--dist loadgroup` (pyproject addopts): the tests of one file
     # stay on one worker, so module fixtures and JAX compilations are not repeated;

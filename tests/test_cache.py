@@ -266,3 +266,94 @@ def test_fused_programs_give_the_eager_answers():
     want, want_pairs = jaxff.pair_distances(rel)
     assert pairs == want_pairs
     np.testing.assert_allclose(np.asarray(dist), np.asarray(want), rtol=1e-14, atol=0)
+
+
+# ---- the crash the suite met: memory mappings, not the cache (issue 19 items 2 and 5) -------
+# Every loaded XLA:CPU executable, compiled or read from the cache, keeps ~3 memory mappings
+# per kernel, alive as long as JAX's jit caches hold the program; past vm.max_map_count
+# (65 530) XLA's next compile or cache read aborts or segfaults (docs/performance.md).
+# jaxff._cache.relieve_memory_maps frees them (jax.clear_caches); tests/conftest.py calls it.
+
+_MAPS = """
+import json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp
+import jaxff
+from jaxff._cache import memory_maps, relieve_memory_maps
+mu = jaxff.SUN_EARTH_THESIS.mu
+x0 = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
+def run(k):
+    ts = jnp.linspace(0.0, 1.0, 10 + k)  # another length: another program
+    return jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.0, mu, ts=ts, rtol=1e-9, atol=1e-9).ys.block_until_ready()
+run(0)
+base = memory_maps()
+for k in range(1, 4):
+    run(k)
+grown = memory_maps()
+kept = relieve_memory_maps(0.99)  # far below 99 % of the limit: nothing freed
+after_kept = memory_maps()
+freed = relieve_memory_maps(1e-6)  # above any small fraction: freed
+after = memory_maps()
+again = run(1)  # still computes after the caches were cleared
+print(json.dumps(dict(base=base, grown=grown, kept=kept, after_kept=after_kept, freed=freed, after=after)))
+"""
+
+
+def test_relieve_memory_maps_frees_the_mappings_of_compiled_programs(tmp_path):
+    import json
+
+    if jaxff._cache.memory_maps() is None:
+        pytest.skip("no /proc/self/maps (not Linux)")
+    env = _clean_env(JAXFF_CACHE_DIR="")
+    out = subprocess.run([sys.executable, "-c", _MAPS], env=env, capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    programs = r["grown"] - r["base"]
+    # Three sampled solves: ~56 object files each, ~3 mappings per object file (measured
+    # 160–170 per program); at least 100 each shows the count sees them.
+    assert programs >= 300, r
+    assert r["kept"] is False and r["after_kept"] >= r["grown"] - 10, r
+    # Freed: back to at most the count before those three programs (the first one and JAX's
+    # own small programs go too; the 50-mapping slack is the allocator's arenas that stay).
+    assert r["freed"] is True and r["after"] <= r["base"] + 50, r
+
+
+def test_relieve_memory_maps_refuses_a_bad_fraction():
+    for bad in (0.0, 1.0, -0.5, 2.0):
+        with pytest.raises(ValueError, match="fraction"):
+            jaxff._cache.relieve_memory_maps(bad)
+    assert jaxff._cache.max_memory_maps() >= 1
+
+
+def test_the_default_cache_is_off_on_macos_with_old_jaxlib(tmp_path):
+    from jaxff._cache import _cache_refused
+
+    assert "0.9.2" in _cache_refused("darwin", "0.9.2")
+    assert _cache_refused("darwin", "0.4.38") is not None
+    assert _cache_refused("darwin", "0.10.2") is None
+    assert _cache_refused("darwin", "0.11.0rc1") is None
+    assert _cache_refused("linux", "0.4.38") is None
+    # The command's call on such a machine: no folder, a warning; an explicit folder still wins.
+    child = (
+        "import sys, warnings, jaxlib.version\n"
+        "sys.platform = 'darwin'; jaxlib.version.__version__ = '0.9.2'\n"
+        "import jax, jaxff\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    got = jaxff.enable_compilation_cache()\n"
+        "print(repr(got), repr(jax.config.jax_compilation_cache_dir), any('macOS' in str(x.message) for x in w))\n"
+        "print(repr(jaxff.enable_compilation_cache(sys.argv[1])))\n"
+    )
+    own = str(tmp_path / "own")
+    out = subprocess.run(
+        [sys.executable, "-c", child, own],
+        env=_clean_env(XDG_CACHE_HOME=str(tmp_path / "xdg")),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    first, second = out.stdout.split("\n")[:2]
+    assert first == "None None True", out.stdout
+    assert second == repr(own), out.stdout
