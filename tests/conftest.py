@@ -4,12 +4,16 @@ import jax
 
 # jaxff never enables x64 itself; the test suite (like the CLI and notebooks) does.
 jax.config.update("jax_enable_x64", True)
-# JAX's persistent compilation cache for the suite: OFF unless JAXFF_TEST_CACHE names a folder
-# (e.g. ~/.cache/jaxff/tests: a rerun then reuses compiled programs). Off by default since two
-# full runs on 2026-12-15, with every sampled solve now cacheable, each lost an xdist worker to a
-# crash inside XLA (a segfault in `deserialize_executable` reading an entry, an abort compiling
-# one to write); neither reproduced alone. tests/test_cache.py tests the cache in its own folders.
-_cache = os.environ.get("JAXFF_TEST_CACHE", "")
+# JAX's persistent compilation cache for the suite: ON, in ~/.cache/jaxff/tests (the XDG rule of
+# jaxff.cache_folder, + "tests"), so a rerun reads compiled programs back instead of compiling
+# them; JAXFF_TEST_CACHE=FOLDER moves it, JAXFF_TEST_CACHE= (empty) turns it off. It was off
+# after two full runs on 15 Dec 2026 each lost an xdist worker inside XLA (a segfault in
+# `deserialize_executable`, an abort compiling); the cause was the worker's memory-mapping
+# count reaching vm.max_map_count (65 530), with or without the cache (a cache-off run crashed
+# the same way, compiling): see pytest_runtest_teardown below and docs/performance.md.
+from jaxff._cache import _default_folder  # noqa: E402  (jaxff._cache imports no JAX)
+
+_cache = os.environ.get("JAXFF_TEST_CACHE", os.path.join(_default_folder(os.environ), "tests"))
 if _cache:
     jax.config.update("jax_compilation_cache_dir", _cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)

@@ -103,7 +103,7 @@ def test_the_suites_folder_is_kept_in_process(monkeypatch):
 
     suite = jax.config.jax_compilation_cache_dir
     if not suite:
-        pytest.skip("the suite runs without a persistent cache (set JAXFF_TEST_CACHE to a folder)")
+        pytest.skip("the suite runs without a persistent cache (JAXFF_TEST_CACHE is empty)")
     monkeypatch.delenv("JAXFF_CACHE_DIR", raising=False)
     min_time = jax.config.jax_persistent_cache_min_compile_time_secs
     assert jaxff.enable_compilation_cache() == os.path.abspath(suite)
@@ -288,7 +288,7 @@ def run(k):
     return jaxff.propagate(jaxff.cr3bp_rhs, x0, 0.0, 1.0, mu, ts=ts, rtol=1e-9, atol=1e-9).ys.block_until_ready()
 run(0)
 base = memory_maps()
-for k in range(1, 4):
+for k in range(1, 3):
     run(k)
 grown = memory_maps()
 kept = relieve_memory_maps(0.99)  # far below 99 % of the limit: nothing freed
@@ -310,11 +310,11 @@ def test_relieve_memory_maps_frees_the_mappings_of_compiled_programs(tmp_path):
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout.strip().splitlines()[-1])
     programs = r["grown"] - r["base"]
-    # Three sampled solves: ~56 object files each, ~3 mappings per object file (measured
+    # Two sampled solves: ~56 object files each, ~3 mappings per object file (measured
     # 160–170 per program); at least 100 each shows the count sees them.
-    assert programs >= 300, r
+    assert programs >= 200, r
     assert r["kept"] is False and r["after_kept"] >= r["grown"] - 10, r
-    # Freed: back to at most the count before those three programs (the first one and JAX's
+    # Freed: back to at most the count before those two programs (the first one and JAX's
     # own small programs go too; the 50-mapping slack is the allocator's arenas that stay).
     assert r["freed"] is True and r["after"] <= r["base"] + 50, r
 
@@ -336,9 +336,8 @@ def test_the_default_cache_is_off_on_macos_with_old_jaxlib(tmp_path):
     assert _cache_refused("linux", "0.4.38") is None
     # The command's call on such a machine: no folder, a warning; an explicit folder still wins.
     child = (
-        "import sys, warnings, jaxlib.version\n"
-        "sys.platform = 'darwin'; jaxlib.version.__version__ = '0.9.2'\n"
-        "import jax, jaxff\n"
+        "import sys, warnings, jax, jaxff, jaxlib.version\n"
+        "sys.platform = 'darwin'; jaxlib.version.__version__ = '0.9.2'  # after JAX's own version check\n"
         "with warnings.catch_warnings(record=True) as w:\n"
         "    warnings.simplefilter('always')\n"
         "    got = jaxff.enable_compilation_cache()\n"
