@@ -206,6 +206,16 @@ def case_halo(repeats):
     row = _halo_peers(row, repeats)
     if row.get("heyoka_s"):
         row["fixed_start_met"] = fm <= row["heyoka_s"]
+    row["rows"] = [
+        dict(
+            case="same, opt-in fixed_start=True (uniform steps sized by an adaptive pass, jacfwd Jacobian)",
+            jaxff_s=fm,
+            jaxff_first_s=ff,
+            heyoka_s=row.get("heyoka_s"),
+            goal="<= 1.0x heyoka",
+            met=row.get("fixed_start_met", False),
+        )
+    ]
     return row
 
 
@@ -493,6 +503,35 @@ def case_scan19(repeats):
     except ImportError:
         row["heyoka_s"] = None
         row["met"] = med <= 0.25
+    hb, hb1000 = row.get("heyoka_batch_s"), row.get("heyoka_batch_1000km_s")
+    best_newton = min(row["heyoka_serial_s"], hb) if hb else None
+    row["rows"] = [
+        dict(case="same, linear, adaptive chief", jaxff_s=lam),
+        dict(
+            case=f"same scan, default (method='auto'), 1 km: {row['auto_1km_refined']} of 361 refined; heyoka: its best Newton scan",
+            jaxff_s=am1,
+            jaxff_first_s=af1,
+            heyoka_s=best_newton,
+            goal="<= 0.5x heyoka's Newton",
+            **({"met": am1 <= 0.5 * best_newton} if best_newton else {}),
+        ),
+        dict(
+            case=f"same scan, default (method='auto'), 1 000 km: {row['auto_1000km_refined']} of 361 refined; heyoka: batch Newton",
+            jaxff_s=am1000,
+            jaxff_first_s=af1000,
+            heyoka_s=hb1000,
+            goal="<= 0.5x heyoka's Newton",
+            **({"met": am1000 <= 0.5 * hb1000} if hb1000 else {}),
+        ),
+        dict(
+            case="same scan, method='newton', 1 km; heyoka: batch-mode Newton",
+            jaxff_s=nm,
+            jaxff_first_s=nf,
+            heyoka_s=hb,
+            goal="<= 1.0x heyoka batch",
+            **({"met": nm <= hb} if hb else {}),
+        ),
+    ]
     return row
 
 
@@ -542,8 +581,10 @@ t = time.perf_counter()
 sweep = jaxff.formation_sweep(chiefs, rhos, grid, grid, **kw)
 jax.block_until_ready(sweep.sigma)
 dt = time.perf_counter() - t
+# the peak RSS of this process's own memory (VmHWM: ru_maxrss would carry the parent's peak over the fork)
+hwm = [int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:")]
 print(json.dumps(dict(seconds=dt, designs=int(sweep.sigma.size), failed=sweep.n_failed,
-                      maxrss_gib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)))
+                      maxrss_gib=(hwm[0] if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) / 2**20)))
 """
 
 
@@ -648,6 +689,14 @@ def case_leo(repeats):
         goal="<= 50 ms",
         met=dm <= 0.05,
         thesis=THESIS_TIMES["leo"],
+        rows=[
+            dict(
+                case="same, previous default (adaptive Dopri8 rtol 1e-12, stepping='adaptive')",
+                jaxff_s=am,
+                jaxff_first_s=af,
+            ),
+            dict(case="same, opt-in Integrator(steps=50) per orbit, no error control", jaxff_s=med, jaxff_first_s=ff),
+        ],
     )
 
 
@@ -1111,7 +1160,9 @@ def main(argv=None):
             with open(ns.json, "w") as f:
                 json.dump(dict(cold_warm=rows, load_1min=_load()), f, indent=2)
         return 0
+    model = [ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")]
     machine = dict(
+        cpu_model=model[0] if model else platform.processor(),
         python=platform.python_version(),
         jax=jax.__version__,
         jaxff=jaxff.__version__,
@@ -1135,11 +1186,13 @@ def main(argv=None):
     print("| case | jaxff (warm) | first call | scipy | heyoka | jaxff/heyoka | goal | met |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        ratio = f"{r['jaxff_s'] / r['heyoka_s']:.2f}" if r.get("heyoka_s") else "—"
-        print(
-            f"| {r['case']} | {_fmt(r['jaxff_s'])} | {_fmt(r['jaxff_first_s'])} | {_fmt(r.get('scipy_s'))} | "
-            f"{_fmt(r.get('heyoka_s'))} | {ratio} | {r['goal']} | {'yes' if r.get('met') else 'no'} |"
-        )
+        for k, sub in enumerate([r, *r.get("rows", ())]):  # a case's default row, then its other rows
+            ratio = f"{sub['jaxff_s'] / sub['heyoka_s']:.2f}" if sub.get("heyoka_s") and sub.get("jaxff_s") else "—"
+            met = "yes" if sub.get("met") else ("no" if "met" in sub else "")
+            print(
+                f"| {'↳ ' if k else ''}{sub['case']} | {_fmt(sub.get('jaxff_s'))} | {_fmt(sub.get('jaxff_first_s'))} | "
+                f"{_fmt(sub.get('scipy_s'))} | {_fmt(sub.get('heyoka_s'))} | {ratio} | {sub.get('goal', '')} | {met} |"
+            )
     for r in rows:
         keys = (
             "adaptive_s",
