@@ -2388,10 +2388,15 @@ def _in_swallowing_frame(frame) -> bool:
 
 def _raising(exc):
     # A signal handler raising `exc` in the main thread, unless the interrupted frame is one
-    # that would swallow it: then the signal is delivered again once that callback has returned.
+    # that would swallow it: then the signal is delivered again 10 ms later, from a timer
+    # thread, by when the callback has returned (if not, the same again). Re-delivering it at
+    # once (`_thread.interrupt_main` from here) runs this handler again inside the same
+    # callback: a recursion to RecursionError, itself swallowed, and the command ran on.
     def handler(signum, frame):
         if _in_swallowing_frame(frame):
-            _thread.interrupt_main(signum)
+            timer = threading.Timer(0.01, _thread.interrupt_main, (signum,))
+            timer.daemon = True
+            timer.start()
             return
         raise exc()
 

@@ -518,3 +518,39 @@ def test_output_commit_that_fails_puts_the_previous_output_back(tmp_path, monkey
     output.discard()
     assert _snapshot(out) == before and not output.committed
     _no_staging_left(tmp_path)
+
+
+_SWALLOWED_SIGNAL = r"""
+import gc, signal, sys, time
+from jaxff._cli import _raising
+
+class Stop(Exception):
+    pass
+
+signal.signal(signal.SIGUSR1, _raising(Stop))
+
+class Dying:
+    def __del__(self):  # an exception raised in here would be "ignored" and lost
+        signal.raise_signal(signal.SIGUSR1)
+
+try:
+    d = Dying()
+    del d
+    gc.collect()
+    t = time.time()
+    while time.time() - t < 5:
+        time.sleep(0.01)
+    print("ran on")
+except Stop:
+    print("stopped")
+"""
+
+
+def test_a_signal_in_a_swallowing_frame_is_delivered_again_outside_it():
+    # A SIGTERM landing inside a `__del__` (or a gc callback) must still stop the command: the
+    # handler re-delivers it once the frame has returned. Delivering it again from inside the
+    # frame re-entered the handler there until RecursionError (itself swallowed) and the run
+    # went on (seen in a CI run as exit 0 instead of 143).
+    out = subprocess.run([sys.executable, "-c", _SWALLOWED_SIGNAL], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "stopped", (out.stdout, out.stderr[-2000:])
+    assert "RecursionError" not in out.stderr and "Exception ignored" not in out.stderr, out.stderr[-2000:]
