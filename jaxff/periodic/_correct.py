@@ -32,7 +32,7 @@ from .._errors import (
     is_concrete,
 )
 from .._errors import dynamic as _dyn
-from .._propagate import Integrator, _dopri8_adaptive_counted, _rk8_fixed_dynamic
+from .._propagate import Integrator, _dopri8_adaptive_counted, _dopri8_adaptive_steps, _rk8_fixed_dynamic
 from .._root import Newton, RootSolution, _merit, newton_solve
 from .._sections import _first_crossing
 from .._solution import SolverResult
@@ -87,45 +87,40 @@ _FIXED_MIN_STEPS = 16
 _FIXED_POLISH_ABOVE = 0.1
 
 
-def _fixed_residual(field, base, kind, integrator, tau_min):
-    """The symmetric residual on uniform Dopri8 steps, `residual(u, density)`: ⌈density·|τ|⌉
-    steps over [0, τ] (a `fori_loop` with a traced count, `_rk8_fixed_dynamic`), so Newton's
-    `jacfwd` pushes one tangent per free variable (x or z, ẏ, τ) through the steps: the
-    Jacobian is the autodiff derivative of the discrete flow, as on the adaptive path.
-    +inf outside the physical region, or where more than `integrator.max_steps` steps would
-    be needed."""
-    free, comps = (jnp.array(c) for c in _KINDS[kind])
-    vf, args, mu = field
-    sg = jax.lax.stop_gradient
+class _UniformFlow(eqx.Module):
+    """`Integrator.flow`'s signature on ⌈density·|t₁ − t₀|⌉ uniform Dopri8 steps (a
+    `fori_loop` with a traced count, `_rk8_fixed_dynamic`; the count is not differentiated),
+    so `_symmetric_residual` on it gives Newton's `jacfwd` one tangent per free variable
+    (x or z, ẏ, τ) through the steps: the Jacobian is the autodiff derivative of the discrete
+    flow, as on the adaptive path. +inf where more than `max_steps` steps would be needed."""
 
-    def residual(u, density):
-        want = jnp.ceil(sg(density * jnp.abs(u[-1])))
-        n = jnp.clip(want, 1, integrator.max_steps).astype(int)
-        x0 = base.at[free].set(u[:-1])
-        xf = _rk8_fixed_dynamic(vf, x0, 0.0, u[-1], n, args)
-        ok = (u[-1] > tau_min) & _clear_of_primaries(x0, mu) & (want <= integrator.max_steps)
-        return jnp.where(ok, xf[comps], jnp.inf)
+    density: Array
+    max_steps: int = eqx.field(static=True)
 
-    return residual
+    def flow(self, vector_field, state0, t0, t1, args=None):
+        want = jnp.ceil(jax.lax.stop_gradient(self.density * jnp.abs(t1 - t0)))
+        n = jnp.clip(want, 1, self.max_steps).astype(int)
+        xf = _rk8_fixed_dynamic(vector_field, state0, t0, t1, n, args)
+        return jnp.where(want <= self.max_steps, xf, jnp.inf)
 
 
 def _adaptive_legs(field, base, kind, integrator, u, t1, t2):
     """X(t₁) and X(t₂) from the start of `u` by the adaptive `integrator` (no derivatives; one
-    traced loop for both legs, [0, t₁] then [t₁, t₂]) and the steps accepted on the first."""
+    traced loop for both legs, [0, t₁] then [t₁, t₂])."""
     free = jnp.array(_KINDS[kind][0])
     vf, args, _ = field
     sg = jax.lax.stop_gradient
     x0 = base.at[free].set(sg(u[:-1]))
 
     def leg(y, ts):
-        y1, n = _dopri8_adaptive_counted(
+        y1, _ = _dopri8_adaptive_counted(
             vf, y, ts[0], ts[1], sg(args), integrator.rtol, integrator.atol, integrator.max_steps
         )
-        return y1, (y1, n)
+        return y1, y1
 
     ts = jnp.stack([jnp.stack([jnp.zeros_like(t1), t1]), jnp.stack([t1, t2])])
-    x2, (xs, ns) = jax.lax.scan(leg, x0, sg(ts))
-    return xs[0], x2, ns[0]
+    x2, xs = jax.lax.scan(leg, x0, sg(ts))
+    return xs[0], x2
 
 
 def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator):
@@ -133,7 +128,7 @@ def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator):
 
     1. the adaptive integration of the guess over [0, τ] counts its steps (no derivatives):
        the uniform steps are `FIXED_START_MARGIN` × as many (at least `_FIXED_MIN_STEPS`);
-    2. Newton on those steps (`_fixed_residual`, `jacfwd` Jacobians) to
+    2. Newton on those steps (`_symmetric_residual` on `_UniformFlow`, `jacfwd` Jacobians) to
        `_FIXED_POLISH_ABOVE` × `tol`: one step past `tol` where the last one lands just below
        it, so the answer is the fixed-step root to ~|J⁻¹|·0.1·tol, not anywhere below `tol`;
     3. the answer's adaptive residual at τ and its adaptive X(2τ) (the closure), one more
@@ -148,14 +143,14 @@ def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator):
     sg = jax.lax.stop_gradient
     tau_min = DEGENERATE_FRACTION * tau
     x_guess = base.at[free].set(u0[:-1])
-    _, n_acc = _dopri8_adaptive_counted(
-        vf, sg(x_guess), 0.0, sg(u0[-1]), sg(args), integrator.rtol, integrator.atol, integrator.max_steps
+    n_acc = _dopri8_adaptive_steps(
+        vf, x_guess, 0.0, u0[-1], args, integrator.rtol, integrator.atol, integrator.max_steps
     )
     density = FIXED_START_MARGIN * jnp.maximum(n_acc, _FIXED_MIN_STEPS / FIXED_START_MARGIN) / sg(u0[-1])
-    residual = _fixed_residual(field, base, kind, integrator, tau_min)
-    sol = newton_solve(residual, u0, density, solver=Newton(tol=_FIXED_POLISH_ABOVE * tol, max_iter=max_iter))
+    residual = _symmetric_residual(field, base, kind, _UniformFlow(density, integrator.max_steps), tau_min)
+    sol = newton_solve(residual, u0, solver=Newton(tol=_FIXED_POLISH_ABOVE * tol, max_iter=max_iter))
     u = sol.value
-    x_h, x_t, _ = _adaptive_legs(field, base, kind, integrator, u, u[-1], 2.0 * u[-1])
+    x_h, x_t = _adaptive_legs(field, base, kind, integrator, u, u[-1], 2.0 * u[-1])
     ok = (u[-1] > tau_min) & _clear_of_primaries(base.at[free].set(u[:-1]), mu)
     res = _merit(jnp.where(ok, x_h[comps], jnp.inf))
     # A fixed-step solve that did not reach tol (max_iter, a failed trial) keeps its status.
