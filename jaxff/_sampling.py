@@ -23,16 +23,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from ._propagate import _DOPRI8_B_ERROR, _dopri8_step, _dopri8_step_rolled
+from ._propagate import _DOPRI8_DENSE as _DENSE
 
-#: Dense-output coefficients (6, 14): p(θ) = Σ_d θ^(5−d) Σ_s C[d, s] h k_s.
-_DENSE = np.asarray(diffrax.Dopri8.interpolation_cls.eval_coeffs, dtype=float).T
+# _DENSE, the dense-output coefficients (6, 14): p(θ) = Σ_d θ^(5−d) Σ_s C[d, s] h k_s.
 
 
 #: Stored steps per batch (rows of the dense-output buffer) by default: a batch whose
@@ -225,15 +223,9 @@ class _Flat(eqx.Module):
         return jnp.reshape(self.field(t, jnp.reshape(y, self.shape), args), (-1,))
 
 
-#: Most floats (rows × 7 polynomial coefficients × state size) `_fast_path_fits` lets the
-#: fast path hold per trajectory: 2²⁵ (256 MiB); larger requests go to diffrax.
+#: Most floats (rows × 7 polynomial coefficients × state size) `manifold` lets a tube's step
+#: buffer hold: 2²⁵ (256 MiB).
 _MAX_BUFFER = 2**25
-
-
-def fast_path_fits(n_samples: int, size: int, lanes: int = 1) -> bool:
-    """Whether `sampled_states` with `n_samples` samples of a `size`-component state, `lanes`
-    side by side, keeps its step buffer and sample gather within `_MAX_BUFFER` floats."""
-    return lanes * (n_samples + 2) * 7 * size <= _MAX_BUFFER
 
 
 @eqx.filter_jit
@@ -243,7 +235,7 @@ def sampled_states(vector_field, y0s, ts, args, *, rtol, atol, max_steps, backwa
     in time −t when `backward`). One compiled program without host callbacks (the persistent
     compilation cache keeps it).
 
-    `unroll=False` (the default, what `propagate` and `manifold` run): the 13 stages in a
+    `unroll=False` (the default, what `manifold` runs): the 13 stages in a
     `fori_loop` (`_dopri8_step_rolled`, the step of `Integrator.flow`), the field traced
     once. `unroll=True`, straight-line stages, was the first version (merge 580c6ed) and was
     reverted: compiling it crashed XLA (jaxlib 0.10.2, a segfault and an abort inside

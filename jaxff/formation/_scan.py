@@ -860,8 +860,7 @@ def _chunk_loop(n, chunk, done, ckpt, progress, what, compute, owned=None, label
     # the checkpoint; a progress line on stderr per chunk (`label: k/n what`, counting this
     # process's chunks). With `owned` (chunk index → bool, a multi-process scan), the chunks of
     # other processes are None.
-    mine = [i for i in range(0, n, chunk) if owned is None or owned(i // chunk)]
-    n_mine = sum(min(chunk, n - i) for i in mine)
+    n_mine = sum(min(chunk, n - i) for i in range(0, n, chunk) if owned is None or owned(i // chunk))
     outs, k = [], 0
     t_start = time.time()
     for i in range(0, n, chunk):
