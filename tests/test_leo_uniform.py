@@ -118,3 +118,19 @@ def test_step_count_rules():
     seen = []
     jax.eval_shape(lambda c: seen.append(count(c, ts, leo.LEO_INTEGRATOR)), CHIEF)
     assert seen == [None]
+
+
+def test_factored_gravity_equals_two_body_plus_j2_acceleration():
+    # `_gravity` (the field of every LEO propagation) is two-body + J2 factored to one division
+    # and one square root; `j2_acceleration` (eq. A-68) is the public, term-by-term form. Same
+    # physics: equal to rounding at LEO and GEO radii, off the equator and on it, one state and
+    # a (2, 3) batch. Measured ≤ 6e-16 relative; bound 1e-14 (a wrong factor is ≥ 1e-3).
+    rng = np.random.default_rng(7)
+    rs = np.concatenate([rng.normal(size=(20, 3)) * 7000.0, [[42164.0, 0.0, 0.0], [0.0, 0.0, 6700.0]]])
+    args = (CHIEF.mu, CHIEF.r_earth, CHIEF.j2)
+    ref = np.stack(
+        [np.asarray(leo.j2_acceleration(jnp.asarray(r), *args)) - args[0] * r / np.linalg.norm(r) ** 3 for r in rs]
+    )
+    got = np.asarray(_dynamics._gravity(jnp.asarray(rs), *args))
+    np.testing.assert_allclose(got, ref, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(np.asarray(_dynamics._gravity(jnp.asarray(rs[0]), *args)), ref[0], rtol=1e-14, atol=0)
