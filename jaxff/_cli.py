@@ -2497,5 +2497,30 @@ def main(argv=None) -> int:
     return 0
 
 
+def entry() -> None:
+    """The `jaxff` console script and `python -m jaxff`: `main()`, then the process ends
+    at once with its exit status.
+
+    Once `main` has returned, its output folder is committed and fsynced; what is left
+    is the interpreter's teardown, which for a process that loaded jaxff's programs
+    (every XLA:CPU executable, its LLVM objects, the PjRt client's thread pools) took
+    0.5–1.2 s of a `jaxff design`'s wall time (measured 24 Dec 2026 on 2 cores with
+    other work running; docs/performance.md has the quiet figure). So `entry` runs the `atexit` handlers (JAX's own among them:
+    the distributed runtime's shutdown), then flushes `sys.stdout` and `sys.stderr`, and
+    ends with `os._exit`. An exception that escapes `main` (a bug, not a refused input)
+    is raised as usual, with the ordinary teardown. Calling `main()` from
+    Python (tests, notebooks) returns the status and ends nothing."""
+    import atexit
+
+    status = main()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):  # after the handlers, which may print
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can be said on it
+            pass
+    os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

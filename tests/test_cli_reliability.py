@@ -554,3 +554,27 @@ def test_a_signal_in_a_swallowing_frame_is_delivered_again_outside_it():
     out = subprocess.run([sys.executable, "-c", _SWALLOWED_SIGNAL], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "stopped", (out.stdout, out.stderr[-2000:])
     assert "RecursionError" not in out.stderr and "Exception ignored" not in out.stderr, out.stderr[-2000:]
+
+
+def test_console_entry_flushes_runs_atexit_and_keeps_the_status(tmp_path):
+    # `entry` (the console script, `python -m jaxff`) ends the process with os._exit after
+    # main() returns (no interpreter teardown: 0.5–1.2 s of a design's wall time). What a
+    # normal exit guarantees must still hold: the status main() returned, both streams
+    # flushed into pipes (block-buffered here: no PYTHONUNBUFFERED), atexit handlers run.
+    code = (
+        "import atexit, sys\n"
+        "atexit.register(lambda: print('atexit handler ran'))\n"
+        "print('printed before main')\n"
+        "from jaxff._cli import entry\n"
+        "sys.argv = ['jaxff', 'design', '--rho-km', '-1', '--out', sys.argv[1]]\n"
+        "entry()\n"
+        "print('not reached')\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "out")], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 2, proc.stderr[-2000:]  # a refused input, as main() returns it
+    assert proc.stdout.splitlines() == ["printed before main", "atexit handler ran"]
+    assert proc.stderr.strip().splitlines()[-1].startswith("jaxff: error: rho-km must be > 0")
+    assert not (tmp_path / "out").exists()
