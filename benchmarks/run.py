@@ -625,8 +625,12 @@ def case_sweep(repeats, n_chief=10, n_samples=4000):
         peak_rss_gib_2p=[r["maxrss_gib"] for r in two],
         failed=one["failed"],
         load_1min=_load(),
-        goal="two processes faster than one; peak memory per process <= 4 GiB",
-        met=t2 < one["seconds"] and max(r["maxrss_gib"] for r in two + [one]) <= 4,
+        # The item: measure the time per design and the memory of a >= 1e6-design
+        # linear sweep (it sets no speed goal for two processes). On this 2-core host one
+        # process's XLA threads already use both cores, so two processes share the same two
+        # cores: `speedup_2p` is reported, not judged (docs/distributed.md, "Measured").
+        goal="1e6 designs, all converged, peak memory per process <= 4 GiB (time per design reported)",
+        met=n >= 1e6 and one["failed"] == 0 and max(r["maxrss_gib"] for r in two + [one]) <= 4,
     )
 
 
