@@ -99,10 +99,10 @@ def enable_compilation_cache(path: str | os.PathLike[str] | None = None) -> str 
         configured = jax.config.jax_compilation_cache_dir  # pyright: ignore[reportAttributeAccessIssue]
         if configured:
             # Already configured (a test suite, JAX_COMPILATION_CACHE_DIR): left as it is.
-            return os.path.abspath(configured)
+            return _with_aot(os.path.abspath(configured))
     folder = cache_folder() if path is None else os.path.abspath(os.path.expanduser(os.fspath(path)))
     if folder is None:
-        return None
+        return _with_aot(None)
     refused = _cache_refused() if path is None and CACHE_ENV not in os.environ else None
     if refused is not None:
         import warnings
@@ -110,7 +110,7 @@ def enable_compilation_cache(path: str | os.PathLike[str] | None = None) -> str 
         from ._errors import JaxffWarning
 
         warnings.warn(f"the persistent compilation cache is off: {refused}", JaxffWarning, stacklevel=2)
-        return None
+        return _with_aot(None)
     os.makedirs(folder, exist_ok=True)
     current = jax.config.jax_compilation_cache_dir  # pyright: ignore[reportAttributeAccessIssue]
     jax.config.update("jax_compilation_cache_dir", folder)
@@ -122,6 +122,15 @@ def enable_compilation_cache(path: str | os.PathLike[str] | None = None) -> str 
         cc.reset_cache()
     if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_TIME_SECS)
+    return _with_aot(folder)
+
+
+def _with_aot(folder: str | None) -> str | None:
+    # The exported-program cache (jaxff._aot) follows the compilation cache: on in its
+    # `aot/` subfolder (unless JAXFF_AOT=0), off with it.
+    from ._aot import enable_aot
+
+    enable_aot(None if folder is None else os.path.join(folder, "aot"))
     return folder
 
 

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._aot import aot
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import (
     JaxffInputError,
@@ -251,6 +252,7 @@ def _orbit_status(sol, degenerate, not_closed):
     return combine_status(status, not_closed, Status.NOT_CLOSED)
 
 
+@aot
 @eqx.filter_jit
 def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, closure_check, fixed_start=False):
     free = jnp.array(_KINDS[kind][0])

@@ -1,0 +1,348 @@
+"""Exported programs on disk: a warm first call without tracing (issue 19).
+
+With JAX's persistent compilation cache warm, a solver's first call in a new process still
+traces and lowers its program in Python before the cache lookup (0.3–1 s for jaxff's larger
+`eqx.filter_jit` programs). `aot` wraps such a program: on a concrete call (every array
+argument a concrete array, not under `jit`/`vmap`/`grad`) it looks the program up in a
+folder of `jax.export` serializations, keyed by everything that changes the program, and
+calls the deserialized program; on a miss it exports the program once (`jax.export.export`
+over the arguments' array leaves), writes it (a temporary file, then `os.replace`) and calls
+it. The compile of the exported program itself still goes through JAX's persistent
+compilation cache. Traced calls, calls whose static part holds a callable that is not
+jaxff's or a dependency's, and programs that cannot be exported (host callbacks) run the
+plain `eqx.filter_jit` path, exactly as without this module.
+
+On when `enable_compilation_cache` turns the compilation cache on (the `jaxff` command, the
+notebooks), in its folder's `aot/` subfolder; `JAXFF_AOT=0` keeps it off. A cache file holds
+a pickled program (executable code, as JAX's own cache does): share the folder only with
+users you trust.
+
+Source: `jax.export` (JAX documentation, "Exporting and serializing staged-out computations").
+"""
+
+from __future__ import annotations
+
+import collections
+import functools
+import hashlib
+import io
+import logging
+import os
+import pickle
+import tempfile
+import types
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+__all__ = ["AOT_ENV", "aot", "aot_folder", "enable_aot", "stats"]
+
+#: The environment variable that turns the exported-program cache off (`0`, `false`, `off`,
+#: `no`) even where the compilation cache is on.
+AOT_ENV = "JAXFF_AOT"
+
+#: Bumped when the file layout or the key changes (old files are then never read).
+_FORMAT = 1
+
+#: Top-level packages whose functions and classes may appear in a program's static part (a
+#: callable of another package, e.g. a user's vector field, can change its body under the same
+#: name, which no key sees: such calls bypass the cache).
+_TRUSTED = ("jaxff", "jax", "jaxlib", "diffrax", "equinox", "optimistix", "lineax", "numpy", "builtins", "math")
+
+#: The distributions whose versions enter the key.
+_VERSIONED = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "numpy")
+
+#: What happened, per process: `hit` (read from disk), `memo` (already loaded in this
+#: process), `miss` (exported and written), `bypass` (traced or refused arguments), `refused`
+#: (a foreign callable in the static part), `failed` (the export failed: plain path),
+#: `corrupt` (an unreadable file, ignored and rewritten), `write_error`.
+stats: collections.Counter[str] = collections.Counter()
+
+_log = logging.getLogger("jaxff.aot")
+_folder: str | None = None
+_memo: dict[str, tuple[Callable[..., Any], Any]] = {}
+_failed: set[str] = set()
+_source_digest: str | None = None
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _env_off(environ=None) -> bool:
+    environ = os.environ if environ is None else environ
+    return environ.get(AOT_ENV, "").strip().lower() in ("0", "false", "off", "no")
+
+
+def enable_aot(folder: str | os.PathLike[str] | None) -> str | None:
+    """Use `folder` for exported programs (`None`: off). `enable_compilation_cache` calls it
+    with its folder's `aot/` subfolder; `JAXFF_AOT=0` keeps it off.
+
+    **Returns:** the folder in use, or `None` when off.
+    """
+    global _folder
+    if folder is None or _env_off():
+        _folder = None
+        return None
+    _folder = os.path.abspath(os.fspath(folder))
+    return _folder
+
+
+def aot_folder() -> str | None:
+    """The folder of exported programs in use, or `None` when the cache is off."""
+    return _folder
+
+
+def _sources_digest() -> str:
+    # sha256 over every jaxff/**/*.py (relative path and bytes), once per process.
+    global _source_digest
+    if _source_digest is None:
+        root = os.path.dirname(os.path.abspath(__file__))
+        h = hashlib.sha256()
+        for dirpath, dirnames, filenames in os.walk(root):
+            dirnames.sort()
+            for name in sorted(filenames):
+                if name.endswith(".py"):
+                    path = os.path.join(dirpath, name)
+                    h.update(os.path.relpath(path, root).encode())
+                    with open(path, "rb") as f:
+                        h.update(hashlib.sha256(f.read()).digest())
+        _source_digest = h.hexdigest()
+    return _source_digest
+
+
+@functools.lru_cache(maxsize=1)
+def _versions() -> str:
+    from importlib import metadata
+
+    out = []
+    for name in _VERSIONED:
+        try:
+            out.append(f"{name}={metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            out.append(f"{name}=?")
+    return ";".join(out)
+
+
+class _Refused(Exception):
+    pass
+
+
+class _KeyPickler(pickle.Pickler):
+    # Pickles the static part for the key, refusing callables and classes from packages
+    # outside _TRUSTED (functions, classes and methods are pickled by reference: their body is
+    # not in the pickle, so a user's callable could change under the same name).
+    def reducer_override(self, obj):
+        if isinstance(obj, (type, types.FunctionType, types.BuiltinFunctionType, types.MethodType)):
+            module = getattr(obj, "__module__", None) or ""
+            if module.split(".")[0] not in _TRUSTED:
+                raise _Refused(f"{getattr(obj, '__qualname__', obj)!r} from module {module!r}")
+            if isinstance(obj, types.FunctionType) and "<locals>" in obj.__qualname__:
+                raise _Refused(f"local function {obj.__qualname__!r}")
+        return NotImplemented
+
+
+def _static_bytes(static) -> bytes:
+    buf = io.BytesIO()
+    _KeyPickler(buf, protocol=4).dump(static)
+    return buf.getvalue()
+
+
+class _Slot:
+    """Stands for an array output in a stored output skeleton."""
+
+    __slots__ = ("weak_type",)
+
+    def __init__(self, weak_type: bool = False):
+        self.weak_type = weak_type
+
+    def __getstate__(self):
+        return self.weak_type
+
+    def __setstate__(self, state):
+        self.weak_type = state
+
+
+def _is_slot(x) -> bool:
+    return isinstance(x, _Slot)
+
+
+def _concrete(leaves) -> bool:
+    import jax
+
+    if any(isinstance(x, jax.core.Tracer) for x in leaves):
+        return False
+    try:  # under a transformation of the caller's (closed-over constants only): bypass too
+        from jax._src import core
+
+        return core.trace_state_clean()
+    except (ImportError, AttributeError):  # pragma: no cover - older/newer JAX internals
+        return True
+
+
+def _key(qualname: str, static: bytes, treedef, leaves) -> str:
+    import jax
+
+    h = hashlib.sha256()
+    for part in (
+        f"format={_FORMAT}",
+        _sources_digest(),
+        _versions(),
+        f"x64={bool(jax.config.jax_enable_x64)}",  # pyright: ignore[reportAttributeAccessIssue]
+        f"backend={jax.default_backend()}",
+        qualname,
+        str(treedef),
+    ):
+        h.update(part.encode())
+        h.update(b"\0")
+    h.update(hashlib.sha256(static).digest())
+    for x in leaves:
+        h.update(f"{tuple(x.shape)}|{x.dtype}|{bool(getattr(x, 'weak_type', False))};".encode())
+    return h.hexdigest()
+
+
+def _load(path: str):
+    import jax
+
+    with open(path, "rb") as f:
+        data = pickle.load(f)
+    if not isinstance(data, dict) or data.get("format") != _FORMAT:
+        raise ValueError("not a jaxff exported program")
+    return jax.export.deserialize(data["exported"]), data["skeleton"]
+
+
+def _write(path: str, exported, skeleton) -> None:
+    payload = pickle.dumps(dict(format=_FORMAT, exported=bytes(exported.serialize()), skeleton=skeleton), protocol=4)
+    folder = os.path.dirname(path)
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".aot")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(payload)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _export(jitted, static, treedef, leaves):
+    import equinox as eqx
+    import jax
+
+    box: dict[str, Any] = {}
+
+    def flat(*dyn_leaves):
+        args, kwargs = eqx.combine(jax.tree.unflatten(treedef, list(dyn_leaves)), static)
+        out = jitted(*args, **kwargs)
+        dyn, out_static = eqx.partition(out, eqx.is_array)
+        out_leaves, out_def = jax.tree.flatten(dyn)
+        box["skeleton"] = (out_def, out_static, [bool(getattr(x.aval, "weak_type", False)) for x in out_leaves])
+        return out_leaves
+
+    exported = jax.export.export(jax.jit(flat))(*leaves)
+    out_def, out_static, weak = box["skeleton"]
+    slots = jax.tree.unflatten(out_def, [_Slot(w) for w in weak])
+    skeleton = eqx.combine(slots, out_static, is_leaf=_is_slot)
+    pickle.dumps(skeleton, protocol=4)  # an unpicklable output (a local function) fails here, before writing
+    return exported, skeleton
+
+
+def _caller(exported):
+    import jax
+
+    return jax.jit(exported.call)
+
+
+def _rebuild(skeleton, outs):
+    import jax
+
+    leaves, tdef = jax.tree.flatten(skeleton, is_leaf=_is_slot)
+    it = iter(outs)
+    new = []
+    for leaf in leaves:
+        if _is_slot(leaf):
+            x = next(it)
+            if leaf.weak_type:  # the plain program's weak scalar outputs stay weak
+                from jax._src.lax import lax as _lax
+
+                x = _lax._convert_element_type(x, x.dtype, weak_type=True)
+            new.append(x)
+        else:
+            new.append(leaf)
+    return jax.tree.unflatten(tdef, new)
+
+
+def aot(jitted: F) -> F:
+    """Wrap an `eqx.filter_jit` program so that its concrete calls use an exported program
+    on disk when the cache is on (see the module docstring); every other call, and every
+    call while the cache is off, is `jitted(*args, **kwargs)` itself.
+
+    **Arguments:**
+
+    - `jitted`: an `eqx.filter_jit`-wrapped function (its array leaves are its dynamic
+      arguments, everything else static, as `eqx.filter_jit` splits them).
+
+    **Returns:** the wrapped function (`__wrapped__` is `jitted`).
+    """
+    target = getattr(jitted, "__wrapped__", jitted)
+    qualname = f"{getattr(target, '__module__', '?')}.{getattr(target, '__qualname__', repr(target))}"
+
+    @functools.wraps(jitted)
+    def call(*args, **kwargs):
+        if _folder is None:
+            return jitted(*args, **kwargs)
+        import equinox as eqx
+        import jax
+
+        dyn, static = eqx.partition((args, kwargs), eqx.is_array)
+        leaves, treedef = jax.tree.flatten(dyn)
+        if not _concrete(leaves):
+            stats["bypass"] += 1
+            return jitted(*args, **kwargs)
+        try:
+            static_b = _static_bytes(static)
+        except _Refused as e:
+            stats["refused"] += 1
+            _log.debug("aot %s: bypass, %s", qualname, e)
+            return jitted(*args, **kwargs)
+        except Exception as e:  # an unpicklable static part
+            stats["failed"] += 1
+            _log.debug("aot %s: static part not picklable (%s)", qualname, e)
+            return jitted(*args, **kwargs)
+        key = _key(qualname, static_b, treedef, leaves)
+        entry = _memo.get(key)
+        if entry is not None:
+            stats["memo"] += 1
+        elif key in _failed:
+            return jitted(*args, **kwargs)
+        else:
+            path = os.path.join(_folder, key[:2], key + ".aot")
+            if os.path.exists(path):
+                try:
+                    exported, skeleton = _load(path)
+                    entry = _caller(exported), skeleton
+                    stats["hit"] += 1
+                except Exception as e:  # truncated, corrupt, another format: export again
+                    stats["corrupt"] += 1
+                    _log.warning("aot %s: ignoring unreadable %s (%s)", qualname, path, e)
+            if entry is None:
+                try:
+                    exported, skeleton = _export(jitted, static, treedef, leaves)
+                except Exception as e:  # host callbacks, unsupported custom calls, ...
+                    stats["failed"] += 1
+                    _failed.add(key)
+                    _log.debug("aot %s: export failed, plain path (%s: %s)", qualname, type(e).__name__, e)
+                    return jitted(*args, **kwargs)
+                stats["miss"] += 1
+                try:
+                    _write(path, exported, skeleton)
+                except Exception as e:  # a read-only or full disk: still this process's program
+                    stats["write_error"] += 1
+                    _log.warning("aot %s: could not write %s (%s)", qualname, path, e)
+                entry = _caller(exported), skeleton
+            _memo[key] = entry
+        fn, skeleton = entry
+        return _rebuild(skeleton, fn(*leaves))
+
+    call.__wrapped__ = jitted  # pyright: ignore[reportAttributeAccessIssue]
+    return call  # pyright: ignore[reportReturnType]
