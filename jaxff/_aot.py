@@ -29,6 +29,7 @@ import io
 import logging
 import os
 import pickle
+import re
 import tempfile
 import types
 from collections.abc import Callable
@@ -188,7 +189,9 @@ def _key(qualname: str, static: bytes, treedef, leaves) -> str:
         f"x64={bool(jax.config.jax_enable_x64)}",  # pyright: ignore[reportAttributeAccessIssue]
         f"backend={jax.default_backend()}",
         qualname,
-        str(treedef),
+        # The structure; object addresses (a static field's function: its repr) differ per
+        # process and are dropped: those objects are in the static part's pickle, by name.
+        re.sub(r" at 0x[0-9a-fA-F]+", "", str(treedef)),
     ):
         h.update(part.encode())
         h.update(b"\0")

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
+from ._aot import aot
 from ._errors import JaxffInputError, check_finite_scalar, check_precision, check_state, check_x64, is_concrete
 from ._status import Status
 
@@ -143,6 +144,7 @@ def _unchecked(fn):
 _DIFFEQSOLVE_UNCHECKED = _unchecked(diffrax.diffeqsolve)
 
 
+@aot
 @eqx.filter_jit
 def _solve(
     vector_field,

@@ -42,6 +42,7 @@ import lineax as lx
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
+from ._aot import aot
 from ._cr3bp import jacobi_constant
 from ._errors import JaxffInputError, check_precision, check_x64, is_concrete
 from ._io import register_result
@@ -260,6 +261,7 @@ def _implicit(fn_f, u_star, jac, args):
     return u_star - lx.linear_solve(op, df, lx.QR(), throw=False).value
 
 
+@aot
 @eqx.filter_jit
 def _shoot(
     field, states, times, args, tol_r, max_iter, targets, *, lay, integrator, linear_solver, backtrack, implicit

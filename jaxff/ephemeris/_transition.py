@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._aot import aot
 from .._cr3bp import cr3bp_rhs
 from .._errors import JaxffInputError, check_x64, is_concrete
 from .._io import register_result
@@ -211,6 +212,7 @@ def _center_state(eph, e0, dt_s, center):
     return jnp.concatenate([r, v])
 
 
+@aot
 @eqx.filter_jit
 def _to_frame(orbit, states, dt_s, frame, prim):
     eph = shared_de421()
@@ -223,6 +225,7 @@ def _to_frame(orbit, states, dt_s, frame, prim):
     return jax.vmap(one)(states, dt_s)
 
 
+@aot
 @eqx.filter_jit
 def _sample_jit(model, states_c, times, per_arc, integrator):
     frac = jnp.arange(per_arc) / per_arc

@@ -25,6 +25,7 @@ import numpy as np
 from equinox import AbstractVar
 from jaxtyping import Array, ArrayLike, Float
 
+from .._aot import aot
 from .._errors import JaxffInputError, check_state, check_x64
 from .._propagate import Integrator, _solve, _ys
 from ._optics import Chief, _monodromy
@@ -143,6 +144,7 @@ def _stats(rho, rho_req):
     return jnp.sqrt(jnp.maximum(m2 - m1 * m1, 0.0)), jnp.sqrt(m2), jnp.maximum(hi - req, req - lo), lo, hi
 
 
+@aot
 @eqx.filter_jit
 def _batch_relative(chief, states, ts, integrator):
     yc = _trajectory(chief, chief.state0, ts, integrator)
@@ -150,6 +152,7 @@ def _batch_relative(chief, states, ts, integrator):
     return yd[..., :3] - yc[None, :, :3]
 
 
+@aot
 @eqx.filter_jit
 def _batch_stats(chief, states, rho_req, ts, integrator):
     rho = jnp.linalg.norm(_batch_relative(chief, states, ts, integrator), axis=-1)
@@ -189,6 +192,7 @@ def formation_metrics(
     return _metrics(chief, states, req, int(n_samples), integrator, single)
 
 
+@aot
 @eqx.filter_jit
 def _metrics(chief, states, req, n_samples, integrator, single):
     # formation_metrics in one compiled program (its eager sampling grid, norm, statistics and

@@ -28,6 +28,7 @@ import numpy as np
 from jax.custom_derivatives import SymbolicZero
 from jaxtyping import Array, ArrayLike, Float
 
+from .._aot import aot
 from .._cr3bp import cr3bp_rhs
 from .._errors import JaxffInputError, JaxffWarning, check_state, check_x64, dynamic, is_concrete
 from .._propagate import Integrator
@@ -435,11 +436,13 @@ def _first_guess(chief, offsets):
     return jnp.broadcast_to(chief.state0[3:], offsets.shape)
 
 
+@aot
 @eqx.filter_jit
 def _optics_batch(chief, offsets, v0s, tol, max_iter, condition=True, chord=False):
     return jax.vmap(lambda o, v: _solve_one(chief, o, v, tol, max_iter, condition, chord))(offsets, v0s)
 
 
+@aot
 @eqx.filter_jit
 def _optics_design(chief, offset, velocity_guess, tol, max_iter, chord=True):
     # The whole of `optics` after its input checks, as one compiled call: the first guesses,

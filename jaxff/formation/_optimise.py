@@ -25,6 +25,7 @@ import numpy as np
 import optax
 from jaxtyping import Array, ArrayLike
 
+from .._aot import aot
 from .._errors import ConvergenceError, JaxffInputError
 from .._propagate import Integrator
 from .._status import Status
@@ -82,6 +83,7 @@ def _prepare(chief, rho, statistic, n_samples, tol, max_iter, integrator):
     return _as_chief(chief), jnp.asarray(rho, dtype=float), solve
 
 
+@aot
 @eqx.filter_jit
 def _objective(chief, rho, alpha, beta, tol, max_iter, statistic, n_samples, integrator):
     offset = formation_offset(rho, alpha, beta)
@@ -95,6 +97,7 @@ def _objective(chief, rho, alpha, beta, tol, max_iter, statistic, n_samples, int
     return jnp.where(info[2] == int(Status.CONVERGED), j, jnp.nan)  # NaN where OPTICs failed
 
 
+@aot
 @eqx.filter_jit
 def _value_and_grad(chief, rho, angles, tol, max_iter, statistic, n_samples, integrator):
     f = lambda ab: _objective(chief, rho, ab[0], ab[1], tol, max_iter, statistic, n_samples, integrator)  # noqa: E731

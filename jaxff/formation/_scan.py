@@ -46,6 +46,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, ArrayLike
 
+from .._aot import aot
 from .._errors import JaxffInputError, JaxffWarning
 from .._io import atomic_savez_arrays, atomic_write_bytes, folder_lock, remove_temporaries
 from .._propagate import Integrator, _rk8_dense, _sampled, _ys, variational_rhs
@@ -168,6 +169,7 @@ def _chunk_core(chief, offsets, rho_req, ts, tol, max_iter, integrator):
     return _with_stats_status(states, info[:, 1], info[:, 2].astype(jnp.int32), stats)
 
 
+@aot
 @eqx.filter_jit
 def _scan_chunk(chief, offsets, rho_req, ts, tol, max_iter, integrator, mesh):
     if mesh is None:
@@ -189,6 +191,7 @@ def _dense_steps(n_samples, steps):
     return next((d for d in range(int(steps), m + 1) if m % d == 0), None)
 
 
+@aot
 @eqx.filter_jit
 def _chief_stm_samples(chief, ts):
     # Φ(t, t₀) along the chief at the sample times, by the chief's integrator. Fixed steps:
@@ -248,6 +251,7 @@ def _linear_core(phis, chief_state, offsets, rho_req, tol, cond):
     return (states, res, status) + tuple(stats)
 
 
+@aot
 @eqx.filter_jit
 def _linear_sharded(phis, chief_state, offsets, rho_req, tol, mesh):
     # The linear chunk with its deputies split over the mesh (Φ(t) replicated).
@@ -278,6 +282,7 @@ def _second_order_rhs(t, y, args):
     return jnp.concatenate([vector_field(t, x, inner), (a @ jac.T).ravel(), (c @ jac.T + d2).ravel()])
 
 
+@aot
 @eqx.filter_jit
 def _second_order_samples(chief, ts, phis):
     """G_p(t) `(n_t, 6, 3)`, the second-order position error of the linear scan: for the offset
@@ -364,6 +369,7 @@ def _constrain(mesh, *arrays):
     return tuple(jax.lax.with_sharding_constraint(a, batch) for a in arrays)
 
 
+@aot
 @eqx.filter_jit
 def _chief_samples(chief, ts, integrator):
     # The chief's positions at `ts` and its end state, by the sampler of the deputies (so
@@ -381,6 +387,7 @@ def _chief_samples(chief, ts, integrator):
     return r[0], y1[0], overflow
 
 
+@aot
 @eqx.filter_jit
 def _sampled_pass(chief, offsets, v, chief_r, chief_end, rho_req, ts, tol, integrator, mesh):
     # Each deputy (r_c(t₀) + offset, v) integrated once, sampled at `ts` (`dopri8_sampled`):
@@ -400,6 +407,7 @@ def _sampled_pass(chief, offsets, v, chief_r, chief_end, rho_req, ts, tol, integ
     return out[:3], out[3:], overflow
 
 
+@aot
 @eqx.filter_jit
 def _newton_batch(chief, offsets, v0, tol, max_iter, mesh):
     # OPTICs by Newton for a batch of deputies (one vmapped while loop): velocities, residuals,
@@ -409,6 +417,7 @@ def _newton_batch(chief, offsets, v0, tol, max_iter, mesh):
     return _constrain(mesh, states[:, 3:], info[:, 1], info[:, 2].astype(jnp.int32))
 
 
+@aot
 @eqx.filter_jit
 def _chief_rv(chief):
     # Φ_rv(T) of the chief and its condition number: the chord iterations' Jacobian, and the

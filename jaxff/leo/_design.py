@@ -28,6 +28,7 @@ import lineax as lx
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
+from .._aot import aot
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
 from .._propagate import Integrator
 from .._root import Newton, newton_solve
@@ -448,6 +449,7 @@ def _optics_solve(chief, position, v0, tol, max_iter, rcond, *, model, j2, integ
     return sol.value, sol.iterations, res, sol.residual, s, rank, status, cond
 
 
+@aot
 @eqx.filter_jit
 def _optics_batch(chief, position, velocity_guess, tol, max_iter, rcond, *, model, j2, integrator):
     # One compiled call from the inputs to the result: the guesses, the vmapped solves and the

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._aot import aot
 from .._errors import JaxffInputError, check_state, check_x64, is_concrete
 from .._propagate import Integrator, _check_ts, _dopri8_uniform_sampled, _rk8_fixed, _solve, _ys, propagate
 from .._typing import RealScalarLike
@@ -465,6 +466,7 @@ def propagate_relative(
     return RelativeTrajectory(ts=jnp.asarray(ts), states=states, chief=chief_states, model=model)
 
 
+@aot
 @eqx.filter_jit
 def _reference_fixed(chief, rel_state0, h, n_steps, j2):
     # Chief and deputy as a batch of two absolute J2 orbits on the same step grid (one
@@ -476,6 +478,7 @@ def _reference_fixed(chief, rel_state0, h, n_steps, j2):
     return _to_lvlh_many(ys[0], ys[1] - ys[0], args), ys[0]
 
 
+@aot
 @eqx.filter_jit
 def _reference(chief, rel_state0, ts, j2, integrator):
     # One compiled function: LVLH -> ECI, the 12-state solve, ECI -> LVLH at every sample
@@ -517,6 +520,7 @@ def _uniform_count(chief, ts, integrator):
     return n if n <= integrator.max_steps else None  # the step limit holds (the adaptive solve reports it)
 
 
+@aot
 @eqx.filter_jit
 def _reference_uniform(chief, rel_state0, ts, j2, integrator, n_steps):
     # The 12-state offset form of `_reference` on `n_steps` uniform Dopri8 steps, sampled at
@@ -527,6 +531,7 @@ def _reference_uniform(chief, rel_state0, ts, j2, integrator, n_steps):
     return _to_lvlh_many(ys[:, :6], ys[:, 6:], args), ys[:, :6], e_max
 
 
+@aot
 @eqx.filter_jit
 def _reference_checked(chief, rel_state0, ts, j2, integrator, n_steps):
     # Traced callers (jit/vmap): the uniform answer where its check passes, else the adaptive

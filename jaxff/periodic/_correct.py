@@ -550,6 +550,7 @@ _CROSSING_FREE = np.array(
 )  # x, z, ẏ (NumPy: importing jaxff starts no JAX backend, so jax.distributed can follow)
 
 
+@aot
 @eqx.filter_jit
 def _correct_crossing(mu, base, weights, t_max, tol, max_iter, closure_tol, *, integrator):
     def crossing(u):
@@ -644,6 +645,7 @@ def correct_periodic(
     )
 
 
+@aot
 @eqx.filter_jit
 def _correct_full(mu, guess, period, tol, max_iter, closure_tol, *, fix, integrator):
     f_hat = cr3bp_rhs(0.0, guess, mu)

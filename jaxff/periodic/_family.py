@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
+from .._aot import aot
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import JaxffInputError, check_mu, check_x64, is_concrete
 from .._errors import dynamic as _dyn
@@ -233,6 +234,7 @@ def continue_natural(
     return _raise(_family(orbit, members), throw, "continue_natural", tol, max_iter)
 
 
+@aot
 @eqx.filter_jit
 def _natural(mu, state0, tau, step, tol, max_iter, closure_tol, *, kind, n, secant, integrator):
     free = jnp.array(_KINDS[kind][0])
@@ -335,6 +337,7 @@ def _tangent(jac, prev):
     return jnp.where(jnp.dot(t, prev) < 0, -t, t)
 
 
+@aot
 @eqx.filter_jit
 def _arclength(mu, state0, tau, step, tol, max_iter, closure_tol, *, n, axis, sign, integrator):
     field = (cr3bp_rhs, mu, mu)
@@ -367,6 +370,7 @@ def _arclength(mu, state0, tau, step, tol, max_iter, closure_tol, *, n, axis, si
     return members
 
 
+@aot
 @eqx.filter_jit
 def _richardson_batch(mu, point_index, azs, tol, max_iter, closure_tol, *, northern, fix, integrator):
     # One compiled program for the guesses and all corrections (run eagerly under vmap,
@@ -498,6 +502,7 @@ class FamilyProperties(eqx.Module):
     bifurcations: Array
 
 
+@aot
 @eqx.filter_jit
 def _batch_geometry(mu, states, periods, *, n_samples, integrator):
     def one(s, period):
