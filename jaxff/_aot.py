@@ -63,6 +63,11 @@ _folder: str | None = None
 _memo: dict[str, tuple[Callable[..., Any], Any]] = {}
 _failed: set[str] = set()
 _source_digest: str | None = None
+#: Set by the test suite's conftest: `enable_aot` then keeps the cache off in this process (a
+#: test that monkeypatches a module constant read while tracing would otherwise be served the
+#: unpatched program from disk; the key covers jaxff's source files, not runtime patches).
+#: Subprocesses the tests start are not affected.
+_process_off = False
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -79,7 +84,7 @@ def enable_aot(folder: str | os.PathLike[str] | None) -> str | None:
     **Returns:** the folder in use, or `None` when off.
     """
     global _folder
-    if folder is None or _env_off():
+    if folder is None or _env_off() or _process_off:
         _folder = None
         return None
     _folder = os.path.abspath(os.fspath(folder))
@@ -265,10 +270,13 @@ def _rebuild(skeleton, outs):
     for leaf in leaves:
         if _is_slot(leaf):
             x = next(it)
-            if leaf.weak_type:  # the plain program's weak scalar outputs stay weak
-                from jax._src.lax import lax as _lax
+            if leaf.weak_type:  # the plain program's weak-typed outputs stay weak
+                try:
+                    from jax._src.lax import lax as _lax
 
-                x = _lax._convert_element_type(x, x.dtype, weak_type=True)
+                    x = _lax._convert_element_type(x, x.dtype, weak_type=True)
+                except (ImportError, AttributeError, TypeError):  # pragma: no cover - other JAX internals
+                    pass
             new.append(x)
         else:
             new.append(leaf)

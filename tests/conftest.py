@@ -33,6 +33,14 @@ else:
 import pytest  # noqa: E402
 
 import jaxff  # noqa: E402
+import jaxff._aot  # noqa: E402
+
+# The exported-program cache (jaxff._aot) stays off in the test processes themselves: tests
+# monkeypatch module constants read while tracing (_scan._CHORD_STEPS, _sampling._MAX_ROWS,
+# ...), which its key cannot see. The subprocesses they start (`python -m jaxff`, the
+# notebooks, the reproduction table) use it as a user's would; tests/test_aot.py turns it on
+# in-process for its own checks.
+jaxff._aot._process_off = True
 
 MU = jaxff.SUN_EARTH_THESIS.mu
 
