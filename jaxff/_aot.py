@@ -233,6 +233,19 @@ def _write(path: str, exported, skeleton) -> None:
         raise
 
 
+def _mark_failed(path: str, reason: str) -> None:
+    # A marker beside where the program would be: later processes skip the export attempt
+    # (a trace and a lowering) for this key. Best effort.
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".tmp-", suffix=".failed")
+        with os.fdopen(fd, "w") as f:
+            f.write(reason[:2000])
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
 def _export(jitted, static, treedef, leaves):
     import equinox as eqx
     import jax
@@ -247,7 +260,11 @@ def _export(jitted, static, treedef, leaves):
         box["skeleton"] = (out_def, out_static, [bool(getattr(x.aval, "weak_type", False)) for x in out_leaves])
         return out_leaves
 
-    exported = jax.export.export(jax.jit(flat))(*leaves)
+    # Custom calls without JAX's cross-version compatibility guarantee (LAPACK's QR, ...) are
+    # allowed: a file is only ever read by the same jax/jaxlib versions (they are in the key).
+    # Host callbacks still refuse to export (they hold pointers into this process).
+    checks = [jax.export.DisabledSafetyCheck.custom_call("ALL")]
+    exported = jax.export.export(jax.jit(flat), disabled_checks=checks)(*leaves)
     out_def, out_static, weak = box["skeleton"]
     slots = jax.tree.unflatten(out_def, [_Slot(w) for w in weak])
     skeleton = eqx.combine(slots, out_static, is_leaf=_is_slot)
@@ -328,6 +345,10 @@ def aot(jitted: F) -> F:
             return jitted(*args, **kwargs)
         else:
             path = os.path.join(_folder, key[:2], key + ".aot")
+            if os.path.exists(path[:-4] + ".failed"):  # another process could not export it
+                stats["failed"] += 1
+                _failed.add(key)
+                return jitted(*args, **kwargs)
             if os.path.exists(path):
                 try:
                     exported, skeleton = _load(path)
@@ -343,6 +364,7 @@ def aot(jitted: F) -> F:
                     stats["failed"] += 1
                     _failed.add(key)
                     _log.debug("aot %s: export failed, plain path (%s: %s)", qualname, type(e).__name__, e)
+                    _mark_failed(path[:-4] + ".failed", f"{type(e).__name__}: {e}")
                     return jitted(*args, **kwargs)
                 stats["miss"] += 1
                 try:

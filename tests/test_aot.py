@@ -216,12 +216,18 @@ def _with_callback(x):
     return x + 1.0
 
 
-def test_export_failure_runs_the_plain_path_once_per_key(aot_on):
+def test_export_failure_runs_the_plain_path_once_per_key(aot_on, monkeypatch):
     x = jnp.arange(3.0)
     assert np.array_equal(_with_callback(x), x + 1.0)
     assert np.array_equal(_with_callback(x), x + 1.0)
     assert _aot.stats["failed"] == 1 and _aot.stats["miss"] == 0
-    assert not _files(aot_on)
+    # A marker on disk: a new process does not try again (no trace, no lowering).
+    (marker,) = _files(aot_on)
+    assert marker.endswith(".failed") and "callback" in open(marker).read()
+    _aot._failed.clear()
+    monkeypatch.setattr(_aot, "_export", lambda *a: pytest.fail("exported again"))
+    assert np.array_equal(_with_callback(x), x + 1.0)
+    assert _aot.stats["failed"] == 2
 
 
 def test_off_unless_enabled(tmp_path, monkeypatch):
