@@ -171,15 +171,15 @@ def _is_slot(x) -> bool:
 
 
 def _concrete(leaves) -> bool:
-    import jax
+    # No tracer among the array leaves, and no transformation of the caller's in progress
+    # (under jit/vmap/grad a closed-over concrete array is no tracer, but the call is traced).
+    from jax._src import core
 
-    if any(isinstance(x, jax.core.Tracer) for x in leaves):
+    if any(isinstance(x, core.Tracer) for x in leaves):
         return False
-    try:  # under a transformation of the caller's (closed-over constants only): bypass too
-        from jax._src import core
-
+    try:
         return core.trace_state_clean()
-    except (ImportError, AttributeError):  # pragma: no cover - older/newer JAX internals
+    except AttributeError:  # pragma: no cover - other JAX internals: the tracer test alone
         return True
 
 
