@@ -60,7 +60,9 @@ stats: collections.Counter[str] = collections.Counter()
 
 _log = logging.getLogger("jaxff.aot")
 _folder: str | None = None
-_memo: dict[str, tuple[Callable[..., Any], Any]] = {}
+_memo: dict[str, tuple[Callable[..., Any], Any, list]] = {}
+_fast: dict[tuple, Any] = {}
+_UNSEEN: Any = object()
 _failed: set[str] = set()
 _source_digest: str | None = None
 #: Set by the test suite's conftest: `enable_aot` then keeps the cache off in this process (a
@@ -272,19 +274,25 @@ def _export(jitted, static, treedef, leaves):
     return exported, skeleton
 
 
-def _caller(exported):
+def _entry(exported, skeleton):
+    # (the jitted call of the exported program, the output structure, its leaves with a
+    # _Slot for each array output)
     import jax
 
-    return jax.jit(exported.call)
+    out_leaves, out_def = jax.tree.flatten(skeleton, is_leaf=_is_slot)
+    return jax.jit(exported.call), out_def, out_leaves
 
 
-def _rebuild(skeleton, outs):
+def _aval(x) -> tuple:
+    return (tuple(x.shape), str(x.dtype), bool(getattr(x, "weak_type", False)))
+
+
+def _rebuild(out_def, out_leaves, outs):
     import jax
 
-    leaves, tdef = jax.tree.flatten(skeleton, is_leaf=_is_slot)
     it = iter(outs)
     new = []
-    for leaf in leaves:
+    for leaf in out_leaves:
         if _is_slot(leaf):
             x = next(it)
             if leaf.weak_type:  # the plain program's weak-typed outputs stay weak
@@ -297,7 +305,15 @@ def _rebuild(skeleton, outs):
             new.append(x)
         else:
             new.append(leaf)
-    return jax.tree.unflatten(tdef, new)
+    return jax.tree.unflatten(out_def, new)
+
+
+def _forget() -> None:
+    """Drop this process's memos (loaded programs, failures, the fast lookup): the next call
+    reads the files again, as a new process would. For tests."""
+    _memo.clear()
+    _fast.clear()
+    _failed.clear()
 
 
 def aot(jitted: F) -> F:
@@ -315,6 +331,63 @@ def aot(jitted: F) -> F:
     target = getattr(jitted, "__wrapped__", jitted)
     qualname = f"{getattr(target, '__module__', '?')}.{getattr(target, '__qualname__', repr(target))}"
 
+    def lookup(args, kwargs):
+        # The slow path: the key from the pickled static part, the memo, the file, an export.
+        # Returns the entry, or None for the plain path.
+        import equinox as eqx
+        import jax
+
+        dyn, static = eqx.partition((args, kwargs), eqx.is_array)
+        leaves, treedef = jax.tree.flatten(dyn)
+        try:
+            static_b = _static_bytes(static)
+        except _Refused as e:
+            stats["refused"] += 1
+            _log.debug("aot %s: bypass, %s", qualname, e)
+            return None
+        except Exception as e:  # an unpicklable static part (a jitted function, a mesh)
+            stats["failed"] += 1
+            _log.debug("aot %s: static part not picklable (%s)", qualname, e)
+            return None
+        key = _key(qualname, static_b, treedef, leaves)
+        entry = _memo.get(key)
+        if entry is not None:
+            stats["memo"] += 1
+            return entry
+        if key in _failed:
+            return None
+        path = os.path.join(_folder or "", key[:2], key + ".aot")
+        if os.path.exists(path[:-4] + ".failed"):  # this or another process could not export it
+            stats["failed"] += 1
+            _failed.add(key)
+            return None
+        if os.path.exists(path):
+            try:
+                exported, skeleton = _load(path)
+                entry = _entry(exported, skeleton)
+                stats["hit"] += 1
+            except Exception as e:  # truncated, corrupt, another format: export again
+                stats["corrupt"] += 1
+                _log.warning("aot %s: ignoring unreadable %s (%s)", qualname, path, e)
+        if entry is None:
+            try:
+                exported, skeleton = _export(jitted, static, treedef, leaves)
+            except Exception as e:  # host callbacks, ...
+                stats["failed"] += 1
+                _failed.add(key)
+                _log.debug("aot %s: export failed, plain path (%s: %s)", qualname, type(e).__name__, e)
+                _mark_failed(path[:-4] + ".failed", f"{type(e).__name__}: {e}")
+                return None
+            stats["miss"] += 1
+            try:
+                _write(path, exported, skeleton)
+            except Exception as e:  # a read-only or full disk: still this process's program
+                stats["write_error"] += 1
+                _log.warning("aot %s: could not write %s (%s)", qualname, path, e)
+            entry = _entry(exported, skeleton)
+        _memo[key] = entry
+        return entry
+
     @functools.wraps(jitted)
     def call(*args, **kwargs):
         if _folder is None:
@@ -322,60 +395,31 @@ def aot(jitted: F) -> F:
         import equinox as eqx
         import jax
 
-        dyn, static = eqx.partition((args, kwargs), eqx.is_array)
-        leaves, treedef = jax.tree.flatten(dyn)
+        flat, tdef = jax.tree.flatten((args, kwargs))
+        mask = tuple(eqx.is_array(x) for x in flat)
+        leaves = [x for x, m in zip(flat, mask, strict=True) if m]
         if not _concrete(leaves):
             stats["bypass"] += 1
             return jitted(*args, **kwargs)
+        # The in-process fast path, as `eqx.filter_jit`'s own cache: the structure, the static
+        # leaves (with their types: 1, 1.0 and True are equal, not the same program) and the
+        # leaves' avals; no pickling, no hashing of bytes. Unhashable static leaves: slow path.
         try:
-            static_b = _static_bytes(static)
-        except _Refused as e:
-            stats["refused"] += 1
-            _log.debug("aot %s: bypass, %s", qualname, e)
-            return jitted(*args, **kwargs)
-        except Exception as e:  # an unpicklable static part
-            stats["failed"] += 1
-            _log.debug("aot %s: static part not picklable (%s)", qualname, e)
-            return jitted(*args, **kwargs)
-        key = _key(qualname, static_b, treedef, leaves)
-        entry = _memo.get(key)
-        if entry is not None:
-            stats["memo"] += 1
-        elif key in _failed:
-            return jitted(*args, **kwargs)
+            static_leaves = tuple((type(x), x) for x, m in zip(flat, mask, strict=True) if not m)
+            fast = (_folder, tdef, mask, static_leaves, tuple(_aval(x) for x in leaves))
+            entry = _fast.get(fast, _UNSEEN)
+        except TypeError:
+            fast, entry = None, _UNSEEN
+        if entry is _UNSEEN:
+            entry = lookup(args, kwargs)
+            if fast is not None:
+                _fast[fast] = entry
         else:
-            path = os.path.join(_folder, key[:2], key + ".aot")
-            if os.path.exists(path[:-4] + ".failed"):  # another process could not export it
-                stats["failed"] += 1
-                _failed.add(key)
-                return jitted(*args, **kwargs)
-            if os.path.exists(path):
-                try:
-                    exported, skeleton = _load(path)
-                    entry = _caller(exported), skeleton
-                    stats["hit"] += 1
-                except Exception as e:  # truncated, corrupt, another format: export again
-                    stats["corrupt"] += 1
-                    _log.warning("aot %s: ignoring unreadable %s (%s)", qualname, path, e)
-            if entry is None:
-                try:
-                    exported, skeleton = _export(jitted, static, treedef, leaves)
-                except Exception as e:  # host callbacks, unsupported custom calls, ...
-                    stats["failed"] += 1
-                    _failed.add(key)
-                    _log.debug("aot %s: export failed, plain path (%s: %s)", qualname, type(e).__name__, e)
-                    _mark_failed(path[:-4] + ".failed", f"{type(e).__name__}: {e}")
-                    return jitted(*args, **kwargs)
-                stats["miss"] += 1
-                try:
-                    _write(path, exported, skeleton)
-                except Exception as e:  # a read-only or full disk: still this process's program
-                    stats["write_error"] += 1
-                    _log.warning("aot %s: could not write %s (%s)", qualname, path, e)
-                entry = _caller(exported), skeleton
-            _memo[key] = entry
-        fn, skeleton = entry
-        return _rebuild(skeleton, fn(*leaves))
+            stats["memo" if entry is not None else "bypass"] += 1
+        if entry is None:
+            return jitted(*args, **kwargs)
+        fn, out_def, out_leaves = entry
+        return _rebuild(out_def, out_leaves, fn(*leaves))
 
     call.__wrapped__ = jitted  # pyright: ignore[reportAttributeAccessIssue]
     return call  # pyright: ignore[reportReturnType]

@@ -83,6 +83,14 @@ def enable_compilation_cache(path: str | os.PathLike[str] | None = None) -> str 
     is not set); deleting it is always safe. A cache holds executable code: do not share
     the folder with users you do not trust (JAX's warning).
 
+    It also turns on jaxff's cache of *exported* programs (`jax.export`), in the folder's
+    `aot/` subfolder: a concrete call of one of jaxff's large compiled programs (a
+    correction, a family, a scan chunk, OPTICs, the LEO solves, `to_ephemeris`'s shooting)
+    in a later process reads the program from there instead of tracing and lowering it
+    again, with the same answer bit for bit (docs/performance.md, "Exported programs").
+    The environment variable `JAXFF_AOT=0` keeps that part off; the compilation cache off
+    turns it off too.
+
     Call it before the first computation, as the `jaxff` command does; called later, it
     still applies to the programs compiled from then on. The library never calls it on
     import.

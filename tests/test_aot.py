@@ -78,18 +78,14 @@ def test_second_process_reads_the_exported_programs_bit_for_bit(tmp_path):
 @pytest.fixture
 def aot_on(tmp_path):
     """The cache on in this process, in `tmp_path`, with fresh counters and memos."""
-    saved = (_aot._folder, _aot._process_off, dict(_aot._memo), set(_aot._failed))
+    saved = (_aot._folder, _aot._process_off)
     _aot._process_off = False
     _aot.enable_aot(tmp_path)
-    _aot._memo.clear()
-    _aot._failed.clear()
+    _aot._forget()
     _aot.stats.clear()
     yield tmp_path
-    _aot._folder, _aot._process_off = saved[0], saved[1]
-    _aot._memo.clear()
-    _aot._memo.update(saved[2])
-    _aot._failed.clear()
-    _aot._failed.update(saved[3])
+    _aot._folder, _aot._process_off = saved
+    _aot._forget()
     _aot.stats.clear()
 
 
@@ -133,7 +129,7 @@ def test_concrete_calls_hit_then_memo_and_equal_the_plain_path(aot_on):
     _same(_toy(x, y, n=3), plain)
     assert _aot.stats["memo"] == 1
     # A new process's view: the memo gone, the file read back.
-    _aot._memo.clear()
+    _aot._forget()  # a new process's view
     _same(_toy(x, y, n=3), plain)
     assert _aot.stats["hit"] == 1 and _aot.stats["miss"] == 1
     # Another static value, dtype or shape is another program.
@@ -165,12 +161,12 @@ def test_traced_calls_bypass(aot_on):
 def test_changed_source_hash_misses(aot_on, monkeypatch):
     x, y = jnp.linspace(0.0, 1.0, 5), jnp.asarray(0.5)
     _toy(x, y, n=3)
-    _aot._memo.clear()
+    _aot._forget()  # a new process's view
     monkeypatch.setattr(_aot, "_source_digest", "0" * 64)  # as if a jaxff source file changed
     _toy(x, y, n=3)
     assert _aot.stats["miss"] == 2 and _aot.stats["hit"] == 0
     monkeypatch.undo()  # the real digest again: the first file is read back
-    _aot._memo.clear()
+    _aot._forget()  # a new process's view
     _toy(x, y, n=3)
     assert _aot.stats["hit"] == 1 and _aot.stats["miss"] == 2
 
@@ -188,11 +184,11 @@ def test_corrupt_file_is_ignored_and_rewritten(aot_on, damage):
     data = open(path, "rb").read()
     with open(path, "wb") as f:
         f.write(dict(truncate=data[: len(data) // 2], garbage=b"\x80\x04not a pickle", empty=b"")[damage])
-    _aot._memo.clear()
+    _aot._forget()  # a new process's view
     _same(_toy(x, y, n=3), plain)
     assert _aot.stats["corrupt"] == 1 and _aot.stats["miss"] == 2
     assert _files(aot_on) == [path] and open(path, "rb").read() != b""  # rewritten, no temporary left
-    _aot._memo.clear()
+    _aot._forget()  # a new process's view
     _same(_toy(x, y, n=3), plain)
     assert _aot.stats["hit"] == 1
 
@@ -224,7 +220,7 @@ def test_export_failure_runs_the_plain_path_once_per_key(aot_on, monkeypatch):
     # A marker on disk: a new process does not try again (no trace, no lowering).
     (marker,) = _files(aot_on)
     assert marker.endswith(".failed") and "callback" in open(marker).read()
-    _aot._failed.clear()
+    _aot._forget()
     monkeypatch.setattr(_aot, "_export", lambda *a: pytest.fail("exported again"))
     assert np.array_equal(_with_callback(x), x + 1.0)
     assert _aot.stats["failed"] == 2
