@@ -93,8 +93,9 @@ def aot_on(tmp_path):
 @eqx.filter_jit
 def _toy(x, y, *, n, scale=2.0):
     # A small program with a static int and float; its outputs include a weak-typed scalar
-    # (a Python float times a weak scalar) and a static leaf (the string).
-    return dict(a=jnp.sin(x) * n + y, b=scale * jnp.sum(x), tag="toy")
+    # (`y` is weak when made from a Python float, and stays weak times a Python number) and a
+    # static leaf (the string).
+    return dict(a=jnp.sin(x) * n + y, b=scale * jnp.sum(x), c=y * scale, tag="toy")
 
 
 def _user_field(x):
@@ -123,6 +124,7 @@ def _same(a, b):
 def test_concrete_calls_hit_then_memo_and_equal_the_plain_path(aot_on):
     x, y = jnp.linspace(0.0, 1.0, 5), jnp.asarray(0.5)
     plain = _toy.__wrapped__(x, y, n=3)
+    assert plain["c"].weak_type  # the case the exported path must keep (its outputs are strong)
     got = _toy(x, y, n=3)
     assert _aot.stats["miss"] == 1
     _same(got, plain)
