@@ -12,8 +12,8 @@ compilation cache. Traced calls, calls whose static part holds a callable that i
 jaxff's or a dependency's, and programs that cannot be exported (host callbacks) run the
 plain `eqx.filter_jit` path, exactly as without this module.
 
-On when `enable_compilation_cache` turns the compilation cache on (the `jaxff` command, the
-notebooks), in its folder's `aot/` subfolder; `JAXFF_AOT=0` keeps it off. A cache file holds
+It is on when `enable_compilation_cache` turns the compilation cache on (the `jaxff` command,
+the notebooks), in its folder's `aot/` subfolder; `JAXFF_AOT=0` keeps it off. A cache file holds
 a pickled program (executable code, as JAX's own cache does): share the folder only with
 users you trust.
 
@@ -47,7 +47,17 @@ _FORMAT = 1
 #: Top-level packages whose functions and classes may appear in a program's static part (a
 #: callable of another package, e.g. a user's vector field, can change its body under the same
 #: name, which no key sees: such calls bypass the cache).
-_TRUSTED = ("jaxff", "jax", "jaxlib", "diffrax", "equinox", "optimistix", "lineax", "numpy", "builtins", "math")
+_TRUSTED = (
+    *("jaxff", "jax", "jaxlib", "diffrax", "equinox", "optimistix", "lineax", "numpy"),
+    *("builtins", "math", "functools", "operator", "collections"),  # a partial's function is checked too
+)
+
+#: JAX options that change what a program lowers to: they enter the key.
+_CONFIG = ("jax_enable_x64", "jax_default_matmul_precision", "jax_numpy_dtype_promotion", "jax_default_prng_impl")
+
+#: JAX options under which the plain path behaves differently from a compiled program (no
+#: compilation at all, or op-by-op re-runs on a NaN): calls bypass the cache while one is on.
+_BYPASS_CONFIG = ("jax_disable_jit", "jax_debug_nans", "jax_debug_infs")
 
 #: The distributions whose versions enter the key.
 _VERSIONED = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "numpy")
@@ -185,6 +195,18 @@ def _concrete(leaves) -> bool:
         return True
 
 
+def _config() -> tuple:
+    import jax
+
+    return tuple(getattr(jax.config, name, None) for name in _CONFIG)
+
+
+def _bypass_config() -> bool:
+    import jax
+
+    return any(getattr(jax.config, name, False) for name in _BYPASS_CONFIG)
+
+
 def _key(qualname: str, static: bytes, treedef, leaves) -> str:
     import jax
 
@@ -193,7 +215,7 @@ def _key(qualname: str, static: bytes, treedef, leaves) -> str:
         f"format={_FORMAT}",
         _sources_digest(),
         _versions(),
-        f"x64={bool(jax.config.jax_enable_x64)}",  # pyright: ignore[reportAttributeAccessIssue]
+        f"config={_config()}",
         f"backend={jax.default_backend()}",
         qualname,
         # The structure; object addresses (a static field's function: its repr) differ per
@@ -398,7 +420,7 @@ def aot(jitted: F) -> F:
         flat, tdef = jax.tree.flatten((args, kwargs))
         mask = tuple(eqx.is_array(x) for x in flat)
         leaves = [x for x, m in zip(flat, mask, strict=True) if m]
-        if not _concrete(leaves):
+        if _bypass_config() or not _concrete(leaves):
             stats["bypass"] += 1
             return jitted(*args, **kwargs)
         # The in-process fast path, as `eqx.filter_jit`'s own cache: the structure, the static
@@ -406,7 +428,7 @@ def aot(jitted: F) -> F:
         # leaves' avals; no pickling, no hashing of bytes. Unhashable static leaves: slow path.
         try:
             static_leaves = tuple((type(x), x) for x, m in zip(flat, mask, strict=True) if not m)
-            fast = (_folder, tdef, mask, static_leaves, tuple(_aval(x) for x in leaves))
+            fast = (_folder, _config(), tdef, mask, static_leaves, tuple(_aval(x) for x in leaves))
             entry = _fast.get(fast, _UNSEEN)
         except TypeError:
             fast, entry = None, _UNSEEN

@@ -157,6 +157,10 @@ def test_traced_calls_bypass(aot_on):
     # A concrete array closed over inside jit: no tracer among the leaves, still bypassed.
     assert np.asarray(jax.jit(lambda: _toy(x, y, n=3)["b"])()) == np.asarray(g(x))
     assert _aot.stats["bypass"] == 4 and _aot.stats["miss"] == 0
+    # jax.disable_jit: the plain path runs op by op, and so does this call.
+    with jax.disable_jit():
+        _same(_toy(x, y, n=3), _toy.__wrapped__(x, y, n=3))
+    assert _aot.stats["bypass"] == 5 and _aot.stats["miss"] == 0
     assert not os.listdir(aot_on)
 
 
