@@ -240,8 +240,8 @@ def _load(path: str):
     return jax.export.deserialize(data["exported"]), data["skeleton"]
 
 
-def _write(path: str, exported, skeleton) -> None:
-    payload = pickle.dumps(dict(format=_FORMAT, exported=bytes(exported.serialize()), skeleton=skeleton), protocol=4)
+def _write(path: str, blob: bytes, skeleton) -> None:
+    payload = pickle.dumps(dict(format=_FORMAT, exported=blob, skeleton=skeleton), protocol=4)
     folder = os.path.dirname(path)
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".aot")
@@ -293,7 +293,11 @@ def _export(jitted, static, treedef, leaves):
     slots = jax.tree.unflatten(out_def, [_Slot(w) for w in weak])
     skeleton = eqx.combine(slots, out_static, is_leaf=_is_slot)
     pickle.dumps(skeleton, protocol=4)  # an unpicklable output (a local function) fails here, before writing
-    return exported, skeleton
+    blob = bytes(exported.serialize())
+    # This process runs the program a later one reads back (the deserialized one): the
+    # in-memory export lowers to a module that differs in its metadata, so it would be
+    # another compilation-cache entry, compiled again by the next process.
+    return jax.export.deserialize(bytearray(blob)), blob, skeleton
 
 
 def _entry(exported, skeleton):
@@ -393,7 +397,7 @@ def aot(jitted: F) -> F:
                 _log.warning("aot %s: ignoring unreadable %s (%s)", qualname, path, e)
         if entry is None:
             try:
-                exported, skeleton = _export(jitted, static, treedef, leaves)
+                exported, blob, skeleton = _export(jitted, static, treedef, leaves)
             except Exception as e:  # host callbacks, ...
                 stats["failed"] += 1
                 _failed.add(key)
@@ -402,7 +406,7 @@ def aot(jitted: F) -> F:
                 return None
             stats["miss"] += 1
             try:
-                _write(path, exported, skeleton)
+                _write(path, blob, skeleton)
             except Exception as e:  # a read-only or full disk: still this process's program
                 stats["write_error"] += 1
                 _log.warning("aot %s: could not write %s (%s)", qualname, path, e)

@@ -33,6 +33,9 @@ import jax.numpy as jnp, numpy as np
 import jaxff
 from jaxff import _aot
 folder = jaxff.enable_compilation_cache()
+from jax import monitoring
+events = collections.Counter()
+monitoring.register_event_listener(lambda e, **k: events.update([e.rsplit("/", 1)[-1]]))
 assert _aot.aot_folder() == folder + "/aot", (_aot.aot_folder(), folder)
 mu = jaxff.SUN_EARTH_THESIS.mu
 guess = jnp.array([0.991841763696132, 0.0, -0.001871684394736, 0.0, -0.011750780966904, 0.0])
@@ -46,11 +49,12 @@ def run():
 
 aot = run()
 stats = dict(_aot.stats)
+compiles = dict(requests=events["compile_requests_use_cache"], hits=events["cache_hits"])
 _aot.enable_aot(None)
 plain = run()
-print("JSON:" + json.dumps(dict(aot=aot, plain=plain, stats=stats, files=sorted(
+print("JSON:" + json.dumps(dict(aot=aot, plain=plain, stats=stats, compiles=compiles, files=sorted(
     os.path.relpath(os.path.join(d, f), folder) for d, _, fs in os.walk(folder + "/aot") for f in fs))))
-""".replace("import json, sys", "import json, os, sys")
+""".replace("import json, sys", "import collections, json, os, sys")
 
 
 def _child(cache):
@@ -71,6 +75,10 @@ def test_second_process_reads_the_exported_programs_bit_for_bit(tmp_path):
     # The second read them (a hit each) and exported nothing.
     assert second["stats"].get("hit", 0) == first["stats"]["miss"] and second["stats"].get("miss", 0) == 0
     assert second["files"] == first["files"]
+    # Every compile of the second process's exported programs is a compilation-cache hit: the
+    # first process compiled the deserialized program, the one the second reads (with the
+    # in-memory export instead, 1 of 8 requests missed: its lowering differs in metadata).
+    assert second["compiles"]["requests"] >= 2 and second["compiles"]["hits"] == second["compiles"]["requests"]
     # Bit for bit: both processes, through the exported programs and through the plain path.
     assert first["aot"] == first["plain"] == second["aot"] == second["plain"]
 

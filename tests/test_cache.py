@@ -160,7 +160,10 @@ def test_a_second_process_reads_every_sampled_solve_from_the_cache(tmp_path):
 
     import matplotlib
 
-    env = _clean_env(HOME=str(tmp_path / "home"), MPLCONFIGDIR=matplotlib.get_configdir())
+    # JAXFF_AOT=0: the compilation cache alone, every program traced in both processes (the
+    # exported programs' own first process compiles a few more small programs while exporting;
+    # tests/test_aot.py counts the hits with them on).
+    env = _clean_env(HOME=str(tmp_path / "home"), MPLCONFIGDIR=matplotlib.get_configdir(), JAXFF_AOT="0")
     runs = []
     for _ in range(2):
         out = subprocess.run(
