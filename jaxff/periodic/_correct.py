@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._aot import aot
 from .._cr3bp import cr3bp_rhs, jacobi_constant
 from .._errors import (
     JaxffInputError,
@@ -251,6 +252,7 @@ def _orbit_status(sol, degenerate, not_closed):
     return combine_status(status, not_closed, Status.NOT_CLOSED)
 
 
+@aot
 @eqx.filter_jit
 def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, closure_check, fixed_start=False):
     free = jnp.array(_KINDS[kind][0])
@@ -548,6 +550,7 @@ _CROSSING_FREE = np.array(
 )  # x, z, ẏ (NumPy: importing jaxff starts no JAX backend, so jax.distributed can follow)
 
 
+@aot
 @eqx.filter_jit
 def _correct_crossing(mu, base, weights, t_max, tol, max_iter, closure_tol, *, integrator):
     def crossing(u):
@@ -642,6 +645,7 @@ def correct_periodic(
     )
 
 
+@aot
 @eqx.filter_jit
 def _correct_full(mu, guess, period, tol, max_iter, closure_tol, *, fix, integrator):
     f_hat = cr3bp_rhs(0.0, guess, mu)
