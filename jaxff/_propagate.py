@@ -568,6 +568,97 @@ def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_
     return sol
 
 
+#: The sampled default's controller tolerances relative to the requested rtol, atol
+#: (docs/sampling.md, "Tolerances of the sampled default"): over 40 starts of the Table 3.3 state
+#: perturbed by k·2e-16, 10 periods, the drift of C at 0.3× is below the previous (diffrax)
+#: default's in median (1.9e-12 against 4.6e-12) and in its maximum over the trajectories that
+#: stay outside the Earth (3.3e-12 against 7.2e-12); at 1× it is not (6.2e-12 median, 8.6e-12).
+_SAMPLED_TOL_FACTOR = 0.3
+
+#: Fewest samples for which `propagate` takes the sampled default. Below it diffrax's
+#: `SaveAt(ts)` costs little more than its steps and was the faster (docs/sampling.md: 8 to
+#: 512 samples of one or ten halo periods, diffrax 1.1–4× faster; 2 000 samples of one
+#: period, the sampled loop 1.6–2.1× faster).
+_SAMPLED_MIN_TS = 1000
+
+
+def _sampled_applies(engine, ts, state0, t0, t1, args, method, dt, dense) -> bool:
+    """Whether `propagate` runs jaxff's sampled Dopri8 (`engine="auto"`): Dopri8 saved at
+    concrete `ts` (at least `_SAMPLED_MIN_TS` of them) of concrete inputs (no tracer: a
+    user's `jit`, `vmap` or `grad` keeps diffrax, its runtime checks and its adjoint), no
+    fixed `dt`, no dense interpolant, t₀ ≠ t₁."""
+    if engine == "diffrax" or ts is None or method != "dopri8" or dt is not None or dense:
+        return False
+    if not is_concrete((ts, state0, t0, t1, args)):
+        return False
+    # t0 == t1: no step, nothing to sample from (diffrax returns state0 at every ts)
+    return np.ndim(ts) == 1 and np.shape(ts)[0] >= _SAMPLED_MIN_TS and float(t0) != float(t1)
+
+
+def _run_sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, max_steps, throw) -> diffrax.Solution:
+    """`propagate`'s sampled default: `_sampled_solve` after `_check_common` (Python checks on
+    concrete input, as `_run`); `throw` raises diffrax's error where the solve failed."""
+    _check_common(state0, t0, t1, "dopri8", None, args, ts)
+    sol = _sampled_solve(
+        vector_field,
+        jnp.asarray(state0, dtype=float),
+        jnp.asarray(t0, dtype=float),
+        jnp.asarray(t1, dtype=float),
+        _as_arrays(args),
+        jnp.asarray(ts, dtype=float),
+        rtol=_SAMPLED_TOL_FACTOR * rtol,
+        atol=_SAMPLED_TOL_FACTOR * atol,
+        max_steps=_default_max_steps(t0, t1, "dopri8", None, max_steps),
+        backward=bool(float(t1) < float(t0)),
+    )
+    if throw and not bool(diffrax.is_okay(sol.result)):
+        sol = _raise_if_failed(sol)
+    return sol
+
+
+@eqx.filter_jit
+def _sampled_solve(vector_field, state0, t0, t1, args, ts, *, rtol, atol, max_steps, backward) -> diffrax.Solution:
+    """One compiled program: `jaxff._sampling.sampled_states` (one lane, in time −t when
+    `backward`) on the grid [t₀, ts…, t₁] at these (already scaled) tolerances, and the
+    result as the diffrax `Solution` `_solve` returns (no interpolant, diffrax's stats and
+    `RESULTS`; a failed solve keeps the samples it reached, the others and their times +inf,
+    as diffrax's `SaveAt(ts)`)."""
+    from ._sampling import sampled_states  # _sampling imports this module
+
+    grid = jnp.concatenate([t0[None], ts, t1[None]])
+    samples, _, n_acc, n_att, ok, _ = sampled_states(
+        vector_field,
+        state0[None],
+        grid,
+        args,
+        rtol=rtol,
+        atol=atol,
+        max_steps=max_steps,
+        backward=backward,
+        partial=True,
+    )
+    ys = samples[0, 1:-1]
+    reached = jnp.all(jnp.isfinite(jnp.reshape(ys, (ys.shape[0], -1))), axis=1)
+    return diffrax.Solution(
+        t0=t0,
+        t1=t1,
+        ts=jnp.where(reached, ts, jnp.inf),
+        ys=ys,
+        interpolation=None,
+        stats=dict(
+            max_steps=max_steps,
+            num_accepted_steps=n_acc[0],
+            num_rejected_steps=n_att[0] - n_acc[0],
+            num_steps=n_att[0],
+        ),
+        result=diffrax.RESULTS.where(ok[0], diffrax.RESULTS.successful, diffrax.RESULTS.max_steps_reached),
+        solver_state=None,
+        controller_state=None,
+        made_jump=None,
+        event_mask=None,
+    )
+
+
 @eqx.filter_jit
 def _raise_if_failed(sol):
     # diffrax's own `throw=True` check (EquinoxRuntimeError with its message).
@@ -590,8 +681,9 @@ def propagate(
     dense: bool = False,
     throw: bool = True,
     integrator: Integrator | None = None,
+    engine: str = "auto",
 ) -> Trajectory:
-    """Integrate `dy/dt = vector_field(t, y, args)` from `t0` to `t1` with diffrax.
+    """Integrate `dy/dt = vector_field(t, y, args)` from `t0` to `t1` (adaptive Dopri8 by default).
 
     **Arguments:**
 
@@ -602,7 +694,9 @@ def propagate(
     - `ts`: sample times (monotone, within [t0, t1]); default: `[t0, t1]`.
       Samples come from the solver's dense interpolant, so hourly sampling over a
       year costs no extra steps.
-    - `rtol`, `atol`: tolerances of the adaptive PID controller.
+    - `rtol`, `atol`: tolerances of the adaptive PID controller. The sampled default
+      (`engine`) runs its controller at 0.3 × rtol, atol (docs/sampling.md: at the
+      requested values its Jacobi drift over perturbed starts was above diffrax's).
     - `method`: `"dopri8"` (default, Dormand–Prince 8(7)), `"tsit5"`, `"dopri5"`, or
       `"rk4"` (classical RK4 with fixed step `dt`, the thesis's discrete model).
     - `dt`: fixed step for `"rk4"`.
@@ -613,6 +707,18 @@ def propagate(
       `Trajectory.status` (`Status.NONFINITE`), and `ts[-1]` is where it stopped.
     - `integrator`: an adaptive `Integrator`; when given, its `method`, `rtol`, `atol`
       and `max_steps` replace the four arguments of those names.
+    - `engine`: `"auto"` (default) or `"diffrax"` (the previous default, always
+      `diffrax.diffeqsolve` with `SaveAt(ts)`). `"auto"` integrates with jaxff's own
+      adaptive Dopri8 loop sampled through each step's dense-output polynomial
+      (`jaxff._sampling`, the loop `manifold` runs; 3–4× faster for thousands of samples)
+      where all of these hold: `method="dopri8"`, no `dt`, `dense=False`, at least 1 000 `ts`,
+      and concrete inputs (not traced by a user's `jit`, `vmap` or `grad`: those keep
+      diffrax, its runtime checks of `ts` and its reverse-mode adjoint). Otherwise diffrax.
+      The two give the same `Trajectory` fields (`solution` then has no interpolant and
+      diffrax's stats, `num_steps` counting attempted steps), the same failure reporting
+      (`max_steps`: `successful` False, the unreached samples and their `ts` +inf; `throw`
+      raises diffrax's error) and agree to integration accuracy (not bit for bit:
+      another loop, tighter controller).
 
     **Returns:** a `Trajectory`.
     """
@@ -623,22 +729,29 @@ def propagate(
                 "(Integrator.flow or flow(..., integrator=...))"
             )
         method, rtol, atol, max_steps = integrator.method, integrator.rtol, integrator.atol, integrator.max_steps
-    sol = _run(
-        vector_field,
-        state0,
-        t0,
-        t1,
-        args,
-        ts,
-        method=method,
-        rtol=rtol,
-        atol=atol,
-        dt=dt,
-        max_steps=max_steps,
-        dense=dense,
-        adjoint=diffrax.RecursiveCheckpointAdjoint(),
-        throw=throw,
-    )
+    if engine not in ("auto", "diffrax"):
+        raise JaxffInputError(f"engine must be 'auto' or 'diffrax'; got {engine!r}")
+    if _sampled_applies(engine, ts, state0, t0, t1, args, method, dt, dense):
+        sol = _run_sampled(
+            vector_field, state0, t0, t1, args, ts, rtol=rtol, atol=atol, max_steps=max_steps, throw=throw
+        )
+    else:
+        sol = _run(
+            vector_field,
+            state0,
+            t0,
+            t1,
+            args,
+            ts,
+            method=method,
+            rtol=rtol,
+            atol=atol,
+            dt=dt,
+            max_steps=max_steps,
+            dense=dense,
+            adjoint=diffrax.RecursiveCheckpointAdjoint(),
+            throw=throw,
+        )
     assert sol.ts is not None  # SaveAt(t0, t1) or SaveAt(ts): always saved
     return Trajectory(
         ts=sol.ts,

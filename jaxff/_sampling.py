@@ -229,7 +229,9 @@ _MAX_BUFFER = 2**25
 
 
 @eqx.filter_jit
-def sampled_states(vector_field, y0s, ts, args, *, rtol, atol, max_steps, backward, max_rows=None, unroll=False):
+def sampled_states(
+    vector_field, y0s, ts, args, *, rtol, atol, max_steps, backward, max_rows=None, unroll=False, partial=False
+):
     """Adaptive Dopri8 of `y0s` `(B, *shape)` from ts[0] to ts[-1] (decreasing when `backward`),
     sampled at `ts` through each step's dense-output polynomial (`dopri8_sampled_counted`,
     in time −t when `backward`). One compiled program without host callbacks (the persistent
@@ -244,6 +246,10 @@ def sampled_states(vector_field, y0s, ts, args, *, rtol, atol, max_steps, backwa
     5 054 for test_oem's disturbed field) and compile 2–3× longer. Rolled is ~1.3× slower per
     step for one CR3BP lane and ~2× for the 100-lane tube (docs/sampling.md).
 
+    `partial=True` (one lane only, `propagate`'s path): a failed solve keeps the samples its
+    accepted steps reached, +inf after them (diffrax's `SaveAt(ts)` on failure), and reports
+    its real accepted count instead of `max_steps`.
+
     **Returns:** `(samples (B, n, *shape), y1 (B, *shape), accepted (B,), attempted (B,),
     ok (B,), overflow ())`: `ok` where the lane reached ts[-1] with finite states."""
     shape = y0s.shape[1:]
@@ -252,7 +258,7 @@ def sampled_states(vector_field, y0s, ts, args, *, rtol, atol, max_steps, backwa
     b, n = y0s.shape[0], ts.shape[0]
     flat = jnp.reshape(y0s, (b, -1))
     if b == 1:  # one trajectory (`propagate`): no batch bookkeeping, never overflows
-        samples, y1, n_acc, n_att = dopri8_sampled_one(field, flat[0], tt, args, rtol, atol, max_steps, unroll)
+        samples, y1, n_acc, n_att = dopri8_sampled_one(field, flat[0], tt, args, rtol, atol, max_steps, unroll, partial)
         samples, y1, n_acc, n_att = samples[None], y1[None], n_acc[None], n_att[None]
         overflow = jnp.asarray(False)
     else:
@@ -270,7 +276,7 @@ def sampled_states(vector_field, y0s, ts, args, *, rtol, atol, max_steps, backwa
     )
 
 
-def dopri8_sampled_one(vector_field, y0, ts, args, rtol, atol, max_steps, unroll: bool = False):
+def dopri8_sampled_one(vector_field, y0, ts, args, rtol, atol, max_steps, unroll: bool = False, partial: bool = False):
     """One trajectory of `dopri8_sampled_counted`, without the batch bookkeeping: the loop of
     `jaxff._propagate._dopri8_adaptive_counted` (the same rules, so the same steps as
     `Integrator.flow`), storing each sample-holding step's dense-output polynomial in row r
@@ -279,7 +285,9 @@ def dopri8_sampled_one(vector_field, y0, ts, args, rtol, atol, max_steps, unroll
 
     **Arguments:** `y0` `(d,)` at ts[0]; `ts` `(n,)` increasing; the rest as
     `dopri8_sampled_counted`. **Returns:** `(samples (n, d), y1 (d,), accepted, attempted)`,
-    samples and y1 +inf where the solve fails (accepted is then `max_steps`)."""
+    samples and y1 +inf where the solve fails (accepted is then `max_steps`); with `partial`,
+    a failed solve keeps the samples up to the last accepted step's time and its real
+    accepted count (y1 is still +inf)."""
     ts = jnp.asarray(ts, dtype=float)
     y0 = jnp.asarray(y0, dtype=float)
     n, d = ts.shape[0], y0.shape[0]
@@ -352,13 +360,15 @@ def dopri8_sampled_one(vector_field, y0, ts, args, rtol, atol, max_steps, unroll
         jnp.full((n,), n),
         jnp.zeros((n, 7, d)),
     )
-    _, y, _, _, n_att, done, n_acc, _, _, starts, sizes, ends, rows = jax.lax.while_loop(cond, body, init)
+    _, y, _, _, n_att, done, n_acc, j, _, starts, sizes, ends, rows = jax.lax.while_loop(cond, body, init)
     ok = done & jnp.all(jnp.isfinite(y))
+    # The samples a failed solve keeps (`partial`): those its accepted steps covered (index < j).
+    kept = (ok | (jnp.arange(n) < j))[:, None] if partial else ok
     owner = jnp.minimum(jnp.searchsorted(ends, jnp.arange(n), side="right"), n - 1)
     theta = ((ts - starts[owner]) / sizes[owner])[:, None]
     rs = rows[owner]  # (n, 7, d)
     p = rs[:, 1]
     for q in range(2, 7):
         p = p * theta + rs[:, q]
-    samples = jnp.where(ok, rs[:, 0] + theta * p, jnp.inf)
-    return samples, jnp.where(ok, y, jnp.inf), jnp.where(done, n_acc, max_steps), n_att
+    samples = jnp.where(kept, rs[:, 0] + theta * p, jnp.inf)
+    return samples, jnp.where(ok, y, jnp.inf), jnp.where(done | partial, n_acc, max_steps), n_att
