@@ -63,11 +63,12 @@ class Trajectory(eqx.Module):
 
     - `ts`: sample times `(n,)`, in the vector field's time unit.
     - `ys`: states `(n, d)` at `ts`.
-    - `num_steps`: number of integrator steps taken.
+    - `num_steps`: number of integrator steps attempted (accepted and rejected).
     - `successful`: False if the solve stopped early (max steps, step collapse); then
-      `ts[-1]` is the time reached, not `t1`, and `status` is `Status.NONFINITE`.
+      the samples past the stop and their `ts` are +inf, and `status` is `Status.NONFINITE`.
     - `solution`: the diffrax `Solution` (holds the dense interpolant when
-      `dense=True`, then `evaluate(t)` works).
+      `dense=True`, then `evaluate(t)` works; from `propagate`'s sampled default, one
+      without interpolant, with diffrax's stats and `RESULTS`).
     """
 
     ts: Array
