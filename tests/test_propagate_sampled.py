@@ -81,8 +81,8 @@ def test_jacobi_drift_over_perturbed_starts_both_engines():
     eq_2_67) and 11 starts x₀ + k·2e-16 (the lead's set): 10 periods at rtol = atol = 1e-12.
 
     Bound: the issue's 1e-11 for every start, and the new default's median drift no larger
-    than the previous default's ("equal or better accuracy"; measured medians 1.9e-12 against
-    6.5e-12). Why 0.3× tolerances: at the requested ones the sampled loop's k = 0 trajectory
+    than the previous default's ("equal or better accuracy"; measured: median 1.8e-12 against
+    6.5e-12, max 2.5e-12 against 7.5e-12). Why 0.3× tolerances: at the requested ones the sampled loop's k = 0 trajectory
     passes 0.10 Earth radii from the Earth's centre, where one ulp of x (1.1e-16) moves C by
     2μ/r²·ulp ≈ 3.6e-11, and its drift is 5.0e-11. The bound is not a promise for every start:
     docs/sampling.md lists starts (k = 15, 17, 19 of 40) whose trajectories pass within
