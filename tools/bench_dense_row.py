@@ -1,6 +1,7 @@
 """The hiten peer row "10 periods, 10 000 samples" (benchmarks/hiten_peer.py `dense`) for
 `propagate`'s new default and its opt-out `engine="diffrax"` (the previous default),
-interleaved in one process: min and median of N warm calls each, and both Jacobi drifts.
+and the default with μ a constant of the program (a field that closes over it), interleaved in
+one process: min and median of N warm calls each, and the Jacobi drifts.
 
     python tools/bench_dense_row.py MU [N]   (MU: hiten's Earth–Moon μ, from `hiten_peer.py hiten`)
 """
@@ -33,6 +34,16 @@ runs = {
     )
     for engine in ("auto", "diffrax")
 }
+
+
+def closed(t, y, args):  # μ a constant of the program (what baking concrete args would give)
+    del args
+    return jaxff.cr3bp_rhs(t, y, mu)
+
+
+runs["auto, mu constant"] = lambda: jax.block_until_ready(
+    jaxff.propagate(closed, orbit.state0, 0.0, ts[-1], None, ts=ts)
+)
 times = {k: [] for k in runs}
 first = {}
 for k, f in runs.items():
