@@ -576,10 +576,9 @@ def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_
 #: stay outside the Earth (3.3e-12 against 7.2e-12); at 1× it is not (6.2e-12 median, 8.6e-12).
 _SAMPLED_TOL_FACTOR = 0.3
 
-#: Fewest samples for which `propagate` takes the sampled default. Below it diffrax's
-#: `SaveAt(ts)` costs little more than its steps and was the faster (docs/sampling.md: 8 to
-#: 512 samples of one or ten halo periods, diffrax 1.1–4× faster; 2 000 samples of one
-#: period, the sampled loop 1.6–2.1× faster).
+#: Fewest samples for which `propagate` takes the sampled default. Below ~256 diffrax's
+#: `SaveAt(ts)` costs little more than its steps and is as fast (docs/sampling.md: one halo
+#: period, the loop 0.93–0.96× diffrax at 64 samples, 1.5× at 1 000, 1.8–2.0× at 2 000).
 _SAMPLED_MIN_TS = 1000
 
 
