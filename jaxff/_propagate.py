@@ -710,8 +710,9 @@ def propagate(
     - `engine`: `"auto"` (default) or `"diffrax"` (the previous default, always
       `diffrax.diffeqsolve` with `SaveAt(ts)`). `"auto"` integrates with jaxff's own
       adaptive Dopri8 loop sampled through each step's dense-output polynomial
-      (`jaxff._sampling`, the loop `manifold` runs; 3–4× faster for thousands of samples)
-      where all of these hold: `method="dopri8"`, no `dt`, `dense=False`, at least 1 000 `ts`,
+      (`jaxff._sampling`, the loop `manifold` runs; measured 1.5–2× faster for 1 000–2 000
+      samples of one halo period, 1.2–1.7× for the 10-period, 10 000-sample hiten row)
+      where all of these hold: `method="dopri8"`, no `dt`, `dense=False`, at least 1 000 `ts`, t0 ≠ t1,
       and concrete inputs (not traced by a user's `jit`, `vmap` or `grad`: those keep
       diffrax, its runtime checks of `ts` and its reverse-mode adjoint). Otherwise diffrax.
       The two give the same `Trajectory` fields (`solution` then has no interpolant and
