@@ -618,6 +618,7 @@ def _run_sampled(vector_field, state0, t0, t1, args, ts, *, rtol, atol, max_step
     return sol
 
 
+@aot
 @eqx.filter_jit
 def _sampled_solve(vector_field, state0, t0, t1, args, ts, *, rtol, atol, max_steps, backward) -> diffrax.Solution:
     """One compiled program: `jaxff._sampling.sampled_states` (one lane, in time −t when
