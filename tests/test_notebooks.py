@@ -15,12 +15,13 @@ NOTEBOOKS = sorted(pathlib.Path(__file__).resolve().parent.parent.joinpath("note
 def test_notebook_executes(path, monkeypatch):
     monkeypatch.setenv("JAXFF_FAST", "1")
     monkeypatch.setenv("MPLBACKEND", "Agg")
-    # The kernel shares the suite's persistent compilation cache (tests/conftest.py), so the
-    # programs the tests compiled (and a rerun's) are not compiled again.
+    # The kernel shares the suite's persistent compilation cache and its setting (every program
+    # written: tests/conftest.py), so the programs the tests compiled (and a rerun's) are not
+    # compiled again.
     cache = jax.config.jax_compilation_cache_dir
     if cache:
         monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", cache)
-        monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+        monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
     # Equinox's compiled checks (diffrax's SaveAt(ts) checks, `throw=True` inside jit) are
     # host callbacks, and JAX does not cache a program with one: with EQX_ON_ERROR=nan they
     # return NaN instead, and the kernel's programs come from the cache on a rerun (measured,
