@@ -40,12 +40,28 @@ import pytest  # noqa: E402
 import jaxff  # noqa: E402
 import jaxff._aot  # noqa: E402
 
-# The exported-program cache (jaxff._aot) stays off in the test processes themselves: tests
-# monkeypatch module constants read while tracing (_scan._CHORD_STEPS, _sampling._MAX_ROWS,
-# ...), which its key cannot see. The subprocesses they start (`python -m jaxff`, the
-# notebooks, the reproduction table) use it as a user's would; tests/test_aot.py turns it on
-# in-process for its own checks.
+# The exported-program cache (jaxff._aot) is on in the test processes, module by module, as
+# a user's `jaxff` command and notebooks have it (tests/test_cli_ephemeris.py's design run:
+# 68 s → 10 s warm, 24 Dec 2026; the export is what a warm run skips: tracing). A module that
+# monkeypatches a jaxff constant read while tracing (_scan._CHORD_STEPS, _sampling._MAX_ROWS,
+# ...) — which no key can see — is marked `pytestmark = pytest.mark.no_aot` and runs with it off
+# (tests/test_aot.py turns it on and off itself). `_process_off` keeps calls of
+# `enable_compilation_cache` (inside `main`) from turning it on where it must stay off.
 jaxff._aot._process_off = True
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _module_aot(request):
+    folder = jax.config.jax_compilation_cache_dir if _cache else None
+    if folder and request.node.get_closest_marker("no_aot") is None:
+        jaxff._aot._process_off = False
+        jaxff._aot.enable_aot(os.path.join(folder, "aot"))
+    try:
+        yield
+    finally:
+        jaxff._aot._process_off = True
+        jaxff._aot.enable_aot(None)
+
 
 MU = jaxff.SUN_EARTH_THESIS.mu
 

@@ -19,6 +19,9 @@ import pytest
 import jaxff
 from jaxff import _aot
 
+# The exported-program cache stays off for this module: it turns the exported-program cache on and off itself (tests/conftest.py).
+pytestmark = pytest.mark.no_aot
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # Each child: correct_halo (periodic._correct._correct) and OPTICs for two deputies
@@ -34,6 +37,7 @@ import jaxff
 from jaxff import _aot
 folder = jaxff.enable_compilation_cache()
 from jax import monitoring
+
 events = collections.Counter()
 monitoring.register_event_listener(lambda e, **k: events.update([e.rsplit("/", 1)[-1]]))
 assert _aot.aot_folder() == folder + "/aot", (_aot.aot_folder(), folder)

@@ -21,6 +21,10 @@ from conftest import MU
 import jaxff
 from jaxff import JaxffInputError, JaxffWarning
 
+# The exported-program cache stays off for this module: it monkeypatches jaxff values read while
+# tracing, which the exported-program cache's key cannot see (tests/conftest.py).
+pytestmark = pytest.mark.no_aot
+
 RHO = 1.0 / jaxff.SUN_EARTH_THESIS.length_km  # 1 km
 ALPHAS, BETAS = np.radians([0.0, 60.0, 120.0, 180.0]), np.radians([0.0, 90.0])
 KW = dict(chunk=3, n_samples=60, progress=False, method="linear")  # 8 points: chunks of 3, 3, 2
@@ -191,6 +195,7 @@ def test_an_older_jaxff_checkpoint_is_refused(chief, tmp_path):
 _HOLD = """
 import sys, time
 from jaxff._io import folder_lock
+
 with folder_lock(sys.argv[1], "checkpoint folder"):
     print("locked", flush=True)
     time.sleep(120)

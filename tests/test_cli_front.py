@@ -15,6 +15,10 @@ import jaxff
 from jaxff import _cli
 from jaxff._cli import DESIGN_DEFAULTS, LEO_DEFAULTS, SCAN_DEFAULTS, main
 
+# The exported-program cache stays off for this module: it monkeypatches jaxff values read while
+# tracing, which the exported-program cache's key cannot see (tests/conftest.py).
+pytestmark = pytest.mark.no_aot
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 

@@ -17,6 +17,10 @@ import jaxff
 import jaxff.leo
 from jaxff._cli import _jd, _options, _parser, main
 
+# The exported-program cache stays off for this module: it monkeypatches jaxff values read while
+# tracing, which the exported-program cache's key cannot see (tests/conftest.py).
+pytestmark = pytest.mark.no_aot
+
 
 @pytest.fixture
 def no_compute(monkeypatch):

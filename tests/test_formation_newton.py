@@ -18,6 +18,10 @@ from jaxff._propagate import _sampled
 from jaxff.formation import _sampling, _scan
 from jaxff.formation._metrics import _samples
 
+# The exported-program cache stays off for this module: it monkeypatches jaxff values read while
+# tracing, which the exported-program cache's key cannot see (tests/conftest.py).
+pytestmark = pytest.mark.no_aot
+
 KM = jaxff.SUN_EARTH_THESIS.length_km
 GRID = np.radians(np.arange(0.0, 181.0, 30.0))
 N = 500

@@ -15,6 +15,10 @@ import jaxff
 from jaxff import JaxffInputError, leo
 from jaxff.leo import _dynamics
 
+# The exported-program cache stays off for this module: it monkeypatches jaxff values read while
+# tracing, which the exported-program cache's key cannot see (tests/conftest.py).
+pytestmark = pytest.mark.no_aot
+
 CHIEF = leo.ChiefOrbit.from_degrees(7092, 0, 70, 45, 0, 0)
 T = float(CHIEF.period)
 REL0 = jnp.array([-0.5, 0.0, 1.0, 0.0, 1.0567e-3, 0.0])  # Table 8.2's PCO state (km, km/s)

@@ -17,6 +17,10 @@ from jaxff.formation import FormationDesign, FormationMetrics, FormationScan, Fo
 from jaxff.formation._optimise import AlphaOptimisation
 from jaxff.periodic import OrbitFamily, PeriodicOrbit
 
+# The exported-program cache stays off for this module: it monkeypatches jaxff values read while
+# tracing, which the exported-program cache's key cannot see (tests/conftest.py).
+pytestmark = pytest.mark.no_aot
+
 RNG = np.random.default_rng(7)
 
 
@@ -457,6 +461,7 @@ _SAVER = """
 import sys, jax
 jax.config.update("jax_enable_x64", True)
 import numpy as np, jaxff
+
 o = jaxff.periodic.PeriodicOrbit.__new__(jaxff.periodic.PeriodicOrbit)
 value = float(sys.argv[2])
 for f in ("state0", "period", "mu", "residual", "condition", "closure"):

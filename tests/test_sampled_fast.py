@@ -18,6 +18,10 @@ import jaxff
 from jaxff import _propagate as P
 from jaxff.periodic import _manifold as M
 
+# The exported-program cache stays off for this module: it monkeypatches jaxff values read while
+# tracing, which the exported-program cache's key cannot see (tests/conftest.py).
+pytestmark = pytest.mark.no_aot
+
 X0 = jnp.array(HALO_L1_TABLE_3_3)
 N = 101  # every test samples N times: one compiled program per direction
 
