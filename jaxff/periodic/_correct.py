@@ -77,11 +77,20 @@ CLOSURE_TOL = 1e-7
 #: off Sun–Earth guess took 938 s with 200 000, 1.3 s with 1 000).
 CORRECTION_INTEGRATOR = Integrator(max_steps=4096)
 
-#: `correct_halo(fixed_start=True)`: Newton on this many uniform Dopri8 steps per step the
-#: adaptive `integrator` accepts on the guess's half period (a margin: uniform steps need more
-#: than the adaptive sequence for the same error), at least `_FIXED_MIN_STEPS`.
-FIXED_START_MARGIN = 2
+#: `correct_halo`'s fixed-step start (the default): Newton on this many uniform Dopri8 steps
+#: per step the adaptive `integrator` accepts on the guess's half period (uniform steps need
+#: more than the adaptive sequence for the same error), at least `_FIXED_MIN_STEPS`. 1.5
+#: keeps the answer within 1e-12 of the adaptive residual's root on the tested orbits
+#: (measured ≤ 1.0e-13 in state, 9e-13 in period, the same as with 2; 1 gave 2.4e-12 in period).
+FIXED_START_MARGIN = 1.5
 _FIXED_MIN_STEPS = 16
+#: The coarse phase before it: Newton on this fraction of the fine phase's steps (at least
+#: `_COARSE_MIN_STEPS`) to `_COARSE_TOL`, so the iterations far from the root cost a third
+#: (the coarse root is within ~1e-10 of the fine one; the fine phase then takes one or two
+#: steps from it).
+_COARSE_FRACTION = 1 / 3
+_COARSE_MIN_STEPS = 8
+_COARSE_TOL = 1e-9
 #: The fixed-step Newton iterates to this fraction of `tol` (one step more where the last one
 #: lands just below `tol`; the fixed residual's noise floor is ~1e-15).
 _FIXED_POLISH_ABOVE = 0.1
@@ -126,11 +135,16 @@ def _adaptive_legs(field, base, kind, integrator, u, t1, t2):
 def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator):
     """Newton on uniform Dopri8 steps, checked by the adaptive `integrator`:
 
-    1. the adaptive integration of the guess over [0, τ] counts its steps (no derivatives):
-       the uniform steps are `FIXED_START_MARGIN` × as many (at least `_FIXED_MIN_STEPS`);
-    2. Newton on those steps (`_symmetric_residual` on `_UniformFlow`, `jacfwd` Jacobians) to
-       `_FIXED_POLISH_ABOVE` × `tol`: one step past `tol` where the last one lands just below
-       it, so the answer is the fixed-step root to ~|J⁻¹|·0.1·tol, not anywhere below `tol`;
+    1. the adaptive integration of the guess over [0, τ] counts its steps N (no
+       derivatives): the fine uniform steps are `FIXED_START_MARGIN` × N (at least
+       `_FIXED_MIN_STEPS`), the coarse ones `_COARSE_FRACTION` × as many (at least
+       `_COARSE_MIN_STEPS`);
+    2. Newton (`_symmetric_residual` on `_UniformFlow`, `jacfwd` Jacobians) on the coarse
+       steps to `_COARSE_TOL`, then from there on the fine steps to `_FIXED_POLISH_ABOVE` ×
+       `tol`: one step past `tol` where the last one lands just below it, so the answer is the
+       fine fixed-step root to ~|J⁻¹|·0.1·tol, not anywhere below `tol`. The two phases are
+       one `lax.scan` over (step density, tolerance): the solve is traced once. Both share
+       `max_iter` (the iterations add up);
     3. the answer's adaptive residual at τ and its adaptive X(2τ) (the closure), one more
        propagation with no derivatives. That residual, not the fixed-step one, is the
        answer's `residual` and decides `converged`.
@@ -146,16 +160,27 @@ def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator):
     n_acc = _dopri8_adaptive_steps(
         vf, x_guess, 0.0, u0[-1], args, integrator.rtol, integrator.atol, integrator.max_steps
     )
-    density = FIXED_START_MARGIN * jnp.maximum(n_acc, _FIXED_MIN_STEPS / FIXED_START_MARGIN) / sg(u0[-1])
-    residual = _symmetric_residual(field, base, kind, _UniformFlow(density, integrator.max_steps), tau_min)
-    sol = newton_solve(residual, u0, solver=Newton(tol=_FIXED_POLISH_ABOVE * tol, max_iter=max_iter))
-    u = sol.value
+    n_fine = FIXED_START_MARGIN * jnp.maximum(n_acc, _FIXED_MIN_STEPS / FIXED_START_MARGIN)
+    n_coarse = jnp.maximum(_COARSE_FRACTION * n_fine, _COARSE_MIN_STEPS)
+    densities = jnp.stack([n_coarse, n_fine]) / sg(u0[-1])
+    fine_tol = _FIXED_POLISH_ABOVE * tol
+    tols = jnp.stack([jnp.maximum(_COARSE_TOL, fine_tol), fine_tol])
+
+    def phase(carry, xs):
+        u, k = carry
+        density, phase_tol = xs
+        residual = _symmetric_residual(field, base, kind, _UniformFlow(density, integrator.max_steps), tau_min)
+        sol = newton_solve(residual, u, solver=Newton(tol=phase_tol, max_iter=max_iter - k))
+        return (sol.value, k + sol.iterations), sol
+
+    (u, iterations), sols = jax.lax.scan(phase, (u0, jnp.zeros((), jnp.asarray(max_iter).dtype)), (densities, tols))
+    sol = jax.tree_util.tree_map(lambda a: a[-1], sols)  # the fine phase's
     x_h, x_t = _adaptive_legs(field, base, kind, integrator, u, u[-1], 2.0 * u[-1])
     ok = (u[-1] > tau_min) & _clear_of_primaries(base.at[free].set(u[:-1]), mu)
     res = _merit(jnp.where(ok, x_h[comps], jnp.inf))
     # A fixed-step solve that did not reach tol (max_iter, a failed trial) keeps its status.
     res = jnp.where(sol.residual <= tol, res, jnp.maximum(res, sol.residual))
-    return u, sol.iterations, res, sol.condition, sol.jacobian, x_t
+    return u, iterations, res, sol.condition, sol.jacobian, x_t
 
 
 class PeriodicOrbit(SolverResult):
@@ -351,7 +376,7 @@ def correct_halo(
     throw: bool = True,
     vector_field: Callable | None = None,
     args: Any = None,
-    fixed_start: bool = False,
+    fixed_start: bool = True,
 ) -> PeriodicOrbit:
     """Correct a symmetric halo (or planar Lyapunov) orbit by Newton's method.
 
