@@ -183,37 +183,38 @@ def _halo_peers(row, repeats):
 
 
 def case_halo(repeats):
-    """The default call (adaptive Newton throughout), beside the opt-in fixed-step start
-    (`fixed_start=True`: Newton on uniform steps sized by an adaptive pass, jacfwd Jacobians
-    through them, the adaptive residual and closure of the answer)."""
+    """The default call (`fixed_start=True`: an adaptive pass sizes the uniform steps, Newton on
+    them, coarse then fine, jacfwd Jacobians through them, the adaptive residual and closure
+    of the answer), beside the previous default as an opt-in (`fixed_start=False`: adaptive
+    Newton throughout)."""
     g = jnp.asarray(GUESS)
     med, first, o = _timeit(lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x")), repeats)
-    fm, ff, fo = _timeit(
-        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=True)), repeats
+    am, af, ao = _timeit(
+        lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=False)), repeats
     )
     row = dict(
         case="halo correction, Table 3.3 guess -> residual <= 1e-12 (default)",
         jaxff_s=med,
         jaxff_first_s=first,
         jaxff_residual=float(o.residual),
-        fixed_start_s=fm,
-        fixed_start_first_s=ff,
-        fixed_start_vs_default_state=float(jnp.max(jnp.abs(fo.state0 - o.state0))),
-        fixed_start_vs_default_period=float(abs(fo.period - o.period)),
+        adaptive_s=am,
+        adaptive_first_s=af,
+        default_vs_adaptive_state=float(jnp.max(jnp.abs(o.state0 - ao.state0))),
+        default_vs_adaptive_period=float(abs(o.period - ao.period)),
         goal="<= 1.0x heyoka",
         thesis=THESIS_TIMES["halo"],
     )
     row = _halo_peers(row, repeats)
     if row.get("heyoka_s"):
-        row["fixed_start_met"] = fm <= row["heyoka_s"]
+        row["adaptive_met"] = am <= row["heyoka_s"]
     row["rows"] = [
         dict(
-            case="same, opt-in fixed_start=True (uniform steps sized by an adaptive pass, jacfwd Jacobian)",
-            jaxff_s=fm,
-            jaxff_first_s=ff,
+            case="same, opt-in fixed_start=False (the previous default: adaptive Newton throughout)",
+            jaxff_s=am,
+            jaxff_first_s=af,
             heyoka_s=row.get("heyoka_s"),
             goal="<= 1.0x heyoka",
-            met=row.get("fixed_start_met", False),
+            met=row.get("adaptive_met", False),
         )
     ]
     return row
@@ -1196,10 +1197,9 @@ def main(argv=None):
     for r in rows:
         keys = (
             "adaptive_s",
-            "fixed_start_s",
-            "fixed_start_first_s",
-            "fixed_start_vs_default_state",
-            "fixed_start_vs_default_period",
+            "adaptive_first_s",
+            "default_vs_adaptive_state",
+            "default_vs_adaptive_period",
             "fixed_s",
             "fixed_first_s",
             "fixed_vs_adaptive_state",
