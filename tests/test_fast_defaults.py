@@ -1,8 +1,10 @@
-"""`correct_halo(fixed_start=True)` (issue 19; opt-in while its first call compiles ~2× longer):
-Newton on uniform Dopri8 steps sized by an adaptive pass, Jacobians by `jax.jacfwd` through
-those steps, then the adaptive residual and closure of the answer. Checked against the
-default (`fixed_start=False`: adaptive Newton throughout) on three orbits, with the same
-status meaning, under vmap and forward-mode differentiation."""
+"""`correct_halo`'s default fixed-step start (issue 19; `fixed_start=True`): Newton on uniform
+Dopri8 steps sized by an adaptive pass (a coarse phase, then the fine steps), Jacobians by
+`jax.jacfwd` through those steps, then the adaptive residual and closure of the answer.
+Checked against the previous default (`fixed_start=False`: adaptive Newton throughout) on
+six orbits (Sun–Earth L1/L2, Earth–Moon L1/L2 halos, fix x and z, a planar Lyapunov orbit),
+with the same status meaning, under jit, vmap and forward-mode differentiation, and in
+`halo_family_richardson`."""
 
 import jax
 import jax.numpy as jnp
@@ -20,10 +22,16 @@ TABLE_3_3 = np.array([0.991841763696132, 0, -0.001871684394736, 0, -0.0117507809
 def _cases():
     s_l2, t_l2 = jaxff.richardson_halo(SE, 2, 110_000.0 / 149_597_870.7)
     s_em, t_em = jaxff.richardson_halo(EM, 1, 0.05)
+    s_em2, t_em2 = jaxff.richardson_halo(EM, 2, 0.03)
+    s_ly, t_ly = jaxff.richardson_lyapunov(SE, 1, 5e-4)
     return {
         "table3.3": (SE, TABLE_3_3, 1.53, "x"),
         "richardson-se-l2": (SE, np.asarray(s_l2), float(t_l2) / 2, "z"),
         "richardson-em-l1": (EM, np.asarray(s_em), float(t_em) / 2, "z"),
+        "richardson-em-l1-fix-x": (EM, np.asarray(s_em), float(t_em) / 2, "x"),
+        "richardson-em-l2": (EM, np.asarray(s_em2), float(t_em2) / 2, "z"),
+        # Planar (z = ż = 0 stays so): the 3×3 solve is regular away from the bifurcation.
+        "lyapunov-se-l1": (SE, np.asarray(s_ly), float(t_ly) / 2, "x"),
     }
 
 
@@ -39,10 +47,11 @@ def test_default_matches_the_adaptive_answer(name):
     # The adaptive default stops anywhere below tol = 1e-12, so its answer is its own root
     # (its residual's, Newton continued to the noise floor: `root`) only to ~|J⁻¹|·tol:
     # measured up to 3.0e-12 in state and 1.2e-10 in T on these orbits. The fixed-step answer
-    # is held to the issue's 1e-12 against that root (measured 1.0e-13 state, 8.6e-13 T), and
-    # against the default's answer to the default's own distance from it plus 1e-12.
+    # (the default call) is held to the issue's 1e-12 against that root (measured ≤ 2.3e-13
+    # state, ≤ 4.8e-13 T; FIXED_START_MARGIN = 1 gave 2.4e-12 in T, so the bound can fail), and
+    # against the previous default's answer to that one's own distance from it plus 1e-12.
     mu, guess, tau, fix = CASES[name]
-    new = jaxff.correct_halo(mu, guess, tau, fix=fix, fixed_start=True)
+    new = jaxff.correct_halo(mu, guess, tau, fix=fix)
     old = jaxff.correct_halo(mu, guess, tau, fix=fix, fixed_start=False)
     root = jaxff.correct_halo(
         mu, old.state0, old.period / 2, fix=fix, fixed_start=False, tol=1e-16, max_iter=2, throw=False
@@ -107,9 +116,78 @@ def test_not_closed_and_degenerate_meanings_unchanged():
     np.testing.assert_array_equal(np.asarray(new.state0), np.asarray(old.state0))
 
 
+def test_fixed_start_true_is_the_default():
+    a = jaxff.correct_halo(SE, TABLE_3_3, 1.53)
+    b = jaxff.correct_halo(SE, TABLE_3_3, 1.53, fixed_start=True)
+    np.testing.assert_array_equal(np.asarray(a.state0), np.asarray(b.state0))
+    assert float(a.period) == float(b.period) and int(a.iterations) == int(b.iterations)
+
+
+def test_iteration_limit_and_too_few_steps_are_not_converged():
+    # max_iter = 3: Table 3.3 needs 7 coarse steps, so the coarse phase uses the limit up and
+    # the fine phase only evaluates its start: MAX_ITERATIONS, as the adaptive Newton's at
+    # the same limit, with the iterations counted across both phases.
+    new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=3, throw=False)
+    old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=3, throw=False, fixed_start=False)
+    assert int(new.status) == int(old.status) == Status.MAX_ITERATIONS
+    assert not bool(new.converged) and int(new.iterations) == 3
+    with pytest.raises(jaxff.ConvergenceError, match="MAX_ITERATIONS"):
+        jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=3)
+    # A step limit (25) below the fine phase's uniform steps (1.5 × the 20 adaptive ones):
+    # the fixed-step residual is +inf, the solve ends NONFINITE, not converged (the adaptive
+    # Newton ends NOT_CLOSED there: its 40-step full-period closure exceeds the limit).
+    few = jaxff.Integrator(max_steps=25)
+    new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, integrator=few, throw=False)
+    old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, integrator=few, throw=False, fixed_start=False)
+    assert int(new.status) == Status.NONFINITE and not bool(new.converged)
+    assert int(old.status) == Status.NOT_CLOSED and not bool(old.converged)
+
+
+def test_jit_matches_eager():
+    # Inside an outer jit (traced guess and half period) the same solve runs: equal to the
+    # eager call to rounding. XLA fuses the outer program differently, so the fixed-step
+    # residual differs in its last bits and the answer by |J⁻¹| times that (measured 1.5e-15
+    # in state): bounds 1e-13 in state, 1e-12 in T, ~100× the rounding, far below the 1e-12
+    # agreement the answers are held to above.
+    f = jax.jit(lambda g, tau: jaxff.correct_halo(SE, g, tau, throw=False))
+    a = f(jnp.asarray(TABLE_3_3), jnp.asarray(1.53))
+    b = jaxff.correct_halo(SE, TABLE_3_3, 1.53)
+    assert bool(a.converged) and int(a.status) == int(b.status) and int(a.iterations) == int(b.iterations)
+    assert float(jnp.max(jnp.abs(a.state0 - b.state0))) < 1e-13 and abs(float(a.period - b.period)) < 1e-12
+
+
+def test_family_members_match_the_adaptive_corrections():
+    # halo_family_richardson corrects its members with the same fixed-step start under vmap;
+    # each member is held to 1e-12 of its adaptive residual's root (as above), and is the
+    # single correct_halo call on its guess to 1e-14 (the same solve, batched).
+    azs = jnp.array([0.01, 0.03, 0.05])
+    integ = jaxff.Integrator()  # the family's default integrator
+    fam = jaxff.halo_family_richardson(EM, 1, azs)
+    assert bool(jnp.all(fam.converged))
+    for i in range(len(azs)):
+        s0, t = jaxff.richardson_halo(EM, 1, azs[i])
+        one = jaxff.correct_halo(EM, s0, t / 2, fix="z", integrator=integ)
+        old = jaxff.correct_halo(EM, s0, t / 2, fix="z", integrator=integ, fixed_start=False)
+        root = jaxff.correct_halo(
+            EM,
+            old.state0,
+            old.period / 2,
+            fix="z",
+            integrator=integ,
+            fixed_start=False,
+            tol=1e-16,
+            max_iter=2,
+            throw=False,
+        )
+        assert float(jnp.max(jnp.abs(fam.state0[i] - root.state0))) < 1e-12
+        assert abs(float(fam.period[i] - root.period)) < 1e-12
+        assert float(jnp.max(jnp.abs(fam.state0[i] - one.state0))) < 1e-14
+        assert abs(float(fam.period[i] - one.period)) < 1e-14
+
+
 def test_vmap_matches_the_adaptive_default():
     guesses = jnp.stack([jnp.asarray(TABLE_3_3), jnp.asarray(TABLE_3_3).at[2].add(1e-5)])
-    batch = jax.vmap(lambda g: jaxff.correct_halo(SE, g, 1.53, throw=False, fixed_start=True))(guesses)
+    batch = jax.vmap(lambda g: jaxff.correct_halo(SE, g, 1.53, throw=False))(guesses)
     for i in range(2):
         one = jaxff.correct_halo(SE, guesses[i], 1.53, fixed_start=False)
         assert float(jnp.max(jnp.abs(batch.state0[i] - one.state0))) < 1e-12

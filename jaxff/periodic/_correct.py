@@ -5,7 +5,7 @@ A periodic orbit symmetric about the x–z plane starts on it perpendicularly,
 X₀ = (x, 0, z, 0, ẏ, 0), and crosses it perpendicularly again at τ = T/2:
 y(τ) = ẋ(τ) = ż(τ) = 0. Newton's method solves these three equations for three of
 (x, z, ẏ, τ) with the fourth fixed. The Jacobian D_f is `jax.jacfwd` of the residual
-through the integration (adaptive, or `correct_halo(fixed_start=True)`'s uniform steps; it
+through the integration (`correct_halo`'s uniform steps by default, or adaptive; it
 equals the thesis's [Φ₄₃ Φ₄₅ f₄; Φ₆₃ Φ₆₅ f₆; Φ₂₃ Φ₂₅ f₂]).
 """
 
@@ -416,20 +416,25 @@ def correct_halo(
       Default `cr3bp_rhs`, μ. (The symmetric conditions do not make an orbit periodic
       in a time-dependent field: there the closure check reports NOT_CLOSED; correct a
       disturbed chief with `optics(chief, zeros(3))` instead, thesis Table 4.1.)
-    - `fixed_start`: with an adaptive Dopri8 `integrator` (the default), `True` runs the
-      Newton iterations on *uniform* Dopri8 steps over [0, τ], `FIXED_START_MARGIN` (2) ×
-      as many as the adaptive solver accepts on the guess's half period (at least 16), the
-      Jacobian by `jax.jacfwd` through those steps (one tangent per unknown), to 0.1 × `tol`;
-      the answer's `residual` and `closure` are then the adaptive `integrator`'s (one
-      propagation over [0, τ] and [τ, 2τ], no derivatives), so `residual`, `closure` and
-      `converged` mean what they mean with `False` (adaptive Newton throughout, the
-      default). Where the uniform steps were too coarse, the adaptive residual is above
-      `tol` and the answer is not converged (no adaptive fallback). Measured: within
-      6e-14 in state of the adaptive answer on three orbits (`tests/test_fast_defaults.py`);
-      a Table 3.3 correction ~0.4–0.75× the adaptive default's warm time, but its first call
-      compiles the unrolled Dopri8 tangents: 1.4–2.4× the default's (6.8–10.2 s against
-      4.2–5.0 s on a loaded 2-core CPU; with a costly `vector_field` more: the unrolled stages hold
-      13 copies of it and its tangents). Opt-in for that reason.
+    - `fixed_start`: with an adaptive Dopri8 `integrator` (the default), `True` (the
+      default) runs the Newton iterations on *uniform* Dopri8 steps over [0, τ]: one
+      derivative-free adaptive pass over the guess's half period counts the accepted steps
+      N; Newton runs on N/2 steps (at least 8) to a residual of 1e-9, then from there on
+      `FIXED_START_MARGIN` (1.5) × N steps (at least 16) to 0.1 × `tol`, the Jacobian by
+      `jax.jacfwd` through the steps (one tangent per unknown); the answer's `residual`
+      and `closure` are then the adaptive `integrator`'s (one propagation over [0, τ] and
+      [τ, 2τ], no derivatives), so `residual`, `closure` and `converged` mean what they
+      mean with `False` (adaptive Newton throughout, the previous default). Where the
+      uniform steps were too coarse, the adaptive residual is above `tol` and the answer
+      is not converged (no adaptive fallback). Measured: within 2.3e-13 in state and
+      9e-13 in period of the adaptive residual's root on five orbits
+      (`tests/test_fast_defaults.py`); a Table 3.3 correction ~0.4× the adaptive Newton's
+      warm time (`benchmarks/results.md`), but its first call compiles the unrolled Dopri8
+      tangents: ~1.3–1.9× the adaptive Newton's without a compilation cache (5.1–5.9 s
+      against 3.0–3.9 s on a loaded 2-core CPU; with a costly `vector_field` more: the
+      unrolled stages hold 13 copies of it and its tangents). `False`: adaptive Newton
+      throughout (the Jacobian through the adaptive steps; the closure is the loop's own
+      evaluation at 2τ). Ignored with a fixed-step or non-Dopri8 `integrator`.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
