@@ -223,7 +223,7 @@ def case_halo(repeats):
 def case_halo_fixed(repeats):
     """Opt-in: `Integrator(steps=40)` (40 fixed Dopri8 steps per half period, no adaptive check)."""
     g = jnp.asarray(GUESS)
-    ao = jaxff.correct_halo(MU, g, 1.53, fix="x")
+    ao = jaxff.correct_halo(MU, g, 1.53, fix="x", fixed_start=False)  # adaptive Newton throughout
     fast = jaxff.Integrator(steps=40)
     med, first, o = _timeit(
         lambda: jax.block_until_ready(jaxff.correct_halo(MU, g, 1.53, fix="x", integrator=fast)), repeats
