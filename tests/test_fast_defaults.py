@@ -32,6 +32,10 @@ def _cases():
         "richardson-em-l2": (EM, np.asarray(s_em2), float(t_em2) / 2, "z"),
         # Planar (z = ż = 0 stays so): the 3×3 solve is regular away from the bifurcation.
         "lyapunov-se-l1": (SE, np.asarray(s_ly), float(t_ly) / 2, "x"),
+        # An Earth–Moon L2 NRHO (tests/test_to_ephemeris.py's seed): the adaptive steps crowd
+        # into perilune, 1.5 × N uniform ones leave the adaptive residual at ~7e-5, and the
+        # adaptive phase (the fallback) converges from there.
+        "nrho-em-l2": (EM, np.array([1.02134, 0.0, -0.18162, 0.0, -0.10176, 0.0]), 1.50206 / 2, "x"),
     }
 
 
@@ -48,7 +52,8 @@ def test_default_matches_the_adaptive_answer(name):
     # (its residual's, Newton continued to the noise floor: `root`) only to ~|J⁻¹|·tol:
     # measured up to 3.0e-12 in state and 1.2e-10 in T on these orbits. The fixed-step answer
     # (the default call) is held to the 1e-12 against that root (measured ≤ 2.3e-13
-    # state, ≤ 4.8e-13 T; FIXED_START_MARGIN = 1 gave 2.4e-12 in T, so the bound can fail), and
+    # state, ≤ 4.8e-13 T; FIXED_START_MARGIN = 1 gave 2.4e-12 in T, so the bound can fail; the
+    # NRHO fails it by 7e-5 without the adaptive phase), and
     # against the previous default's answer to that one's own distance from it plus 1e-12.
     mu, guess, tau, fix = CASES[name]
     new = jaxff.correct_halo(mu, guess, tau, fix=fix)
@@ -94,7 +99,9 @@ def test_tight_tol_status_is_the_adaptive_residuals():
     # answer is the adaptive one to 1e-13 (state) / 1e-12 (period) either way.
     new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, tol=1e-14, throw=False, fixed_start=True)
     old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, tol=1e-14, throw=False, fixed_start=False)
-    assert bool(new.converged) == (float(new.residual) <= 1e-14 and float(new.closure) <= jaxff.CLOSURE_TOL)
+    assert bool(new.converged) == (
+        float(new.residual) <= 1e-14 and float(new.closure) <= jaxff.periodic._correct.CLOSURE_TOL
+    )
     assert float(jnp.max(jnp.abs(new.state0 - old.state0))) < 1e-13
     assert abs(float(new.period - old.period)) < 1e-12
 
@@ -125,22 +132,36 @@ def test_fixed_start_true_is_the_default():
 
 def test_iteration_limit_and_too_few_steps_are_not_converged():
     # max_iter = 3: Table 3.3 needs 7 coarse steps, so the coarse phase uses the limit up and
-    # the fine phase only evaluates its start: MAX_ITERATIONS, as the adaptive Newton's at
-    # the same limit, with the iterations counted across both phases.
+    # the fine and adaptive phases only evaluate their start: MAX_ITERATIONS, as the adaptive
+    # Newton's at the same limit, with the iterations counted across the phases.
     new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=3, throw=False)
     old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=3, throw=False, fixed_start=False)
     assert int(new.status) == int(old.status) == Status.MAX_ITERATIONS
     assert not bool(new.converged) and int(new.iterations) == 3
     with pytest.raises(jaxff.ConvergenceError, match="MAX_ITERATIONS"):
         jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=3)
+
+    # tol = 1e-16, below the adaptive residual's noise floor (~1e-14): no phase reaches it,
+    # the iteration limit ends the solve, not converged, as the adaptive Newton's.
+    new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, tol=1e-16, max_iter=12, throw=False)
+    old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, tol=1e-16, max_iter=12, throw=False, fixed_start=False)
+    assert int(new.status) == int(old.status) == Status.MAX_ITERATIONS and not bool(new.converged)
+
+
+def test_fallback_when_the_uniform_steps_fail():
     # A step limit (25) below the fine phase's uniform steps (1.5 × the 20 adaptive ones):
-    # the fixed-step residual is +inf, the solve ends NONFINITE, not converged (the adaptive
-    # Newton ends NOT_CLOSED there: its 40-step full-period closure exceeds the limit).
+    # the fine phase's residual is +inf, so the adaptive phase starts from the coarse answer
+    # and converges (one step, where the fine phase took it without the limit). Its closure is
+    # two adaptive legs [0, τ], [τ, 2τ] of ~20 steps each; the adaptive Newton's single
+    # [0, 2τ] closure needs 40 > 25 steps and ends NOT_CLOSED there.
     few = jaxff.Integrator(max_steps=25)
     new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, integrator=few, throw=False)
     old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, integrator=few, throw=False, fixed_start=False)
-    assert int(new.status) == Status.NONFINITE and not bool(new.converged)
+    ref = jaxff.correct_halo(SE, TABLE_3_3, 1.53)
+    assert int(new.status) == Status.CONVERGED and float(new.residual) <= 1e-12
     assert int(old.status) == Status.NOT_CLOSED and not bool(old.converged)
+    # The same orbit as without the limit, to the adaptive Newton's own spread below tol.
+    assert float(jnp.max(jnp.abs(new.state0 - ref.state0))) < 1e-11
 
 
 def test_jit_matches_eager():

@@ -33,10 +33,10 @@ from .._errors import (
 )
 from .._errors import dynamic as _dyn
 from .._propagate import Integrator, _dopri8_adaptive_counted, _dopri8_adaptive_steps, _rk8_fixed_dynamic
-from .._root import Newton, RootSolution, _merit, newton_solve
+from .._root import Newton, newton_solve
 from .._sections import _first_crossing
 from .._solution import SolverResult
-from .._status import Status, combine_status, raise_if_failed, solver_status
+from .._status import Status, combine_status, raise_if_failed
 
 __all__ = [
     "CLOSURE_TOL",
@@ -96,64 +96,55 @@ _COARSE_TOL = 1e-9
 _FIXED_POLISH_ABOVE = 0.1
 
 
-class _UniformFlow(eqx.Module):
-    """`Integrator.flow`'s signature on ⌈density·|t₁ − t₀|⌉ uniform Dopri8 steps (a
-    `fori_loop` with a traced count, `_rk8_fixed_dynamic`; the count is not differentiated),
-    so `_symmetric_residual` on it gives Newton's `jacfwd` one tangent per free variable
-    (x or z, ẏ, τ) through the steps: the Jacobian is the autodiff derivative of the discrete
-    flow, as on the adaptive path. +inf where more than `max_steps` steps would be needed."""
+class _PhaseFlow(eqx.Module):
+    """`Integrator.flow`'s signature for one phase of the fixed-step start: on
+    ⌈density·|t₁ − t₀|⌉ uniform Dopri8 steps (a `fori_loop` with a traced count,
+    `_rk8_fixed_dynamic`; the count is not differentiated; +inf where more than `max_steps`
+    would be needed), or, where `adaptive`, by the adaptive `integrator` itself. The choice is
+    a `lax.cond` on an unbatched flag, so one Newton trace serves every phase and only the
+    chosen integration runs. `_symmetric_residual` on it gives Newton's `jacfwd` one tangent
+    per free variable (x or z, ẏ, τ) through the steps: the Jacobian is the autodiff
+    derivative of the discrete flow in either case."""
 
     density: Array
-    max_steps: int = eqx.field(static=True)
+    adaptive: Array
+    integrator: Integrator
 
     def flow(self, vector_field, state0, t0, t1, args=None):
-        want = jnp.ceil(jax.lax.stop_gradient(self.density * jnp.abs(t1 - t0)))
-        n = jnp.clip(want, 1, self.max_steps).astype(int)
-        xf = _rk8_fixed_dynamic(vector_field, state0, t0, t1, n, args)
-        return jnp.where(want <= self.max_steps, xf, jnp.inf)
+        def uniform():
+            want = jnp.ceil(jax.lax.stop_gradient(self.density * jnp.abs(t1 - t0)))
+            n = jnp.clip(want, 1, self.integrator.max_steps).astype(int)
+            xf = _rk8_fixed_dynamic(vector_field, state0, t0, t1, n, args)
+            return jnp.where(want <= self.integrator.max_steps, xf, jnp.inf)
+
+        return jax.lax.cond(self.adaptive, lambda: self.integrator.flow(vector_field, state0, t0, t1, args), uniform)
 
 
-def _adaptive_legs(field, base, kind, integrator, u, t1, t2):
-    """X(t₁) and X(t₂) from the start of `u` by the adaptive `integrator` (no derivatives; one
-    traced loop for both legs, [0, t₁] then [t₁, t₂])."""
-    free = jnp.array(_KINDS[kind][0])
-    vf, args, _ = field
-    sg = jax.lax.stop_gradient
-    x0 = base.at[free].set(sg(u[:-1]))
-
-    def leg(y, ts):
-        y1, _ = _dopri8_adaptive_counted(
-            vf, y, ts[0], ts[1], sg(args), integrator.rtol, integrator.atol, integrator.max_steps
-        )
-        return y1, y1
-
-    ts = jnp.stack([jnp.stack([jnp.zeros_like(t1), t1]), jnp.stack([t1, t2])])
-    x2, xs = jax.lax.scan(leg, x0, sg(ts))
-    return xs[0], x2
-
-
-def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator):
-    """Newton on uniform Dopri8 steps, checked by the adaptive `integrator`:
+def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator, closure_check):
+    """Newton on uniform Dopri8 steps, then on the adaptive `integrator`:
 
     1. the adaptive integration of the guess over [0, τ] counts its steps N (no
        derivatives): the fine uniform steps are `FIXED_START_MARGIN` × N (at least
        `_FIXED_MIN_STEPS`), the coarse ones `_COARSE_FRACTION` × as many (at least
        `_COARSE_MIN_STEPS`);
-    2. Newton (`_symmetric_residual` on `_UniformFlow`, `jacfwd` Jacobians) on the coarse
+    2. Newton (`_symmetric_residual` on `_PhaseFlow`, `jacfwd` Jacobians) on the coarse
        steps to `_COARSE_TOL`, then from there on the fine steps to `_FIXED_POLISH_ABOVE` ×
-       `tol`: one step past `tol` where the last one lands just below it, so the answer is the
-       fine fixed-step root to ~|J⁻¹|·0.1·tol, not anywhere below `tol`. The two phases are
-       one `lax.scan` over (step density, tolerance): the solve is traced once. Both share
-       `max_iter` (the iterations add up);
-    3. the answer's adaptive residual at τ and its adaptive X(2τ) (the closure), one more
-       propagation with no derivatives. That residual, not the fixed-step one, is the
-       answer's `residual` and decides `converged`.
+       `tol` (one step past `tol` where the last one lands just below it, so the answer is
+       the fine fixed-step root to ~|J⁻¹|·0.1·tol, not anywhere below `tol`);
+    3. from there, the adaptive Newton of `fixed_start=False` to `tol`. Where the fine
+       answer's adaptive residual is already ≤ `tol` (the usual case) it takes no step: one
+       evaluation. Where the uniform steps were too coarse (steps that the adaptive solver
+       crowds into a small part of the orbit, as at an NRHO's perilune), it continues from
+       the fine answer: the fallback. So `residual` and `converged` are the adaptive
+       Newton's;
+    4. the closure: X(2τ) by the adaptive `integrator` from the answer's X(τ) (the last
+       evaluation's aux) over [τ, 2τ], no derivatives (`extra_aux`).
 
-    (Each integration is traced once. Putting the adaptive check inside a loop with the
-    Newton solve, to refine the steps and retry, measured ~2 ms slower warm.)
-    Returns (u, iterations, adaptive residual, condition, Jacobian, X(2τ))."""
-    free, comps = (jnp.array(c) for c in _KINDS[kind])
-    vf, args, mu = field
+    The three Newton phases are one `lax.scan` over (step density, adaptive flag,
+    tolerance): the solve is traced once. They share `max_iter` (the iterations add up).
+    Returns the last phase's `RootSolution` with the iterations of all three."""
+    free = jnp.array(_KINDS[kind][0])
+    vf, args, _ = field
     sg = jax.lax.stop_gradient
     tau_min = DEGENERATE_FRACTION * tau
     x_guess = base.at[free].set(u0[:-1])
@@ -162,25 +153,29 @@ def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator):
     )
     n_fine = FIXED_START_MARGIN * jnp.maximum(n_acc, _FIXED_MIN_STEPS / FIXED_START_MARGIN)
     n_coarse = jnp.maximum(_COARSE_FRACTION * n_fine, _COARSE_MIN_STEPS)
-    densities = jnp.stack([n_coarse, n_fine]) / sg(u0[-1])
+    densities = jnp.stack([n_coarse, n_fine, jnp.zeros_like(n_fine)]) / sg(u0[-1])
+    adaptive = jnp.array([False, False, True])
     fine_tol = _FIXED_POLISH_ABOVE * tol
-    tols = jnp.stack([jnp.maximum(_COARSE_TOL, fine_tol), fine_tol])
+    tols = jnp.stack([jnp.maximum(_COARSE_TOL, fine_tol), fine_tol, jnp.asarray(tol, dtype=float)])
 
     def phase(carry, xs):
         u, k = carry
-        density, phase_tol = xs
-        residual = _symmetric_residual(field, base, kind, _UniformFlow(density, integrator.max_steps), tau_min)
-        sol = newton_solve(residual, u, solver=Newton(tol=phase_tol, max_iter=max_iter - k))
+        density, use_adaptive, phase_tol = xs
+        flow = _PhaseFlow(density, use_adaptive, integrator)
+        residual = _symmetric_residual(field, base, kind, flow, tau_min, with_state=True)
+        sol = newton_solve(residual, u, solver=Newton(tol=phase_tol, max_iter=max_iter - k), has_aux=True)
         return (sol.value, k + sol.iterations), sol
 
-    (u, iterations), sols = jax.lax.scan(phase, (u0, jnp.zeros((), jnp.asarray(max_iter).dtype)), (densities, tols))
-    sol = jax.tree_util.tree_map(lambda a: a[-1], sols)  # the fine phase's
-    x_h, x_t = _adaptive_legs(field, base, kind, integrator, u, u[-1], 2.0 * u[-1])
-    ok = (u[-1] > tau_min) & _clear_of_primaries(base.at[free].set(u[:-1]), mu)
-    res = _merit(jnp.where(ok, x_h[comps], jnp.inf))
-    # A fixed-step solve that did not reach tol (max_iter, a failed trial) keeps its status.
-    res = jnp.where(sol.residual <= tol, res, jnp.maximum(res, sol.residual))
-    return u, iterations, res, sol.condition, sol.jacobian, x_t
+    k0 = jnp.zeros((), jnp.asarray(max_iter).dtype)
+    (_, iterations), sols = jax.lax.scan(phase, (u0, k0), (densities, adaptive, tols))
+    sol = jax.tree_util.tree_map(lambda a: a[-1], sols)  # the adaptive phase's
+    x_t = None
+    if closure_check:
+        t_half = sg(sol.value[-1])
+        x_t, _ = _dopri8_adaptive_counted(
+            vf, sg(sol.aux), t_half, 2.0 * t_half, sg(args), integrator.rtol, integrator.atol, integrator.max_steps
+        )
+    return eqx.tree_at(lambda s: (s.iterations, s.extra_aux), sol, (iterations, x_t), is_leaf=lambda x: x is None)
 
 
 class PeriodicOrbit(SolverResult):
@@ -281,22 +276,10 @@ def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, 
     free = jnp.array(_KINDS[kind][0])
     u0 = jnp.concatenate([base[free], tau[None]])
     residual = _symmetric_residual(field, base, kind, integrator, DEGENERATE_FRACTION * tau, with_state=True)
-    solver = _closing_newton(tol, max_iter, closure_check)
-    if not fixed_start:
-        sol = newton_solve(residual, u0, solver=solver, has_aux=True)
+    if fixed_start:
+        sol = _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator, closure_check)
     else:
-        u, iters, res, cond, jac, x_t = _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator)
-        status = solver_status(res <= tol, res, cond)
-        sol = RootSolution(
-            value=u,
-            iterations=iters,
-            residual=res,
-            condition=cond,
-            jacobian=jac,
-            status=status,
-            aux=None,
-            extra_aux=x_t,
-        )
+        sol = newton_solve(residual, u0, solver=_closing_newton(tol, max_iter, closure_check), has_aux=True)
     state0, period = base.at[free].set(sol.value[:-1]), 2.0 * sol.value[-1]
     degenerate, closure, not_closed = _orbit_checks(
         field, state0, period, 2.0 * tau, closure_tol, closure_check, final_state=sol.extra_aux
