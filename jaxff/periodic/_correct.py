@@ -400,24 +400,23 @@ def correct_halo(
       in a time-dependent field: there the closure check reports NOT_CLOSED; correct a
       disturbed chief with `optics(chief, zeros(3))` instead, thesis Table 4.1.)
     - `fixed_start`: with an adaptive Dopri8 `integrator` (the default), `True` (the
-      default) runs the Newton iterations on *uniform* Dopri8 steps over [0, τ]: one
+      default) runs most Newton iterations on *uniform* Dopri8 steps over [0, τ]: one
       derivative-free adaptive pass over the guess's half period counts the accepted steps
       N; Newton runs on N/2 steps (at least 8) to a residual of 1e-9, then from there on
       `FIXED_START_MARGIN` (1.5) × N steps (at least 16) to 0.1 × `tol`, the Jacobian by
-      `jax.jacfwd` through the steps (one tangent per unknown); the answer's `residual`
-      and `closure` are then the adaptive `integrator`'s (one propagation over [0, τ] and
-      [τ, 2τ], no derivatives), so `residual`, `closure` and `converged` mean what they
-      mean with `False` (adaptive Newton throughout, the previous default). Where the
-      uniform steps were too coarse, the adaptive residual is above `tol` and the answer
-      is not converged (no adaptive fallback). Measured: within 2.3e-13 in state and
-      9e-13 in period of the adaptive residual's root on five orbits
-      (`tests/test_fast_defaults.py`); a Table 3.3 correction ~0.4× the adaptive Newton's
-      warm time (`benchmarks/results.md`), but its first call compiles the unrolled Dopri8
-      tangents: ~1.3–1.9× the adaptive Newton's without a compilation cache (5.1–5.9 s
-      against 3.0–3.9 s on a loaded 2-core CPU; with a costly `vector_field` more: the
-      unrolled stages hold 13 copies of it and its tangents). `False`: adaptive Newton
-      throughout (the Jacobian through the adaptive steps; the closure is the loop's own
-      evaluation at 2τ). Ignored with a fixed-step or non-Dopri8 `integrator`.
+      `jax.jacfwd` through the steps (one tangent per unknown), then from there the adaptive
+      Newton to `tol`: one evaluation where the fine answer's adaptive residual is already
+      ≤ `tol`, further adaptive steps where the uniform ones were too coarse (an NRHO's
+      perilune). The closure is an adaptive propagation of the answer's X(τ) over [τ, 2τ].
+      So `residual`, `closure` and `converged` mean what they mean with `False` (adaptive
+      Newton throughout, the previous default). Measured: within 2.3e-13 in state and
+      4.8e-13 in period of the adaptive residual's root on seven orbits
+      (`tests/test_fast_defaults.py`); a Table 3.3 correction ~0.45× the adaptive Newton's
+      warm time (`benchmarks/results.md`), an NRHO (which falls back) ~1.2×; its first call
+      compiles the unrolled Dopri8 tangents beside the adaptive ones, ~2× the adaptive
+      Newton's without a compilation cache (docs/periodic.md; with a costly `vector_field`
+      more: the unrolled stages hold 13 copies of it and its tangents). `False`: adaptive
+      Newton throughout. Ignored with a fixed-step or non-Dopri8 `integrator`.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
