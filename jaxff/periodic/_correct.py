@@ -413,9 +413,9 @@ def correct_halo(
       4.8e-13 in period of the adaptive residual's root on seven orbits
       (`tests/test_fast_defaults.py`); a Table 3.3 correction ~0.45× the adaptive Newton's
       warm time (`benchmarks/results.md`), an NRHO (which falls back) ~1.2×; its first call
-      compiles the unrolled Dopri8 tangents beside the adaptive ones, ~2× the adaptive
-      Newton's without a compilation cache (docs/periodic.md; with a costly `vector_field`
-      more: the unrolled stages hold 13 copies of it and its tangents). `False`: adaptive
+      compiles the unrolled Dopri8 tangents beside the adaptive ones, ~3× the adaptive
+      Newton's without a compilation cache and ~2× with a warm one (docs/periodic.md; with a
+      costly `vector_field` more: the unrolled stages hold 13 copies of it and its tangents). `False`: adaptive
       Newton throughout. Ignored with a fixed-step or non-Dopri8 `integrator`.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
