@@ -78,22 +78,13 @@ CLOSURE_TOL = 1e-7
 CORRECTION_INTEGRATOR = Integrator(max_steps=4096)
 
 #: `correct_halo`'s fixed-step start (the default): Newton on this many uniform Dopri8 steps
-#: per step the adaptive `integrator` accepts on the guess's half period (uniform steps need
-#: more than the adaptive sequence for the same error), at least `_FIXED_MIN_STEPS`. 1.5
-#: keeps the answer within 1e-12 of the adaptive residual's root on the tested orbits
-#: (measured ≤ 1.0e-13 in state, 9e-13 in period, the same as with 2; 1 gave 2.4e-12 in period).
-FIXED_START_MARGIN = 1.5
-_FIXED_MIN_STEPS = 16
-#: The coarse phase before it: Newton on this fraction of the fine phase's steps (at least
-#: `_COARSE_MIN_STEPS`) to `_COARSE_TOL`, so the iterations far from the root cost a third
-#: (the coarse root is within ~1e-10 of the fine one; the fine phase then takes one or two
-#: steps from it).
-_COARSE_FRACTION = 1 / 3
-_COARSE_MIN_STEPS = 8
-_COARSE_TOL = 1e-9
-#: The fixed-step Newton iterates to this fraction of `tol` (one step more where the last one
-#: lands just below `tol`; the fixed residual's noise floor is ~1e-15).
-_FIXED_POLISH_ABOVE = 0.1
+#: per step the adaptive `integrator` accepts on the guess's half period (at least
+#: `_FIXED_MIN_STEPS`), to `_FIXED_TOL`, before the adaptive Newton. Far from the root the
+#: iterations need no accuracy: these cost ~1/7 of an adaptive one; the uniform root is within
+#: ~1e-9 of the adaptive one, and the adaptive Newton converges from there in one step.
+FIXED_START_FRACTION = 0.5
+_FIXED_MIN_STEPS = 8
+_FIXED_TOL = 1e-9
 
 
 class _PhaseFlow(eqx.Module):
@@ -124,25 +115,21 @@ def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator, closure_
     """Newton on uniform Dopri8 steps, then on the adaptive `integrator`:
 
     1. the adaptive integration of the guess over [0, τ] counts its steps N (no
-       derivatives): the fine uniform steps are `FIXED_START_MARGIN` × N (at least
-       `_FIXED_MIN_STEPS`), the coarse ones `_COARSE_FRACTION` × as many (at least
-       `_COARSE_MIN_STEPS`);
-    2. Newton (`_symmetric_residual` on `_PhaseFlow`, `jacfwd` Jacobians) on the coarse
-       steps to `_COARSE_TOL`, then from there on the fine steps to `_FIXED_POLISH_ABOVE` ×
-       `tol` (one step past `tol` where the last one lands just below it, so the answer is
-       the fine fixed-step root to ~|J⁻¹|·0.1·tol, not anywhere below `tol`);
-    3. from there, the adaptive Newton of `fixed_start=False` to `tol`. Where the fine
-       answer's adaptive residual is already ≤ `tol` (the usual case) it takes no step: one
-       evaluation. Where the uniform steps were too coarse (steps that the adaptive solver
-       crowds into a small part of the orbit, as at an NRHO's perilune), it continues from
-       the fine answer: the fallback. So `residual` and `converged` are the adaptive
-       Newton's;
+       derivatives): the uniform steps are `FIXED_START_FRACTION` × N (at least
+       `_FIXED_MIN_STEPS`);
+    2. Newton (`_symmetric_residual` on `_PhaseFlow`, `jacfwd` Jacobians) on the uniform
+       steps to `_FIXED_TOL` (or `tol`, if looser);
+    3. from there, the adaptive Newton of `fixed_start=False` to `tol`: the uniform answer's
+       adaptive residual is ~1e-9, so it takes a step (one, quadratically to the noise
+       floor, on the orbits tested); more where the uniform steps were too coarse (steps that
+       the adaptive solver crowds into a small part of the orbit, as at an NRHO's perilune).
+       So `residual` and `converged` are the adaptive Newton's, and the answer is its root;
     4. the closure: X(2τ) by the adaptive `integrator` from the answer's X(τ) (the last
        evaluation's aux) over [τ, 2τ], no derivatives (`extra_aux`).
 
-    The three Newton phases are one `lax.scan` over (step density, adaptive flag,
-    tolerance): the solve is traced once. They share `max_iter` (the iterations add up).
-    Returns the last phase's `RootSolution` with the iterations of all three."""
+    The two Newton phases are one `lax.scan` over (step density, adaptive flag, tolerance):
+    the solve is traced once. They share `max_iter` (the iterations add up).
+    Returns the last phase's `RootSolution` with the iterations of both."""
     free = jnp.array(_KINDS[kind][0])
     vf, args, _ = field
     sg = jax.lax.stop_gradient
@@ -151,12 +138,11 @@ def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator, closure_
     n_acc = _dopri8_adaptive_steps(
         vf, x_guess, 0.0, u0[-1], args, integrator.rtol, integrator.atol, integrator.max_steps
     )
-    n_fine = FIXED_START_MARGIN * jnp.maximum(n_acc, _FIXED_MIN_STEPS / FIXED_START_MARGIN)
-    n_coarse = jnp.maximum(_COARSE_FRACTION * n_fine, _COARSE_MIN_STEPS)
-    densities = jnp.stack([n_coarse, n_fine, jnp.zeros_like(n_fine)]) / sg(u0[-1])
-    adaptive = jnp.array([False, False, True])
-    fine_tol = _FIXED_POLISH_ABOVE * tol
-    tols = jnp.stack([jnp.maximum(_COARSE_TOL, fine_tol), fine_tol, jnp.asarray(tol, dtype=float)])
+    n_uniform = jnp.maximum(FIXED_START_FRACTION * n_acc, _FIXED_MIN_STEPS)
+    densities = jnp.stack([n_uniform, jnp.zeros_like(n_uniform)]) / sg(u0[-1])
+    adaptive = jnp.array([False, True])
+    tol = jnp.asarray(tol, dtype=float)
+    tols = jnp.stack([jnp.maximum(_FIXED_TOL, tol), tol])
 
     def phase(carry, xs):
         u, k = carry
