@@ -1,8 +1,9 @@
 """`correct_halo`'s default fixed-step start (issue 19; `fixed_start=True`): Newton on uniform
-Dopri8 steps sized by an adaptive pass (a coarse phase, then the fine steps), Jacobians by
-`jax.jacfwd` through those steps, then the adaptive residual and closure of the answer.
+Dopri8 steps sized by an adaptive pass, Jacobians by `jax.jacfwd` through those steps, then the
+adaptive Newton from there (usually one step; the fallback where the uniform steps were too
+coarse) and an adaptive closure.
 Checked against the previous default (`fixed_start=False`: adaptive Newton throughout) on
-six orbits (Sun–Earth L1/L2, Earth–Moon L1/L2 halos, fix x and z, a planar Lyapunov orbit),
+seven orbits (Sun–Earth L1/L2, Earth–Moon L1/L2 halos, fix x and z, an NRHO, a planar Lyapunov orbit),
 with the same status meaning, under jit, vmap and forward-mode differentiation, and in
 `halo_family_richardson`."""
 
@@ -51,10 +52,10 @@ def test_default_matches_the_adaptive_answer(name):
     # The adaptive default stops anywhere below tol = 1e-12, so its answer is its own root
     # (its residual's, Newton continued to the noise floor: `root`) only to ~|J⁻¹|·tol:
     # measured up to 3.0e-12 in state and 1.2e-10 in T on these orbits. The fixed-step answer
-    # (the default call) is held to the issue's 1e-12 against that root (measured ≤ 2.3e-13
-    # state, ≤ 4.8e-13 T; FIXED_START_MARGIN = 1 gave 2.4e-12 in T, so the bound can fail; the
-    # NRHO fails it by 7e-5 without the adaptive phase), and
-    # against the previous default's answer to that one's own distance from it plus 1e-12.
+    # (the default call) is held to the issue's 1e-12 against that root (measured ≤ 6e-15 in
+    # state, ≤ 1.5e-13 in T: it ends with the adaptive Newton's step from ~1e-9; a version that
+    # ended on uniform steps missed the NRHO by 7e-5), and against the previous default's answer
+    # to that one's own distance from it plus 1e-12.
     mu, guess, tau, fix = CASES[name]
     new = jaxff.correct_halo(mu, guess, tau, fix=fix)
     old = jaxff.correct_halo(mu, guess, tau, fix=fix, fixed_start=False)
@@ -131,9 +132,9 @@ def test_fixed_start_true_is_the_default():
 
 
 def test_iteration_limit_and_too_few_steps_are_not_converged():
-    # max_iter = 3: Table 3.3 needs 7 coarse steps, so the coarse phase uses the limit up and
-    # the fine and adaptive phases only evaluate their start: MAX_ITERATIONS, as the adaptive
-    # Newton's at the same limit, with the iterations counted across the phases.
+    # max_iter = 3: Table 3.3 needs 7 uniform-step iterations, so that phase uses the limit up
+    # and the adaptive phase only evaluates its start: MAX_ITERATIONS, as the adaptive Newton's
+    # at the same limit, with the iterations counted across the phases.
     new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=3, throw=False)
     old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, max_iter=3, throw=False, fixed_start=False)
     assert int(new.status) == int(old.status) == Status.MAX_ITERATIONS
@@ -148,12 +149,11 @@ def test_iteration_limit_and_too_few_steps_are_not_converged():
     assert int(new.status) == int(old.status) == Status.MAX_ITERATIONS and not bool(new.converged)
 
 
-def test_fallback_when_the_uniform_steps_fail():
-    # A step limit (25) below the fine phase's uniform steps (1.5 × the 20 adaptive ones):
-    # the fine phase's residual is +inf, so the adaptive phase starts from the coarse answer
-    # and converges (one step, where the fine phase took it without the limit). Its closure is
-    # two adaptive legs [0, τ], [τ, 2τ] of ~20 steps each; the adaptive Newton's single
-    # [0, 2τ] closure needs 40 > 25 steps and ends NOT_CLOSED there.
+def test_closure_legs_under_a_small_step_limit():
+    # A step limit of 25: the closure here is two adaptive legs, [0, τ] in the residual and
+    # [τ, 2τ], of ~20 steps each, so the answer converges; the adaptive Newton's single [0, 2τ]
+    # closure needs 40 > 25 steps and ends NOT_CLOSED there. (The fallback itself, the
+    # adaptive Newton going on where the uniform steps were too coarse, is the NRHO case.)
     few = jaxff.Integrator(max_steps=25)
     new = jaxff.correct_halo(SE, TABLE_3_3, 1.53, integrator=few, throw=False)
     old = jaxff.correct_halo(SE, TABLE_3_3, 1.53, integrator=few, throw=False, fixed_start=False)

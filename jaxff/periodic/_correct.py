@@ -386,23 +386,23 @@ def correct_halo(
       in a time-dependent field: there the closure check reports NOT_CLOSED; correct a
       disturbed chief with `optics(chief, zeros(3))` instead, thesis Table 4.1.)
     - `fixed_start`: with an adaptive Dopri8 `integrator` (the default), `True` (the
-      default) runs most Newton iterations on *uniform* Dopri8 steps over [0, τ]: one
-      derivative-free adaptive pass over the guess's half period counts the accepted steps
-      N; Newton runs on N/2 steps (at least 8) to a residual of 1e-9, then from there on
-      `FIXED_START_MARGIN` (1.5) × N steps (at least 16) to 0.1 × `tol`, the Jacobian by
-      `jax.jacfwd` through the steps (one tangent per unknown), then from there the adaptive
-      Newton to `tol`: one evaluation where the fine answer's adaptive residual is already
-      ≤ `tol`, further adaptive steps where the uniform ones were too coarse (an NRHO's
-      perilune). The closure is an adaptive propagation of the answer's X(τ) over [τ, 2τ].
-      So `residual`, `closure` and `converged` mean what they mean with `False` (adaptive
-      Newton throughout, the previous default). Measured: within 2.3e-13 in state and
-      4.8e-13 in period of the adaptive residual's root on seven orbits
-      (`tests/test_fast_defaults.py`); a Table 3.3 correction ~0.45× the adaptive Newton's
-      warm time (`benchmarks/results.md`), an NRHO (which falls back) ~1.2×; its first call
-      compiles the unrolled Dopri8 tangents beside the adaptive ones, ~3× the adaptive
-      Newton's without a compilation cache and ~2× with a warm one (docs/periodic.md; with a
-      costly `vector_field` more: the unrolled stages hold 13 copies of it and its tangents). `False`: adaptive
-      Newton throughout. Ignored with a fixed-step or non-Dopri8 `integrator`.
+      default) runs the Newton iterations far from the root on *uniform* Dopri8 steps over
+      [0, τ]: one derivative-free adaptive pass over the guess's half period counts the
+      accepted steps N; Newton runs on N/2 uniform steps (at least 8; the Jacobian by
+      `jax.jacfwd` through them, one tangent per unknown) to a residual of 1e-9, then from
+      there the adaptive Newton to `tol` (usually one step, to the residual's noise floor;
+      more where the uniform steps were too coarse, as at an NRHO's perilune). The closure
+      is an adaptive propagation of the answer's X(τ) over [τ, 2τ]. So `residual`,
+      `closure` and `converged` mean what they mean with `False` (adaptive Newton
+      throughout, the previous default), and the answer is the adaptive residual's root:
+      within 6e-15 in state and 1.5e-13 in period of it on seven orbits
+      (`tests/test_fast_defaults.py`). A Table 3.3 correction takes ~0.45× the adaptive
+      Newton's warm time (`benchmarks/results.md`); its first call compiles the unrolled
+      Dopri8 tangents beside the adaptive ones, ~3× the adaptive Newton's without a
+      compilation cache and ~2× with a warm one (docs/periodic.md; with a costly
+      `vector_field` more: the unrolled stages hold 13 copies of it and its tangents).
+      `False`: adaptive Newton throughout. Ignored with a fixed-step or non-Dopri8
+      `integrator`.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
