@@ -398,7 +398,7 @@ def correct_halo(
       within 6e-15 in state and 1.5e-13 in period of it on seven orbits
       (`tests/test_fast_defaults.py`). A Table 3.3 correction takes ~0.45× the adaptive
       Newton's warm time (`benchmarks/results.md`); its first call compiles the unrolled
-      Dopri8 tangents beside the adaptive ones, ~3× the adaptive Newton's without a
+      Dopri8 tangents beside the adaptive ones, 2.3–3× the adaptive Newton's without a
       compilation cache and ~2× with a warm one (docs/periodic.md; with a costly
       `vector_field` more: the unrolled stages hold 13 copies of it and its tangents).
       `False`: adaptive Newton throughout. Ignored with a fixed-step or non-Dopri8
