@@ -5,7 +5,7 @@ A periodic orbit symmetric about the x–z plane starts on it perpendicularly,
 X₀ = (x, 0, z, 0, ẏ, 0), and crosses it perpendicularly again at τ = T/2:
 y(τ) = ẋ(τ) = ż(τ) = 0. Newton's method solves these three equations for three of
 (x, z, ẏ, τ) with the fourth fixed. The Jacobian D_f is `jax.jacfwd` of the residual
-through the integration (adaptive, or `correct_halo(fixed_start=True)`'s uniform steps; it
+through the integration (`correct_halo`'s uniform steps by default, or adaptive; it
 equals the thesis's [Φ₄₃ Φ₄₅ f₄; Φ₆₃ Φ₆₅ f₆; Φ₂₃ Φ₂₅ f₂]).
 """
 
@@ -34,10 +34,10 @@ from .._errors import (
 )
 from .._errors import dynamic as _dyn
 from .._propagate import Integrator, _dopri8_adaptive_counted, _dopri8_adaptive_steps, _rk8_fixed_dynamic
-from .._root import Newton, RootSolution, _merit, newton_solve
+from .._root import Newton, newton_solve
 from .._sections import _first_crossing
 from .._solution import SolverResult
-from .._status import Status, combine_status, raise_if_failed, solver_status
+from .._status import Status, combine_status, raise_if_failed
 
 __all__ = [
     "CLOSURE_TOL",
@@ -78,85 +78,91 @@ CLOSURE_TOL = 1e-7
 #: off Sun–Earth guess took 938 s with 200 000, 1.3 s with 1 000).
 CORRECTION_INTEGRATOR = Integrator(max_steps=4096)
 
-#: `correct_halo(fixed_start=True)`: Newton on this many uniform Dopri8 steps per step the
-#: adaptive `integrator` accepts on the guess's half period (a margin: uniform steps need more
-#: than the adaptive sequence for the same error), at least `_FIXED_MIN_STEPS`.
-FIXED_START_MARGIN = 2
-_FIXED_MIN_STEPS = 16
-#: The fixed-step Newton iterates to this fraction of `tol` (one step more where the last one
-#: lands just below `tol`; the fixed residual's noise floor is ~1e-15).
-_FIXED_POLISH_ABOVE = 0.1
+#: `correct_halo`'s fixed-step start (the default): Newton on this many uniform Dopri8 steps
+#: per step the adaptive `integrator` accepts on the guess's half period (at least
+#: `_FIXED_MIN_STEPS`), to `_FIXED_TOL`, before the adaptive Newton. Far from the root the
+#: iterations need no accuracy: these cost ~1/7 of an adaptive one; the uniform root is within
+#: ~1e-9 of the adaptive one, and the adaptive Newton converges from there in one step.
+FIXED_START_FRACTION = 0.5
+_FIXED_MIN_STEPS = 8
+_FIXED_TOL = 1e-9
 
 
-class _UniformFlow(eqx.Module):
-    """`Integrator.flow`'s signature on ⌈density·|t₁ − t₀|⌉ uniform Dopri8 steps (a
-    `fori_loop` with a traced count, `_rk8_fixed_dynamic`; the count is not differentiated),
-    so `_symmetric_residual` on it gives Newton's `jacfwd` one tangent per free variable
-    (x or z, ẏ, τ) through the steps: the Jacobian is the autodiff derivative of the discrete
-    flow, as on the adaptive path. +inf where more than `max_steps` steps would be needed."""
+class _PhaseFlow(eqx.Module):
+    """`Integrator.flow`'s signature for one phase of the fixed-step start: on
+    ⌈density·|t₁ − t₀|⌉ uniform Dopri8 steps (a `fori_loop` with a traced count,
+    `_rk8_fixed_dynamic`; the count is not differentiated; +inf where more than `max_steps`
+    would be needed), or, where `adaptive`, by the adaptive `integrator` itself. The choice is
+    a `lax.cond` on an unbatched flag, so one Newton trace serves every phase and only the
+    chosen integration runs. `_symmetric_residual` on it gives Newton's `jacfwd` one tangent
+    per free variable (x or z, ẏ, τ) through the steps: the Jacobian is the autodiff
+    derivative of the discrete flow in either case."""
 
     density: Array
-    max_steps: int = eqx.field(static=True)
+    adaptive: Array
+    integrator: Integrator
 
     def flow(self, vector_field, state0, t0, t1, args=None):
-        want = jnp.ceil(jax.lax.stop_gradient(self.density * jnp.abs(t1 - t0)))
-        n = jnp.clip(want, 1, self.max_steps).astype(int)
-        xf = _rk8_fixed_dynamic(vector_field, state0, t0, t1, n, args)
-        return jnp.where(want <= self.max_steps, xf, jnp.inf)
+        def uniform():
+            want = jnp.ceil(jax.lax.stop_gradient(self.density * jnp.abs(t1 - t0)))
+            n = jnp.clip(want, 1, self.integrator.max_steps).astype(int)
+            xf = _rk8_fixed_dynamic(vector_field, state0, t0, t1, n, args)
+            return jnp.where(want <= self.integrator.max_steps, xf, jnp.inf)
+
+        return jax.lax.cond(self.adaptive, lambda: self.integrator.flow(vector_field, state0, t0, t1, args), uniform)
 
 
-def _adaptive_legs(field, base, kind, integrator, u, t1, t2):
-    """X(t₁) and X(t₂) from the start of `u` by the adaptive `integrator` (no derivatives; one
-    traced loop for both legs, [0, t₁] then [t₁, t₂])."""
+def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator, closure_check):
+    """Newton on uniform Dopri8 steps, then on the adaptive `integrator`:
+
+    1. the adaptive integration of the guess over [0, τ] counts its steps N (no
+       derivatives): the uniform steps are `FIXED_START_FRACTION` × N (at least
+       `_FIXED_MIN_STEPS`);
+    2. Newton (`_symmetric_residual` on `_PhaseFlow`, `jacfwd` Jacobians) on the uniform
+       steps to `_FIXED_TOL` (or `tol`, if looser);
+    3. from there, the adaptive Newton of `fixed_start=False` to `tol`: the uniform answer's
+       adaptive residual is ~1e-9, so it takes a step (one, quadratically to the noise
+       floor, on the orbits tested); more where the uniform steps were too coarse (steps that
+       the adaptive solver crowds into a small part of the orbit, as at an NRHO's perilune).
+       So `residual` and `converged` are the adaptive Newton's, and the answer is its root;
+    4. the closure: X(2τ) by the adaptive `integrator` from the answer's X(τ) (the last
+       evaluation's aux) over [τ, 2τ], no derivatives (`extra_aux`).
+
+    The two Newton phases are one `lax.scan` over (step density, adaptive flag, tolerance):
+    the solve is traced once. They share `max_iter` (the iterations add up).
+    Returns the last phase's `RootSolution` with the iterations of both."""
     free = jnp.array(_KINDS[kind][0])
     vf, args, _ = field
-    sg = jax.lax.stop_gradient
-    x0 = base.at[free].set(sg(u[:-1]))
-
-    def leg(y, ts):
-        y1, _ = _dopri8_adaptive_counted(
-            vf, y, ts[0], ts[1], sg(args), integrator.rtol, integrator.atol, integrator.max_steps
-        )
-        return y1, y1
-
-    ts = jnp.stack([jnp.stack([jnp.zeros_like(t1), t1]), jnp.stack([t1, t2])])
-    x2, xs = jax.lax.scan(leg, x0, sg(ts))
-    return xs[0], x2
-
-
-def _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator):
-    """Newton on uniform Dopri8 steps, checked by the adaptive `integrator`:
-
-    1. the adaptive integration of the guess over [0, τ] counts its steps (no derivatives):
-       the uniform steps are `FIXED_START_MARGIN` × as many (at least `_FIXED_MIN_STEPS`);
-    2. Newton on those steps (`_symmetric_residual` on `_UniformFlow`, `jacfwd` Jacobians) to
-       `_FIXED_POLISH_ABOVE` × `tol`: one step past `tol` where the last one lands just below
-       it, so the answer is the fixed-step root to ~|J⁻¹|·0.1·tol, not anywhere below `tol`;
-    3. the answer's adaptive residual at τ and its adaptive X(2τ) (the closure), one more
-       propagation with no derivatives. That residual, not the fixed-step one, is the
-       answer's `residual` and decides `converged`.
-
-    (Each integration is traced once. Putting the adaptive check inside a loop with the
-    Newton solve, to refine the steps and retry, measured ~2 ms slower warm.)
-    Returns (u, iterations, adaptive residual, condition, Jacobian, X(2τ))."""
-    free, comps = (jnp.array(c) for c in _KINDS[kind])
-    vf, args, mu = field
     sg = jax.lax.stop_gradient
     tau_min = DEGENERATE_FRACTION * tau
     x_guess = base.at[free].set(u0[:-1])
     n_acc = _dopri8_adaptive_steps(
         vf, x_guess, 0.0, u0[-1], args, integrator.rtol, integrator.atol, integrator.max_steps
     )
-    density = FIXED_START_MARGIN * jnp.maximum(n_acc, _FIXED_MIN_STEPS / FIXED_START_MARGIN) / sg(u0[-1])
-    residual = _symmetric_residual(field, base, kind, _UniformFlow(density, integrator.max_steps), tau_min)
-    sol = newton_solve(residual, u0, solver=Newton(tol=_FIXED_POLISH_ABOVE * tol, max_iter=max_iter))
-    u = sol.value
-    x_h, x_t = _adaptive_legs(field, base, kind, integrator, u, u[-1], 2.0 * u[-1])
-    ok = (u[-1] > tau_min) & _clear_of_primaries(base.at[free].set(u[:-1]), mu)
-    res = _merit(jnp.where(ok, x_h[comps], jnp.inf))
-    # A fixed-step solve that did not reach tol (max_iter, a failed trial) keeps its status.
-    res = jnp.where(sol.residual <= tol, res, jnp.maximum(res, sol.residual))
-    return u, sol.iterations, res, sol.condition, sol.jacobian, x_t
+    n_uniform = jnp.maximum(FIXED_START_FRACTION * n_acc, _FIXED_MIN_STEPS)
+    densities = jnp.stack([n_uniform, jnp.zeros_like(n_uniform)]) / sg(u0[-1])
+    adaptive = jnp.array([False, True])
+    tol = jnp.asarray(tol, dtype=float)
+    tols = jnp.stack([jnp.maximum(_FIXED_TOL, tol), tol])
+
+    def phase(carry, xs):
+        u, k = carry
+        density, use_adaptive, phase_tol = xs
+        flow = _PhaseFlow(density, use_adaptive, integrator)
+        residual = _symmetric_residual(field, base, kind, flow, tau_min, with_state=True)
+        sol = newton_solve(residual, u, solver=Newton(tol=phase_tol, max_iter=max_iter - k), has_aux=True)
+        return (sol.value, k + sol.iterations), sol
+
+    k0 = jnp.zeros((), jnp.asarray(max_iter).dtype)
+    (_, iterations), sols = jax.lax.scan(phase, (u0, k0), (densities, adaptive, tols))
+    sol = jax.tree_util.tree_map(lambda a: a[-1], sols)  # the adaptive phase's
+    x_t = None
+    if closure_check:
+        t_half = sg(sol.value[-1])
+        x_t, _ = _dopri8_adaptive_counted(
+            vf, sg(sol.aux), t_half, 2.0 * t_half, sg(args), integrator.rtol, integrator.atol, integrator.max_steps
+        )
+    return eqx.tree_at(lambda s: (s.iterations, s.extra_aux), sol, (iterations, x_t), is_leaf=lambda x: x is None)
 
 
 class PeriodicOrbit(SolverResult):
@@ -258,22 +264,10 @@ def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, 
     free = jnp.array(_KINDS[kind][0])
     u0 = jnp.concatenate([base[free], tau[None]])
     residual = _symmetric_residual(field, base, kind, integrator, DEGENERATE_FRACTION * tau, with_state=True)
-    solver = _closing_newton(tol, max_iter, closure_check)
-    if not fixed_start:
-        sol = newton_solve(residual, u0, solver=solver, has_aux=True)
+    if fixed_start:
+        sol = _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator, closure_check)
     else:
-        u, iters, res, cond, jac, x_t = _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator)
-        status = solver_status(res <= tol, res, cond)
-        sol = RootSolution(
-            value=u,
-            iterations=iters,
-            residual=res,
-            condition=cond,
-            jacobian=jac,
-            status=status,
-            aux=None,
-            extra_aux=x_t,
-        )
+        sol = newton_solve(residual, u0, solver=_closing_newton(tol, max_iter, closure_check), has_aux=True)
     state0, period = base.at[free].set(sol.value[:-1]), 2.0 * sol.value[-1]
     degenerate, closure, not_closed = _orbit_checks(
         field, state0, period, 2.0 * tau, closure_tol, closure_check, final_state=sol.extra_aux
@@ -353,7 +347,7 @@ def correct_halo(
     throw: bool = True,
     vector_field: Callable | None = None,
     args: Any = None,
-    fixed_start: bool = False,
+    fixed_start: bool = True,
 ) -> PeriodicOrbit:
     """Correct a symmetric halo (or planar Lyapunov) orbit by Newton's method.
 
@@ -393,20 +387,24 @@ def correct_halo(
       Default `cr3bp_rhs`, μ. (The symmetric conditions do not make an orbit periodic
       in a time-dependent field: there the closure check reports NOT_CLOSED; correct a
       disturbed chief with `optics(chief, zeros(3))` instead, thesis Table 4.1.)
-    - `fixed_start`: with an adaptive Dopri8 `integrator` (the default), `True` runs the
-      Newton iterations on *uniform* Dopri8 steps over [0, τ], `FIXED_START_MARGIN` (2) ×
-      as many as the adaptive solver accepts on the guess's half period (at least 16), the
-      Jacobian by `jax.jacfwd` through those steps (one tangent per unknown), to 0.1 × `tol`;
-      the answer's `residual` and `closure` are then the adaptive `integrator`'s (one
-      propagation over [0, τ] and [τ, 2τ], no derivatives), so `residual`, `closure` and
-      `converged` mean what they mean with `False` (adaptive Newton throughout, the
-      default). Where the uniform steps were too coarse, the adaptive residual is above
-      `tol` and the answer is not converged (no adaptive fallback). Measured: within
-      6e-14 in state of the adaptive answer on three orbits (`tests/test_fast_defaults.py`);
-      a Table 3.3 correction ~0.4–0.75× the adaptive default's warm time, but its first call
-      compiles the unrolled Dopri8 tangents: 1.4–2.4× the default's (6.8–10.2 s against
-      4.2–5.0 s on a loaded 2-core CPU; with a costly `vector_field` more: the unrolled stages hold
-      13 copies of it and its tangents). Opt-in for that reason.
+    - `fixed_start`: with an adaptive Dopri8 `integrator` (the default), `True` (the
+      default) runs the Newton iterations far from the root on *uniform* Dopri8 steps over
+      [0, τ]: one derivative-free adaptive pass over the guess's half period counts the
+      accepted steps N; Newton runs on N/2 uniform steps (at least 8; the Jacobian by
+      `jax.jacfwd` through them, one tangent per unknown) to a residual of 1e-9, then from
+      there the adaptive Newton to `tol` (usually one step, to the residual's noise floor;
+      more where the uniform steps were too coarse, as at an NRHO's perilune). The closure
+      is an adaptive propagation of the answer's X(τ) over [τ, 2τ]. So `residual`,
+      `closure` and `converged` mean what they mean with `False` (adaptive Newton
+      throughout, the previous default), and the answer is the adaptive residual's root:
+      within 6e-15 in state and 1.5e-13 in period of it on seven orbits
+      (`tests/test_fast_defaults.py`). A Table 3.3 correction takes ~0.45× the adaptive
+      Newton's warm time (`benchmarks/results.md`); its first call compiles the unrolled
+      Dopri8 tangents beside the adaptive ones, 2.3–3× the adaptive Newton's without a
+      compilation cache and ~2× with a warm one (docs/periodic.md; with a costly
+      `vector_field` more: the unrolled stages hold 13 copies of it and its tangents).
+      `False`: adaptive Newton throughout. Ignored with a fixed-step or non-Dopri8
+      `integrator`.
 
     **Returns:** a `PeriodicOrbit`. Works under `jit` and `vmap` (over guesses or μ).
     """
