@@ -744,6 +744,8 @@ else:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 import numpy as np
 import jaxff
+if cache:  # as a user turns jaxff's caches on: the compilation cache and the exported programs
+    jaxff.enable_compilation_cache()
 t0 = time.perf_counter()
 orbit = jaxff.correct_halo(jaxff.SUN_EARTH_THESIS.mu, np.array(%r), 3.06 / 2)
 t1 = time.perf_counter()

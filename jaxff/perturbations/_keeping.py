@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
+from .._aot import aot
 from .._cr3bp import jacobi_constant
 from .._errors import JaxffInputError, check_state, check_x64
 from .._propagate import Integrator, propagate
@@ -95,6 +96,7 @@ class HaloKeepingResult(SolverResult):
     condition: Float[Array, " k"]
 
 
+@aot
 @eqx.filter_jit
 def _retarget_velocity(model, state, t, tau, tol, max_iter, integrator):
     # Unknowns (v, τ); residual (y, ẋ, ż) at t + τ; minimum-norm step with τ free. The
@@ -111,6 +113,7 @@ def _retarget_velocity(model, state, t, tau, tol, max_iter, integrator):
     return newton_solve(residual, jnp.concatenate([state[3:], tau[None]]), solver=solver)
 
 
+@aot
 @eqx.filter_jit
 def _return_velocity(model, state, t, period, tol, max_iter, integrator):
     # Unknowns v; residual r(t + T) − r(t) (eq. 4-18 with ρ = 0); D_f = Φ_rv by autodiff.

@@ -48,6 +48,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int, PRNGKeyArray
 
+from .._aot import aot
 from .._errors import JaxffInputError, check_precision, check_state, check_x64
 from .._propagate import Integrator
 from .._solution import SolverResult
@@ -255,6 +256,7 @@ def _rotate_pointing(dv, w):
     return n * (jnp.cos(theta) * u + jnp.sin(theta) * perp)
 
 
+@aot
 @eqx.filter_jit
 def _run(
     f,
@@ -350,6 +352,7 @@ def _reference_at(f, args, ref_times, ref_states, ts, integrator):
     return _flows(f, args, jnp.asarray(ref_states[i]), jnp.asarray(ref_times[i]), jnp.asarray(ts), integrator)
 
 
+@aot
 @eqx.filter_jit
 def _flows(f, args, ys, tas, tbs, integrator):
     return jax.vmap(lambda y, a, b: integrator.flow(f, y, a, b, args))(ys, tas, tbs)
