@@ -263,10 +263,12 @@ def _orbit_status(sol, degenerate, not_closed):
 def _correct(field, base, tau, tol, max_iter, closure_tol, *, kind, integrator, closure_check, fixed_start=False):
     free = jnp.array(_KINDS[kind][0])
     u0 = jnp.concatenate([base[free], tau[None]])
-    residual = _symmetric_residual(field, base, kind, integrator, DEGENERATE_FRACTION * tau, with_state=True)
-    if fixed_start:
+    # The fixed-step start needs an adaptive Dopri8 `integrator` (it counts that solver's
+    # steps and ends with its Newton); with any other, the adaptive-integrator Newton alone.
+    if fixed_start and integrator.steps is None and integrator.method == "dopri8":
         sol = _fixed_solve(field, base, u0, tau, tol, max_iter, kind, integrator, closure_check)
     else:
+        residual = _symmetric_residual(field, base, kind, integrator, DEGENERATE_FRACTION * tau, with_state=True)
         sol = newton_solve(residual, u0, solver=_closing_newton(tol, max_iter, closure_check), has_aux=True)
     state0, period = base.at[free].set(sol.value[:-1]), 2.0 * sol.value[-1]
     degenerate, closure, not_closed = _orbit_checks(
@@ -425,7 +427,7 @@ def correct_halo(
         kind=f"halo-{fix}",
         integrator=integrator,
         closure_check=True,
-        fixed_start=bool(fixed_start) and integrator.steps is None and integrator.method == "dopri8",
+        fixed_start=bool(fixed_start),
     )
     _warn_if_period_implausible(orbit, half_period_guess, "correct_halo")
     return raise_if_failed(

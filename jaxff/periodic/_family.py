@@ -392,7 +392,7 @@ def _richardson_batch(mu, point_index, azs, tol, max_iter, closure_tol, *, north
             kind=f"halo-{fix}",
             integrator=integrator,
             closure_check=True,
-            fixed_start=integrator.steps is None and integrator.method == "dopri8",
+            fixed_start=True,
         )
 
     return jax.vmap(one)(azs)
