@@ -30,7 +30,6 @@ import logging
 import os
 import pickle
 import re
-import tempfile
 import types
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -240,33 +239,27 @@ def _load(path: str):
     return jax.export.deserialize(data["exported"]), data["skeleton"]
 
 
+def _write_file(path: str, data: bytes) -> None:
+    # jaxff._io's atomic write (a temporary beside the file, then os.replace), without its
+    # fsyncs: a damaged file is ignored and written again.
+    from ._io import atomic_write_bytes
+
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    atomic_write_bytes(path, data, durable=False)
+
+
 def _write(path: str, blob: bytes, skeleton) -> None:
-    payload = pickle.dumps(dict(format=_FORMAT, exported=blob, skeleton=skeleton), protocol=4)
-    folder = os.path.dirname(path)
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".aot")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(payload)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    _write_file(path, pickle.dumps(dict(format=_FORMAT, exported=blob, skeleton=skeleton), protocol=4))
 
 
 def _mark_failed(path: str, reason: str) -> None:
     # A marker beside where the program would be: later processes skip the export attempt
     # (a trace and a lowering) for this key. Best effort.
+    from ._errors import JaxffInputError
+
     try:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".tmp-", suffix=".failed")
-        with os.fdopen(fd, "w") as f:
-            f.write(reason[:2000])
-        os.replace(tmp, path)
-    except OSError:
+        _write_file(path, reason[:2000].encode())
+    except (OSError, JaxffInputError):
         pass
 
 

@@ -218,10 +218,12 @@ def _write_fsync(fd: int, write: Callable[[io.RawIOBase], object], durable: bool
         os.fsync(fd)
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, durable: bool = True) -> None:
     """Write `data` to `path` atomically and durably (see the module docstring): a
-    temporary file beside it, `fsync`, rename, `fsync` of the folder."""
-    _atomic(path, "", write_fd=lambda fd: _write_fsync(fd, lambda f: f.write(data)))
+    temporary file beside it, `fsync`, rename, `fsync` of the folder. `durable=False`
+    skips the two `fsync`s (still atomic against a killed process): for caches, whose
+    reader ignores a damaged file and writes it again."""
+    _atomic(path, "", write_fd=lambda fd: _write_fsync(fd, lambda f: f.write(data), durable), durable=durable)
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[str], object], suffix: str = "") -> None:
