@@ -66,7 +66,8 @@ class Trajectory(eqx.Module):
     - `ys`: states `(n, d)` at `ts`.
     - `num_steps`: number of integrator steps attempted (accepted and rejected).
     - `successful`: False if the solve stopped early (max steps, step collapse); then
-      the samples past the stop and their `ts` are +inf, and `status` is `Status.NONFINITE`.
+      `status` is `Status.NONFINITE`, and with sample times `ts` the samples past the stop
+      and their `ts` are +inf (without them, `ts[-1]` is the time reached, not `t1`).
     - `solution`: the diffrax `Solution` (holds the dense interpolant when
       `dense=True`, then `evaluate(t)` works; from `propagate`'s sampled default, one
       without interpolant, with diffrax's stats and `RESULTS`).
@@ -578,9 +579,10 @@ def _run(vector_field, state0, t0, t1, args, ts, *, method, rtol, atol, dt, max_
 #: stay outside the Earth (3.3e-12 against 7.2e-12); at 1× it is not (6.2e-12 median, 8.6e-12).
 _SAMPLED_TOL_FACTOR = 0.3
 
-#: Fewest samples for which `propagate` takes the sampled default. Below ~256 diffrax's
+#: Fewest samples for which `propagate` takes the sampled default. With few samples diffrax's
 #: `SaveAt(ts)` costs little more than its steps and is as fast (docs/sampling.md: one halo
-#: period, the loop 0.93–0.96× diffrax at 64 samples, 1.5× at 1 000, 1.8–2.0× at 2 000).
+#: period, diffrax's time over the loop's 0.93–0.96 at 64 samples, 1.5 at 1 000, 1.8–2.0 at
+#: 2 000); 1 000 is a conservative bound between those measurements.
 _SAMPLED_MIN_TS = 1000
 
 
@@ -707,7 +709,8 @@ def propagate(
     - `dense`: keep the dense interpolant (`Trajectory.evaluate`).
     - `throw`: raise if the solver fails (max steps reached, step-size collapse);
       with `throw=False` the failure is reported in `Trajectory.successful` and
-      `Trajectory.status` (`Status.NONFINITE`), and `ts[-1]` is where it stopped.
+      `Trajectory.status` (`Status.NONFINITE`); without `ts`, `ts[-1]` is where it
+      stopped; with `ts`, the samples it did not reach and their times are +inf.
     - `integrator`: an adaptive `Integrator`; when given, its `method`, `rtol`, `atol`
       and `max_steps` replace the four arguments of those names.
     - `engine`: `"auto"` (default) or `"diffrax"` (the previous default, always

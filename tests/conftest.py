@@ -52,10 +52,9 @@ jaxff._aot._process_off = True
 
 @pytest.fixture(scope="module", autouse=True)
 def _module_aot(request):
-    folder = jax.config.jax_compilation_cache_dir if _cache else None
-    if folder and request.node.get_closest_marker("no_aot") is None:
+    if _cache and request.node.get_closest_marker("no_aot") is None:
         jaxff._aot._process_off = False
-        jaxff._aot.enable_aot(os.path.join(folder, "aot"))
+        jaxff._aot.enable_aot(os.path.join(_cache, "aot"))
     try:
         yield
     finally:
