@@ -104,6 +104,7 @@ from .formation import FormationPlane as FormationPlane
 from .formation import FormationScan as FormationScan
 from .formation import FormationSweep as FormationSweep
 from .formation import design_formation as design_formation
+from .formation import encke_rhs as encke_rhs
 from .formation import equilateral_triangle as equilateral_triangle
 from .formation import formation_drift as formation_drift
 from .formation import formation_gradient as formation_gradient

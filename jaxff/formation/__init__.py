@@ -32,6 +32,7 @@ from ._optimise import AlphaOptimisation as AlphaOptimisation
 from ._optimise import formation_gradient as formation_gradient
 from ._optimise import formation_objective as formation_objective
 from ._optimise import optimise_alpha as optimise_alpha
+from ._relative import encke_rhs as encke_rhs
 from ._relative import from_orbital as from_orbital
 from ._relative import orbital_frame as orbital_frame
 from ._relative import orbital_frame_rates as orbital_frame_rates

@@ -22,7 +22,7 @@ from jaxtyping import Array, Float
 from .._cr3bp import cr3bp_rhs
 from .._errors import check_x64
 
-__all__ = ["orbital_frame", "orbital_frame_rates", "relative_rhs", "to_orbital", "from_orbital"]
+__all__ = ["encke_rhs", "orbital_frame", "orbital_frame_rates", "relative_rhs", "to_orbital", "from_orbital"]
 
 
 def orbital_frame(chief_state: Float[Array, "6"]) -> Float[Array, "3 3"]:
@@ -83,3 +83,46 @@ def from_orbital(chief_state, rel_state, vector_field=cr3bp_rhs, args=None, t=0.
     c, cdot, *_ = orbital_frame_rates(vector_field, jnp.asarray(t, dtype=float), chief_state, args)
     rho, rhod = rel_state[:3], rel_state[3:]
     return chief_state + jnp.concatenate([c @ rho, cdot @ rho + c @ rhod])
+
+
+def _point_mass_difference(d, delta):
+    """D/|D|³ − d/|d|³ with D = d + δ, without the cancellation of the plain difference
+    (Battin 1999, *An Introduction to the Mathematics and Methods of Astrodynamics*, §8.3,
+    Encke's method): |D|³ − |d|³ = (|D|² − |d|²)(|D|² + |D||d| + |d|²)/(|D| + |d|), and
+    |D|² − |d|² = δ·(2d + δ) from δ alone, so the result carries δ's own relative
+    precision (~1e-16) instead of 1e-16/|δ|."""
+    big = d + delta
+    nd, nb = jnp.sqrt(d @ d), jnp.sqrt(big @ big)
+    dsq = delta @ (2.0 * d + delta)  # |D|² − |d|²
+    dcube = dsq * (nb * nb + nb * nd + nd * nd) / (nb + nd)  # |D|³ − |d|³
+    return (delta * nd**3 - d * dcube) / (nb**3 * nd**3)
+
+
+def encke_rhs(t, y: Float[Array, "12"], args) -> Float[Array, "12"]:
+    """Chief and deputy together in the synodic frame, the deputy as its offset from the
+    chief (Encke's form): y = (X_c (6), δ = X_d − X_c (6)),
+
+        Ẋ_c = f(t, X_c),     δ̇ = f(t, X_c + δ) − f(t, X_c).
+
+    `args = (vector_field, field_args)`. For `cr3bp_rhs` the difference is formed without
+    cancellation: the rotating-frame terms are linear in δ, and each primary's term is
+    −m [D/|D|³ − d/|d|³] by `_point_mass_difference` (Battin §8.3), so δ keeps ~1e-16 of
+    its own size. A 1 km Sun–Earth offset is 7e-9 in nondimensional units, where the plain
+    difference keeps only ~1e-8 of it; the unstable mode multiplies that by ~1 500 per
+    period. Any other field takes the plain difference f(X_c + δ) − f(X_c).
+
+    Units: those of the vector field (nondimensional for the CR3BP, thesis eq. 2-58).
+    """
+    vector_field, fargs = args
+    xc, delta = y[:6], y[6:]
+    fc = vector_field(t, xc, fargs)
+    if vector_field is not cr3bp_rhs:
+        return jnp.concatenate([fc, vector_field(t, xc + delta, fargs) - fc])
+    mu = fargs
+    r, dr, dv = xc[:3], delta[:3], delta[3:]
+    one = jnp.asarray(1.0, dtype=r.dtype)
+    p1 = jnp.stack([-mu, 0.0 * mu, 0.0 * mu])
+    p2 = jnp.stack([one - mu, 0.0 * mu, 0.0 * mu])
+    grav = -(one - mu) * _point_mass_difference(r - p1, dr) - mu * _point_mass_difference(r - p2, dr)
+    rot = jnp.stack([dr[0] + 2.0 * dv[1], dr[1] - 2.0 * dv[0], 0.0 * dr[2]])
+    return jnp.concatenate([fc, dv, grav + rot])
