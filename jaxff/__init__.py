@@ -96,6 +96,7 @@ from .ephemeris._transition import EphemerisOrbit as EphemerisOrbit  # noqa: E40
 from .ephemeris._transition import to_ephemeris as to_ephemeris  # noqa: E402
 from .formation import AlphaOptimisation as AlphaOptimisation
 from .formation import Chief as Chief
+from .formation import FloquetModes as FloquetModes
 from .formation import Formation as Formation
 from .formation import FormationDesign as FormationDesign
 from .formation import FormationDrift as FormationDrift
@@ -106,6 +107,7 @@ from .formation import FormationSweep as FormationSweep
 from .formation import design_formation as design_formation
 from .formation import encke_rhs as encke_rhs
 from .formation import equilateral_triangle as equilateral_triangle
+from .formation import floquet_modes as floquet_modes
 from .formation import formation_drift as formation_drift
 from .formation import formation_gradient as formation_gradient
 from .formation import formation_metrics as formation_metrics
