@@ -114,22 +114,22 @@ def floquet_modes(chief) -> FloquetModes:
     rest.remove(is_)
     periodic = sorted(rest, key=lambda k: abs(lam[k] - 1))[:2]
     centre = [k for k in rest if k not in periodic]
-    e_u, e_s = _unit(vec[:, iu].real), _unit(vec[:, is_].real)
+    e_u, e_s = _unit(np.real(vec[:, iu])), _unit(np.real(vec[:, is_]))
     lam_c = lam[centre]
-    on_circle = abs(abs(lam_c[0]) - 1) < 1e-6 and abs(lam_c[0].imag) > 1e-12
+    on_circle = abs(abs(lam_c[0]) - 1) < 1e-6 and abs(np.imag(lam_c[0])) > 1e-12
     if on_circle:
-        k = centre[int(np.argmax(lam_c.imag))]
+        k = centre[int(np.argmax(np.imag(lam_c)))]
         v = vec[:, k]
         # Phase making Re v ⊥ Im v (the principal axes of the eigen-ellipse): v ← v e^{iφ}.
-        a, b = v.real, v.imag
+        a, b = np.real(v), np.imag(v)
         phi = 0.5 * np.arctan2(-2 * a @ b, a @ a - b @ b)
         v = v * np.exp(1j * phi)
         v = v / np.linalg.norm(v)
-        c1, c2 = v.real, v.imag
+        c1, c2 = np.real(v), np.imag(v)
         lam_c = np.array([lam[k], np.conj(lam[k])])
         rotation = float(np.angle(lam[k]))
     else:
-        c1, c2 = _unit(vec[:, centre[0]].real), _unit(vec[:, centre[1]].real)
+        c1, c2 = _unit(np.real(vec[:, centre[0]])), _unit(np.real(vec[:, centre[1]]))
         rotation = float("nan")
     # The periodic pair's invariant plane: the oblique projector along the other four modes,
     # P = I − Σ v_k w_kᵀ over them (w_k their left eigenvectors, w_k·v_k = 1; well defined,
@@ -139,7 +139,7 @@ def floquet_modes(chief) -> FloquetModes:
     for k in (iu, is_, *centre):
         w = vec_left[:, int(np.argmin(np.abs(lam_left - lam[k])))]
         p_per -= np.outer(vec[:, k], w) / (w @ vec[:, k])
-    p_per = p_per.real
+    p_per = np.real(p_per)
     f = np.asarray(chief.vector_field(chief.t0, chief.state0, chief.args), dtype=float)
     e_f = _unit(p_per @ f)
     g = np.linalg.lstsq((m - np.eye(6)) @ p_per, e_f, rcond=None)[0]
