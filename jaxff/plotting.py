@@ -29,12 +29,14 @@ __all__ = [
     "SAVE",
     "STATISTIC_NAMES",
     "plot_bodies",
+    "plot_burns",
     "plot_chief_orbit",
     "plot_eigenvalue_moduli",
     "plot_family_3d",
     "plot_force_map",
     "plot_formation_planes",
     "plot_integrals",
+    "plot_keeping_dv",
     "plot_leo_keeping_dv",
     "plot_leo_projections",
     "plot_leo_rho",
@@ -46,6 +48,7 @@ __all__ = [
     "plot_relative_3d",
     "plot_relative_components",
     "plot_rho",
+    "plot_rho_band",
     "plot_scan_heatmap",
     "plot_zero_velocity",
     "style",
@@ -791,6 +794,130 @@ def plot_leo_keeping_dv(
     ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
     ax.set_xlabel("firing at the end of orbit")
     ax.set_ylabel("|ΔV| [m/s]")
+    if title:
+        ax.set_title(title)
+    _legend_outside(ax, outside)
+    return ax
+
+
+def plot_rho_band(
+    ts,
+    rho,
+    band,
+    *,
+    ax=None,
+    scale=1.0,
+    unit="[km]",
+    time_scale=1.0,
+    time_unit="[-]",
+    period=None,
+    labels=None,
+    title="ρ(t) of each deputy over the horizon, with its band",
+    legend_outside=None,
+):
+    """ρ(t) `(n_dep, nt)` of each deputy over a multi-period horizon (`keep_formation`'s `ts`,
+    `rho`) with its band `(n_dep, 2)` (lower, upper; same unit as `rho`) as a shaded strip of
+    the deputy's colour; `period` (in the unit of `ts`) marks the chief's period boundaries.
+    A sample outside its band is marked with a cross."""
+    from ._style import COLORS
+
+    outside = ax is None if legend_outside is None else legend_outside
+    ax = _ax(ax) if ax is not None else _plt().subplots(figsize=(9, 4))[1]
+    t = np.asarray(ts) * time_scale
+    r = np.atleast_2d(np.asarray(rho)) * scale
+    b = np.atleast_2d(np.asarray(band)) * scale
+    for k in range(r.shape[0]):
+        c = COLORS[k % len(COLORS)]
+        ax.axhspan(b[k, 0], b[k, 1], color=c, alpha=0.08, lw=0)
+        for v in b[k]:
+            ax.axhline(v, color=c, lw=0.8, ls="--", alpha=0.7)
+        ax.plot(t, r[k], color=c, lw=1.2, label=f"deputy {k + 1}" if labels is None else labels[k])
+        out = (r[k] < b[k, 0]) | (r[k] > b[k, 1])
+        if np.any(out):
+            ax.plot(t[out], r[k][out], "x", color=c, ms=4, label=f"deputy {k + 1} outside its band")
+    if period is not None and len(t):
+        for x in np.arange(t[0], t[-1] + 1e-9 * abs(t[-1]), period * time_scale)[1:]:
+            ax.axvline(x, color="0.6", lw=0.6, ls=":", zorder=0)
+    ax.set_xlabel(f"t {time_unit}")
+    ax.set_ylabel(f"ρ {unit}")
+    if title:
+        ax.set_title(title)
+    _legend_outside(ax, outside)
+    return ax
+
+
+def plot_burns(
+    burn_times,
+    burn_dv,
+    *,
+    ax=None,
+    dv_scale=1.0,
+    dv_unit="[m/s]",
+    time_scale=1.0,
+    time_unit="[-]",
+    labels=None,
+    title="Burn timeline: |ΔV| of each burn",
+    legend_outside=None,
+):
+    """The burn timeline of a keeping plan: |ΔV| of every burn `burn_dv` `(n_dep, k, 3)` at
+    `burn_times` `(k,)` as stems on a log scale, one marker and colour per deputy, each with
+    its total in the legend. Zero burns are left out (a log axis has no zero)."""
+    from ._style import COLORS, MARKERS
+
+    outside = ax is None if legend_outside is None else legend_outside
+    ax = _ax(ax) if ax is not None else _plt().subplots(figsize=(9, 3.8))[1]
+    t = np.asarray(burn_times) * time_scale
+    dv = np.linalg.norm(np.asarray(burn_dv), axis=-1) * dv_scale
+    n = dv.shape[0]
+    width = (t[-1] - t[0]) / max(len(t), 1) * 0.12 if len(t) > 1 else 0.0
+    for k in range(n):
+        c = COLORS[k % len(COLORS)]
+        x = t + (k - (n - 1) / 2) * width  # side by side, not on top of each other
+        keep = dv[k] > 0
+        ax.vlines(x[keep], np.min(dv[dv > 0]) / 10 if np.any(dv > 0) else 1e-12, dv[k][keep], color=c, lw=1.0)
+        ax.plot(
+            x[keep],
+            dv[k][keep],
+            marker=MARKERS[1 + k % (len(MARKERS) - 1)],
+            color=c,
+            ms=5,
+            ls="none",
+            label=(f"deputy {k + 1}" if labels is None else labels[k]) + f" (total {float(np.sum(dv[k])):.2e})",
+        )
+    if np.any(dv > 0):
+        ax.set_yscale("log")
+    ax.set_xlabel(f"t {time_unit}")
+    ax.set_ylabel(f"|ΔV| {dv_unit}")
+    if title:
+        ax.set_title(title)
+    _legend_outside(ax, outside)
+    return ax
+
+
+def plot_keeping_dv(table, *, ax=None, unit="[m/s per year]", title="Keeping ΔV per deputy", legend_outside=None):
+    """Grouped bars, log scale: `table` maps a keeping mode's name to its ΔV per deputy
+    `(n_dep,)` (e.g. `{"optics": ..., "optimised": ...}`, in `unit`). Modes whose ΔV is all
+    zero ("none") get no bars and say so in the legend."""
+    from ._style import COLORS
+
+    outside = ax is None if legend_outside is None else legend_outside
+    ax = _ax(ax) if ax is not None else _plt().subplots(figsize=(8, 3.8))[1]
+    names = list(table)
+    n_dep = max(len(np.atleast_1d(np.asarray(v))) for v in table.values())
+    w = 0.8 / max(len(names), 1)
+    any_bar = False
+    for m, name in enumerate(names):
+        v = np.atleast_1d(np.asarray(table[name], dtype=float))
+        x = np.arange(1, len(v) + 1) + (m - (len(names) - 1) / 2) * w
+        if np.all(v == 0):
+            ax.bar([], [], color=COLORS[m % len(COLORS)], label=f"{name} (no burns)")
+            continue
+        any_bar = True
+        ax.bar(x, np.where(v > 0, v, np.nan), width=w, color=COLORS[m % len(COLORS)], label=name)
+    if any_bar:
+        ax.set_yscale("log")
+    ax.set_xticks(np.arange(1, n_dep + 1), [f"deputy {k}" for k in range(1, n_dep + 1)])
+    ax.set_ylabel(f"ΔV {unit}")
     if title:
         ax.set_title(title)
     _legend_outside(ax, outside)
