@@ -61,6 +61,13 @@ THESIS_CHIEFS = {
     1: ([0.988863916985417, 0.0, 0.002283164826074, 0.0, 0.009797574474637, 0.0], 1.53),
     2: ([1.011239967214, 0.0, -0.000850376654, 0.0, -0.009166722628, 0.0], 1.55),
 }
+#: The keeping modes of `jaxff design --keeping` (`jaxff.keep_formation`'s `method`).
+KEEPING_HELP = {
+    "none": "no burns (the deputies fly their design)",
+    "optics": "the thesis's approach every period: re-solve OPTICs and fire the velocity difference (the baseline)",
+    "optimised": "burns planned by gradients: least ΔV with ρ(t) in the one-period band",
+}
+
 #: The thesis's optimum elevations (5: 102.5° at L1, 110.5° at L2).
 THESIS_OPTIMUM_DEG = {1: 102.5, 2: 110.5}
 
@@ -83,6 +90,10 @@ DESIGN_DEFAULTS = dict(
     html=False,
     out="jaxff-out/design",
     oem=False,
+    periods=1,
+    keeping="none",
+    floquet=False,
+    burns_per_period=1,
 )
 SCAN_DEFAULTS = dict(
     point="L1",
@@ -288,6 +299,27 @@ def _parser():
         default=None,
         help="--model ephemeris: the revolution the deputies are designed over (< --revs)",
     )
+    d.add_argument(
+        "--periods",
+        type=int,
+        default=None,
+        help="fly the formation for this many chief periods (>= 1; --model ephemeris: revolutions, <= --revs)",
+    )
+    d.add_argument(
+        "--keeping",
+        choices=list(KEEPING_HELP),
+        default=None,
+        help="formation keeping over --periods: " + "; ".join(f"{k}: {v}" for k, v in KEEPING_HELP.items()),
+    )
+    d.add_argument(
+        "--floquet",
+        action="store_true",
+        default=None,
+        help="design the deputies by Floquet modes (no unstable component; jaxff.floquet_deputy) instead of OPTICs",
+    )
+    d.add_argument(
+        "--burns-per-period", type=int, default=None, help="--keeping optics/optimised: burns per chief period (>= 1)"
+    )
     d.add_argument("--oem", action="store_true", default=None, help=OEM_HELP)
     d.add_argument(
         "--html",
@@ -445,6 +477,10 @@ OPTION_TYPES = dict(
     fresh="bool",
     oem="bool",
     html="bool",
+    periods="int",
+    keeping="str",
+    floquet="bool",
+    burns_per_period="int",
 )
 _TYPE_WORDS = dict(
     number="a number",
@@ -1556,6 +1592,18 @@ def _design(opts, log, ctx):
     beta_deg = _finite(opts, "beta_deg")
     _check_rho_km(rho_km)
     _check_degrees(opts, "alpha_deg", "beta_deg")
+    periods = _at_least(opts, "periods", 1)
+    burns_per_period = _at_least(opts, "burns_per_period", 1)
+    keeping = _choice(opts, "keeping", tuple(KEEPING_HELP))
+    if not isinstance(opts["floquet"], bool):
+        raise CLIError(f"floquet must be true or false; got {opts['floquet']!r}")
+    horizon = periods > 1 or keeping != "none"
+    if horizon and ephemeris_model:
+        ei = inp["ephemeris_inputs"]
+        if ei["rev"] != 0:
+            raise CLIError(f"--periods/--keeping with --model ephemeris fly from revolution 0; got --rev {ei['rev']}")
+        if periods > ei["revs"]:
+            raise CLIError(f"--periods {periods} needs --revs >= {periods}: the chief has {ei['revs']} revolutions")
     n_dep = {"single": 1, "etf": 3}.get(kind, 4)
     estimate = _check_size(
         f"a design of {_plural(n_dep, 'deputy')} at {samples} samples",
@@ -1584,11 +1632,18 @@ def _design(opts, log, ctx):
         "single": lambda: jaxff.Formation([rho], [alpha], [beta], name="single"),
     }
     form = forms[kind]()
-    design = jaxff.design_formation(chief, form)
-    log(
-        f"OPTICs: {_plural(len(form), 'deputy')} designed, iterations {np.asarray(design.iterations).astype(int).tolist()}, "
-        f"worst residual {float(jnp.max(design.residual)) * km * 1e3:.2e} m"
-    )
+    if opts["floquet"]:
+        design = jaxff.floquet_deputy(chief, form.offsets())
+        log(
+            f"Floquet: {_plural(len(form), 'deputy')} designed with no unstable component, "
+            f"largest residual {float(jnp.max(design.residual)):.2e}"
+        )
+    else:
+        design = jaxff.design_formation(chief, form)
+        log(
+            f"OPTICs: {_plural(len(form), 'deputy')} designed, iterations {np.asarray(design.iterations).astype(int).tolist()}, "
+            f"worst residual {float(jnp.max(design.residual)) * km * 1e3:.2e} m"
+        )
     rho_req = np.asarray(form.rho)
     m = jaxff.formation_metrics(chief, design.state0, jnp.asarray(rho_req), n_samples=samples)
     rel = np.asarray(m.relative)
@@ -1666,6 +1721,12 @@ def _design(opts, log, ctx):
             )
             figures["formation_planes.png"] = (ax.figure, "The deputies' polygon at 12 times, coloured by time")
 
+    keep = None
+    if horizon:
+        keep = _keeping(
+            traj.orbit if ephemeris_model else chief, design, periods, burns_per_period, keeping, km, days, log, plt
+        )
+        figures.update(keep.pop("figures"))
     stats = {k: v.tolist() for k, v in m.statistics(km).items()}
     band = [float(np.nanmin(stats["rho_min"])), float(np.nanmax(stats["rho_max"]))]
     band_check = _band_check(stats, rho_req * km, band)
@@ -1704,6 +1765,9 @@ def _design(opts, log, ctx):
         ),
         runtime_s=time.perf_counter() - t_start,
     )
+    if keep is not None:
+        results["keeping"] = keep["results"]
+        results["deputies"]["design"] = "floquet" if opts["floquet"] else "optics"
     arrays = dict(
         chief_state0=np.asarray(chief.state0),
         chief_period=np.asarray(float(chief.period)),
@@ -1756,6 +1820,9 @@ def _design(opts, log, ctx):
             f"| {k + 1} | {stats['rho_min'][k]:.4f} | {stats['rho_max'][k]:.4f} | {stats['sigma'][k]:.4f} | "
             f"{stats['sigma_req'][k]:.4f} | {stats['max_dev'][k]:.4f} |"
         )
+    if keep is not None:
+        arrays.update(keep["arrays"])
+        report += ["", *keep["report"]]
     report += [
         "",
         f"Arrays: arrays.npz ({', '.join(arrays)})"
@@ -1788,6 +1855,133 @@ def _design(opts, log, ctx):
         f"wrote {opts['out']}/ (results.json, arrays.npz, report.md{', report.html' if opts['html'] else ''}, "
         f"{len(figures)} figures) in {results['runtime_s']:.1f} s"
     )
+
+
+def _keeping(chief, design, periods, burns_per_period, mode, km, days, log, plt):
+    """`jaxff design --periods/--keeping`: fly the designed deputies for `periods` chief periods
+    with `jaxff.keep_formation` (`mode` its `method`); with "optimised" the "optics" baseline is
+    planned in the same run beside it (the issue's comparison). Returns the results.json part,
+    the arrays, the report's lines and the figures (ρ(t) band over the horizon, pair distances,
+    burn timeline)."""
+    import numpy as np
+
+    import jaxff
+    from jaxff import plotting
+
+    vms = km / jaxff.SUN_EARTH_THESIS.time_s * 1e3  # m/s per nondimensional velocity
+    modes = [mode] + (["optics"] if mode == "optimised" else [])
+    plans = {}
+    for name in modes:
+        t = time.perf_counter()
+        plans[name] = jaxff.keep_formation(
+            chief, design, periods, burns_per_period=burns_per_period, method=name, throw=False
+        )
+        log(
+            f"keeping ({name}): {periods} periods, ΔV per deputy "
+            f"{', '.join(f'{v:.3e}' for v in np.asarray(plans[name].dv_total) * vms)} m/s, "
+            f"{time.perf_counter() - t:.1f} s"
+        )
+    k = plans[mode]
+    ts = np.asarray(k.ts)
+    years = (ts[-1] - ts[0]) * days / 365.25
+    rho = np.asarray(k.rho)
+    band = np.asarray(k.band)
+    inside = np.all((rho >= band[:, :1]) & (rho <= band[:, 1:]), axis=1)
+    dv = np.asarray(k.dv_total) * vms
+    table = {name: np.asarray(p.dv_total) * vms / years for name, p in plans.items()}
+    res = dict(
+        method=mode,
+        periods=periods,
+        burns_per_period=burns_per_period,
+        horizon_days=float((ts[-1] - ts[0]) * days),
+        converged=bool(np.all(np.asarray(k.converged))),
+        status=[jaxff.Status(int(c)).name for c in np.atleast_1d(np.asarray(k.status))],
+        dv_total_m_s=dv.tolist(),
+        dv_per_year_m_s=(dv / years).tolist(),
+        band_km=(band * km).tolist(),
+        rho_min_km=(rho.min(axis=1) * km).tolist(),
+        rho_max_km=(rho.max(axis=1) * km).tolist(),
+        within_band=inside.tolist(),
+        n_burns=int(np.asarray(k.burn_times).shape[0]),
+    )
+    if "optics" in plans and mode != "optics":
+        base = np.asarray(plans["optics"].dv_total) * vms
+        res["baseline_optics_dv_total_m_s"] = base.tolist()
+        res["total_over_baseline"] = float(dv.sum() / base.sum()) if base.sum() > 0 else None
+    arrays = dict(
+        keeping_ts=ts,
+        keeping_rho=rho,
+        keeping_band=band,
+        burn_times=np.asarray(k.burn_times),
+        burn_states=np.asarray(k.burn_states),
+        burn_dv=np.asarray(k.burn_dv),
+    )
+    report = [
+        f"## Formation keeping over {_plural(periods, 'period')} ({mode}; {res['horizon_days']:.1f} d, "
+        f"{_plural(res['n_burns'], 'burn time')})",
+        "",
+        f"- converged: {res['converged']}; every deputy's ρ(t) in its band at every sample: {bool(np.all(inside))}",
+        "",
+        "| deputy | ΔV total [m/s] | ΔV per year [m/s] | band [km] | ρ over the horizon [km] | in band |"
+        + (" baseline ΔV [m/s] |" if "baseline_optics_dv_total_m_s" in res else ""),
+        "|---|---|---|---|---|---|" + ("---|" if "baseline_optics_dv_total_m_s" in res else ""),
+    ]
+    for i in range(rho.shape[0]):
+        row = (
+            f"| {i + 1} | {dv[i]:.3e} | {dv[i] / years:.3e} | {band[i, 0] * km:.4f} – {band[i, 1] * km:.4f} | "
+            f"{rho[i].min() * km:.4f} – {rho[i].max() * km:.4f} | {'yes' if inside[i] else 'NO'} |"
+        )
+        if "baseline_optics_dv_total_m_s" in res:
+            row += f" {res['baseline_optics_dv_total_m_s'][i]:.3e} |"
+        report.append(row)
+    if res.get("total_over_baseline") is not None:
+        report += ["", f"Formation total over the baseline's (same run): {res['total_over_baseline']:.3g}."]
+    figures = {}
+    with plotting.style():
+        ax = plotting.plot_rho_band(
+            ts,
+            rho,
+            band,
+            scale=km,
+            time_scale=days,
+            time_unit="[d]",
+            period=float(np.asarray(k.burn_times)[burns_per_period] - np.asarray(k.burn_times)[0])
+            if res["n_burns"] > burns_per_period
+            else None,
+            title=f"ρ(t) over {_plural(periods, 'chief period')} ({mode} keeping), each deputy's band shaded",
+        )
+        figures["rho_horizon.png"] = (ax.figure, "ρ(t) of each deputy over the whole horizon with its band")
+        rel = getattr(k, "relative", None)
+        if rel is not None and rho.shape[0] >= 2:
+            dist, pairs = _pair_distances(np.asarray(rel)[..., :3])
+            ax = plotting.plot_pair_distances(
+                ts,
+                np.asarray(dist),
+                pairs,
+                scale=km,
+                time_scale=days,
+                time_unit="[d]",
+                title=f"Distances between the deputies over {_plural(periods, 'chief period')}",
+            )
+            figures["pair_distances_horizon.png"] = (
+                ax.figure,
+                "Distances between each pair of deputies, whole horizon",
+            )
+            arrays["keeping_pair_distances"] = np.asarray(dist)
+        if mode != "none":
+            ax = plotting.plot_burns(
+                np.asarray(k.burn_times),
+                np.asarray(k.burn_dv),
+                dv_scale=vms,
+                time_scale=days,
+                time_unit="[d]",
+                title=f"Burn timeline ({mode} keeping): |ΔV| of each burn",
+            )
+            figures["burn_timeline.png"] = (ax.figure, "|ΔV| of every burn of every deputy")
+        if len(plans) > 1:
+            ax = plotting.plot_keeping_dv(table, title="Keeping ΔV per deputy per year, this run")
+            figures["keeping_dv.png"] = (ax.figure, "ΔV per deputy per year of each keeping mode")
+    return dict(results=res, arrays=arrays, report=report, figures=figures)
 
 
 def _pair_distances(rel):
