@@ -1141,6 +1141,58 @@ def case_hiten(repeats):
     )
 
 
+def case_torus(repeats):
+    """`quasi_halo_torus(chief, size)` (defaults: 11 points, 2 arcs, the chief's adaptive Dopri8)
+    around the Table 4.1 chief at 1 km (the default row: first call and warm median), 100 km
+    and 1 000 km (warm), and with `Integrator(steps=60)` (60 fixed Dopri8 steps per arc).
+    Peers: the integration work alone of the same solve in scipy and heyoka — as many
+    Newton iterations (+1 evaluation) of N·arcs arcs with their STMs (Encke's relative form and
+    an absolute deputy are the same work) — a lower bound of a Python GMOS solve."""
+    plain, _ = _chief()
+    fast = jaxff.Chief(plain.state0, plain.period, args=plain.args, integrator=jaxff.Integrator(steps=60))
+    med, first, t1 = _timeit(lambda: jax.block_until_ready(jaxff.quasi_halo_torus(plain, 1.0 / KM)), repeats)
+    rows, km_rows = [], {}
+    for km in (100.0, 1000.0):
+        m, _, t = _timeit(lambda km=km: jax.block_until_ready(jaxff.quasi_halo_torus(plain, km / KM)), repeats)
+        km_rows[km] = (m, t)
+    fm, ffirst, tf = _timeit(lambda: jax.block_until_ready(jaxff.quasi_halo_torus(fast, 1.0 / KM)), repeats)
+    for label, (m, t) in (("100 km", km_rows[100.0]), ("1 000 km", km_rows[1000.0]), ("1 km, steps=60", (fm, tf))):
+        rows.append(
+            dict(
+                case=f"quasi-halo torus {label}",
+                jaxff_s=m,
+                jaxff_iterations=int(t.iterations),
+                rotation=float(t.rotation),
+                invariance_error=float(t.invariance_error),
+            )
+        )
+    rows[-1]["jaxff_first_s"] = ffirst
+    row = dict(
+        case="quasi-halo torus, 1 km (Table 4.1 chief, 11 points, 2 arcs)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        jaxff_iterations=int(t1.iterations),
+        rotation=float(t1.rotation),
+        invariance_error=float(t1.invariance_error),
+        condition=float(t1.condition),
+        goal="<= 5 s warm",
+        met=med <= 5.0,
+        rows=rows,
+    )
+    # The peers' integrations: (iterations + 1) × N × arcs arcs of T/arcs with STMs.
+    n, arcs, span = t1.relative.shape[0], 2, float(plain.period) / 2
+    starts = np.asarray(t1.circle)
+    work = (int(t1.iterations) + 1) * arcs
+    for name, fs in (("scipy", lambda s, t: _scipy_flow_stm(s, t, 1e-13)), ("heyoka", _heyoka_flow_stm)):
+        try:
+            pm, _, _ = _timeit(lambda fs=fs: [fs(x, span) for _ in range(work) for x in starts], max(1, repeats // 3))
+            row[f"{name}_s"] = pm
+        except ImportError:
+            row[f"{name}_s"] = None
+    row["peer_arcs"] = work * n
+    return row
+
+
 CASES = dict(
     halo=case_halo,
     halo_fixed=case_halo_fixed,
@@ -1156,6 +1208,7 @@ CASES = dict(
     station_keeping=case_station_keeping,
     design=case_design,
     hiten=case_hiten,
+    torus=case_torus,
 )
 
 

@@ -104,6 +104,7 @@ from .formation import FormationMetrics as FormationMetrics
 from .formation import FormationPlane as FormationPlane
 from .formation import FormationScan as FormationScan
 from .formation import FormationSweep as FormationSweep
+from .formation import QuasiHaloTorus as QuasiHaloTorus
 from .formation import design_formation as design_formation
 from .formation import encke_rhs as encke_rhs
 from .formation import equilateral_triangle as equilateral_triangle
@@ -121,9 +122,12 @@ from .formation import initialize_distributed as initialize_distributed
 from .formation import optics as optics
 from .formation import optimise_alpha as optimise_alpha
 from .formation import pair_distances as pair_distances
+from .formation import quasi_halo_torus as quasi_halo_torus
 from .formation import quasi_plane_inclination as quasi_plane_inclination
 from .formation import square as square
 from .formation import successive_pairs as successive_pairs
+from .formation import torus_family as torus_family
+from .formation import torus_states as torus_states
 from .formation import uniform_aligned as uniform_aligned
 from .periodic import Bifurcation as Bifurcation
 from .periodic import FamilyContinuation as FamilyContinuation

@@ -44,13 +44,17 @@ from ._scan import FormationScan as FormationScan
 from ._scan import formation_scan as formation_scan
 from ._sweep import FormationSweep as FormationSweep
 from ._sweep import formation_sweep as formation_sweep
+from ._torus import QuasiHaloTorus as QuasiHaloTorus
+from ._torus import quasi_halo_torus as quasi_halo_torus
+from ._torus import torus_family as torus_family
+from ._torus import torus_states as torus_states
 
 
 def _register() -> None:
     # Savable with jaxff.save / jaxff.load (registered here, not at the class definitions).
     from .._io import register_result
 
-    for t in (FormationDesign, FormationScan, FormationSweep, FormationMetrics, AlphaOptimisation):
+    for t in (FormationDesign, FormationScan, FormationSweep, FormationMetrics, AlphaOptimisation, QuasiHaloTorus):
         register_result(t)
 
 

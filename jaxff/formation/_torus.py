@@ -53,12 +53,14 @@ import lineax as lx
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._aot import aot
 from .._cr3bp import cr3bp_rhs
 from .._errors import JaxffInputError, JaxffWarning, check_x64, is_concrete
 from .._propagate import Integrator
 from .._root import Newton, newton_solve
 from .._solution import SolverResult
 from .._status import Status, combine_status, raise_if_failed
+from ._floquet import floquet_modes
 from ._optics import RHO_PLAUSIBLE_BELOW, Chief
 from ._relative import encke_rhs
 
@@ -84,7 +86,7 @@ CHIEF_CLOSURE_MAX = 1e-9
 _MIN_POINTS = 5
 
 #: The least share of the circle's first Fourier harmonic in its amplitude for a circle
-#: that winds once (`_first_harmonic_share`; the tori up to 87 000 km measure > 0.99).
+#: that winds once (`_first_harmonic_share`; the tori up to 222 000 km measure > 0.998).
 _WINDS_ONCE = 0.5
 
 #: Samples per point of the dense grid on which max_θ |r(θ)| is bracketed before its
@@ -201,21 +203,16 @@ def _size(r):
 # The linear seed: the chief's centre pair
 
 
-def _centre_pair(stm):
-    """(ν, v): the monodromy's centre eigenvalue e^{iν} (0 < ν < π) and its eigenvector,
-    normalised so that Re v is the position ellipse's semi-major axis (u(0) farthest from
-    the chief) with a positive largest position component, and |Re v_r| = 1.
-
-    The centre pair is the pair on the unit circle farthest from 1 (the other unit pair,
-    the periodic-orbit eigenvalue 1 with its Jordan partner, splits by ~1e-7 numerically)."""
-    lam, vecs = np.linalg.eig(np.asarray(stm))
-    on_circle = np.abs(np.abs(lam) - 1.0) < 1e-6
-    arg = np.angle(lam)
-    candidates = np.flatnonzero(on_circle & (arg > 1e-4) & (arg < np.pi - 1e-4))
-    if candidates.size == 0:
+def _centre_pair(chief: Chief):
+    """(ν, v): the chief's centre eigenvalue e^{iν} (0 < ν < π, from `floquet_modes`) and
+    its eigenvector v, re-phased so that Re v is the position ellipse's semi-major axis
+    (u(0) is the farthest point from the chief), with a positive largest position
+    component and |Re v_r| = 1; None when the chief has no centre pair."""
+    modes = floquet_modes(chief)
+    nu = float(modes.rotation)
+    if not np.isfinite(nu):
         return None
-    i = candidates[np.argmax(np.abs(lam[candidates] - 1.0))]
-    nu, v = float(arg[i]), vecs[:, i]
+    v = np.asarray(modes.basis[:, 4]) + 1j * np.asarray(modes.basis[:, 5])
     # Re(e^{iθ} v) = a cos θ − b sin θ with a = Re v, b = Im v: the position part's largest
     # distance from the chief is at the phase φ maximising |Re(e^{iφ} v_r)|².
     a, b = v[:3].real, v[:3].imag
@@ -280,21 +277,17 @@ def _algebraic(z, ends, p: _Problem, n: int, arcs: int):
     return jnp.concatenate(rows)
 
 
-def _arc_ends(z, p: _Problem, n: int, arcs: int, with_stm: bool):
-    patches = z[:-1].reshape(arcs, n, 6) * p.scale
-    xc = jnp.broadcast_to(p.chief_states[:, None, :], (arcs, n, 6)).reshape(-1, 6)
-    ta = jnp.broadcast_to(p.times[:-1, None], (arcs, n)).ravel()
-    tb = jnp.broadcast_to(p.times[1:, None], (arcs, n)).ravel()
-    u = patches.reshape(-1, 6)
-    if with_stm:
-        ends, stm = jax.vmap(lambda x, w, a, b: _arc_stm(p.integrator, p.mu, x, w, a, b))(xc, u, ta, tb)
-        return ends.reshape(arcs, n, 6) / p.scale, stm
-    ends = jax.vmap(lambda x, w, a, b: _encke_flow(p.integrator, p.mu, x, w, a, b))(xc, u, ta, tb)
-    return ends.reshape(arcs, n, 6) / p.scale
+def _arc_ends(z, p: _Problem, n: int, arcs: int):
+    """The scaled ends of all N·arcs arcs (one `vmap` batch) and their `(N·arcs, 6, 6)` STMs."""
+    u = z[:-1].reshape(arcs * n, 6) * p.scale
+    xc = jnp.repeat(p.chief_states, n, axis=0)
+    ta, tb = jnp.repeat(p.times[:-1], n), jnp.repeat(p.times[1:], n)
+    ends, stm = jax.vmap(lambda x, w, a, b: _arc_stm(p.integrator, p.mu, x, w, a, b))(xc, u, ta, tb)
+    return ends.reshape(arcs, n, 6) / p.scale, stm
 
 
 def _residual(z, p: _Problem, n: int, arcs: int):
-    ends, stm = _arc_ends(z, p, n, arcs, True)
+    ends, stm = _arc_ends(z, p, n, arcs)
     f = _algebraic(z, ends, p, n, arcs)
     # ∂F/∂z = ∂(algebraic)/∂z at fixed ends + the arcs' STMs in the rows of their ends
     # (block diagonal over the arcs, in the columns of the arcs' start patches).
@@ -314,6 +307,7 @@ def _chief_arcs(chief: Chief, integrator: Integrator, arcs: int):
     return jnp.stack(states), times
 
 
+@aot
 @eqx.filter_jit
 def _solve(chief, scale, seed, rho0, tol, max_iter, invariance_tol, *, n, arcs, integrator):
     chief_states, times = _chief_arcs(chief, integrator, arcs)
@@ -331,7 +325,7 @@ def _solve(chief, scale, seed, rho0, tol, max_iter, invariance_tol, *, n, arcs, 
     u0 = z[:-1].reshape(arcs, n, 6)[0] * scale
     rho = jnp.angle(jnp.exp(1j * z[-1]))  # into (−π, π]; R(ρ) is 2π-periodic in ρ
     size = _size(u0[:, :3])
-    err = _invariance_error(u0, rho, chief.state0, times[0], times[-1], p.mu, integrator, size)
+    err = _invariance_error(u0, rho, chief.state0, times[0], times[-1], p.mu, _check_integrator(integrator, arcs), size)
     closure = jnp.max(jnp.abs(chief_states[-1] - chief.state0))
     status = combine_status(sol.status, ~(_first_harmonic_share(u0) >= _WINDS_ONCE), Status.DEGENERATE)
     status = combine_status(status, ~(err <= invariance_tol), Status.NOT_CLOSED)
@@ -351,6 +345,22 @@ def _solve(chief, scale, seed, rho0, tol, max_iter, invariance_tol, *, n, arcs, 
         residual=sol.residual,
         status=status,
         condition=sol.condition,
+    )
+
+
+def _check_integrator(integrator: Integrator, arcs: int) -> Integrator:
+    """The invariance check's integrator: ten times tighter than the solve's (adaptive), or
+    twice the solve's step density (fixed steps, over the full period in one arc), so that
+    the solve's own integration error shows in the check. (With the same tolerance, a second
+    step sequence repeats most of the first's error: for the 1 km torus at the default
+    1e-13 the check gave 3e-10 where scipy at 3e-14 measures 3e-9; at 1e-14, 3e-9.)"""
+    if integrator.steps is not None:
+        return Integrator(steps=2 * arcs * integrator.steps, max_steps=integrator.max_steps)
+    return Integrator(
+        method=integrator.method,
+        rtol=integrator.rtol / 10,
+        atol=integrator.atol / 10,
+        max_steps=integrator.max_steps,
     )
 
 
@@ -426,26 +436,19 @@ def _closure(chief: Chief, integrator: Integrator) -> float:
     return float(jnp.max(jnp.abs(end - chief.state0)))
 
 
+@aot
 @eqx.filter_jit
 def _chief_flow(chief, integrator):
     return integrator.flow(cr3bp_rhs, chief.state0, chief.t0, chief.t0 + chief.period, chief.args)
 
 
-@eqx.filter_jit
-def _chief_monodromy(chief, integrator):
-    return jax.jacfwd(lambda x: integrator.flow(cr3bp_rhs, x, chief.t0, chief.t0 + chief.period, chief.args))(
-        chief.state0
-    )
-
-
-def _linear_seed(chief: Chief, integrator: Integrator, n: int):
-    stm = chief.stm if chief.stm is not None else _chief_monodromy(chief, integrator)
-    pair = _centre_pair(stm)
+def _linear_seed(chief: Chief, n: int):
+    pair = _centre_pair(chief)
     if pair is None:
-        lam = np.linalg.eigvals(np.asarray(stm))
+        lam = np.asarray(floquet_modes(chief).eigenvalues)
         raise JaxffInputError(
-            "the chief's monodromy has no centre pair e^{±iν} (0 < ν < π) off the unit eigenvalue, so no "
-            f"quasi-halo tori surround it; its eigenvalues are {np.array2string(lam, precision=6)}"
+            "the chief's monodromy has no centre pair e^{±iν} on the unit circle, so no quasi-halo tori "
+            f"surround it; its eigenvalues are {np.array2string(lam, precision=6)}"
         )
     nu, v = pair
     return nu, _ellipse(v, n)
@@ -496,7 +499,7 @@ def _torus(chief, s, circle, rho0, n, arcs, tol, max_iter, invariance_tol, integ
 
 def quasi_halo_torus(
     chief: Chief,
-    size: float,
+    size: Float[ArrayLike, ""],
     *,
     n_points: int = 11,
     arcs: int = 2,
@@ -550,7 +553,7 @@ def quasi_halo_torus(
     s, integrator = _prepare(chief, size, n_points, arcs, tol, max_iter, invariance_tol, integrator)
     n = int(n_points)
     if seed is None:
-        rho0, circle = _linear_seed(chief, integrator, n)
+        rho0, circle = _linear_seed(chief, n)
     else:
         if not isinstance(seed, QuasiHaloTorus) or np.shape(seed.relative) != (n, 6):
             raise JaxffInputError(f"seed must be one QuasiHaloTorus with n_points = {n} points")
@@ -591,10 +594,10 @@ def torus_family(
     for s in sizes:
         s, integ = _prepare(chief, s, n_points, arcs, tol, max_iter, invariance_tol, integrator)
         if not done:
-            rho0, circle = _linear_seed(chief, integ, n)
+            rho0, circle = _linear_seed(chief, n)
             circle = np.asarray(circle)
         elif len(done) == 1:
-            (s1, u1, r1), = done
+            ((s1, u1, r1),) = done
             rho0, circle = r1, u1 / s1
         else:
             (s0, u0, r0), (s1, u1, r1) = done[-2:]
