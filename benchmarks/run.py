@@ -1150,7 +1150,7 @@ def case_torus(repeats):
     an absolute deputy are the same work) — a lower bound of a Python GMOS solve."""
     plain, _ = _chief()
     fast = jaxff.Chief(plain.state0, plain.period, args=plain.args, integrator=jaxff.Integrator(steps=60))
-    med, first, t1 = _timeit(lambda: jax.block_until_ready(jaxff.quasi_halo_torus(plain, 1.0 / KM)), repeats)
+    med, first, times, t1 = timeit(lambda: jax.block_until_ready(jaxff.quasi_halo_torus(plain, 1.0 / KM)), repeats)
     rows, km_rows = [], {}
     for km in (100.0, 1000.0):
         m, _, t = _timeit(lambda km=km: jax.block_until_ready(jaxff.quasi_halo_torus(plain, km / KM)), repeats)
@@ -1171,6 +1171,8 @@ def case_torus(repeats):
         case="quasi-halo torus, 1 km (Table 4.1 chief, 11 points, 2 arcs)",
         jaxff_s=med,
         jaxff_first_s=first,
+        jaxff_min_s=min(times),
+        load_1min=_load(),
         jaxff_iterations=int(t1.iterations),
         rotation=float(t1.rotation),
         invariance_error=float(t1.invariance_error),

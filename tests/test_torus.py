@@ -259,3 +259,20 @@ def test_bad_input(chief):
     # a size of 2e-3 (300 000 km) is legal but warned (km given?); here the even N is refused after it
     with pytest.warns(jaxff.JaxffWarning, match="km"), pytest.raises(err, match="n_points"):
         jaxff.quasi_halo_torus(chief, 2e-3, n_points=4)
+
+
+@pytest.mark.slow
+def test_family_continues_to_large_tori(chief):
+    # torus_family's secant continuation in 20 % steps from 10 000 to 61 900 km with 21 points
+    # (11 reach the 1e-6 invariance only to ~50 000 km; measured: 3–4 Newton steps each, ρ rising
+    # from 0.23959 to 0.25438); the largest member checked by scipy at three angles, as above.
+    sizes = 1e4 * 1.2 ** np.arange(11) * KM
+    fam = jaxff.torus_family(chief, sizes, n_points=21)
+    assert np.all(fam.converged) and np.all(fam.invariance_error <= INVARIANCE_GOAL)
+    assert np.all(np.diff(np.asarray(fam.rotation)) > 0)
+    last = jax.tree_util.tree_map(lambda x: x[-1], fam)
+    s, rho = float(last.size), float(last.rotation)
+    for th in (0.0, 1.0, 4.0):
+        u = np.asarray(jaxff.torus_states(last, th, relative=True))
+        target = np.asarray(jaxff.torus_states(last, th + rho, relative=True))
+        assert np.linalg.norm(_fly(last.chief_state, u, float(last.period), s) - target) / s <= INVARIANCE_GOAL

@@ -528,9 +528,10 @@ def quasi_halo_torus(
     - `size`: the torus's size, max_θ |r(θ) − r_c| over the interpolated circle at t₀ (the
       largest position distance from the chief; nondimensional, e.g. 1 km is
       1/`SUN_EARTH_THESIS.length_km`; a value ≥ 1e-3 warns: km given?).
-    - `n_points`: N, odd, ≥ 5 (Fourier modes up to K = (N − 1)/2). The tori up to 10 000 km
-      around the Table 4.1 chief are ellipses to better than 1e-2 of their size, and 11
-      points hold them to ~1e-9 (`invariance_error` tells when N is too small).
+    - `n_points`: N, odd, ≥ 5 (Fourier modes up to K = (N − 1)/2). Around the Table 4.1
+      chief 11 points hold the tori to an invariance error of 4e-9 up to 10 000 km and 1e-6
+      at 50 000 km; 21 points to 3e-9 at 220 000 km (`invariance_error` tells when N is too
+      small).
     - `arcs`: shooting arcs per period (≥ 1); each arc's states are unknowns, so the
       unstable mode's growth over an arc is its period's to the power 1/arcs.
     - `tol`: Newton's tolerance on the max-norm of the conditions, in units of `size`.
