@@ -9,6 +9,7 @@ linear rotation ν in closed form.
 
 import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -17,6 +18,7 @@ from conftest import MU
 from scipy.integrate import solve_ivp
 
 import jaxff
+from jaxff.formation import _torus
 from jaxff.formation._torus import _first_harmonic_share
 
 SYS = jaxff.SUN_EARTH_THESIS
@@ -179,6 +181,29 @@ def test_torus_reduces_to_the_linear_eigen_ellipse(chief, tori):
     d1, d10 = deviation(tori[1]), deviation(tori[10])
     assert d1 < 1e-4  # the 1 km torus is the eigen-ellipse to 1e-4 (measured 7.6e-6)
     assert 8 < d10 / d1 < 12, (d1, d10)
+
+
+def test_jacobian_rank_at_the_answer(chief, tori):
+    # The invariance and continuity rows (6·N·arcs) of the 6·N·arcs + 1 unknowns are twice rank
+    # deficient (the energy integral and the centre pair: kernel = θ-shift, flow shift, size);
+    # the phase and size rows make the whole system full column rank. Measured: the two smallest
+    # singular values of the invariance rows at 2e-14 and 3e-16 of the largest, the next 1.9e-4;
+    # the whole Jacobian's smallest 1.9e-4 (condition 5.2e3). Thresholds 1e-10 and 1e-6 sit
+    # four decades from both.
+    torus, n, arcs = tori[1], 11, 2
+    s = float(torus.size)
+    chief_states, times = _torus._chief_arcs(chief, chief.integrator, arcs)
+    seed = jnp.asarray(torus.relative) / s
+    p = _torus._Problem(chief_states[:-1], times, jnp.asarray(MU), jnp.asarray(s), seed, chief.integrator)
+    mid = jax.jit(jax.vmap(lambda w: _torus._encke_flow(chief.integrator, p.mu, chief_states[0], w, 0.0, times[1])))
+    z = jnp.concatenate([jnp.stack([seed, mid(seed * s) / s]).ravel(), jnp.atleast_1d(torus.rotation)])
+    f, (jac, _) = eqx.filter_jit(lambda z, p: _torus._residual(z, p, n, arcs))(z, p)
+    assert float(jnp.max(jnp.abs(f))) < 1e-9  # at the answer (its patches re-flown: ~1e-10)
+    m = 6 * n * arcs
+    sv_rows = np.linalg.svd(np.asarray(jac[:m]), compute_uv=False)
+    sv = np.linalg.svd(np.asarray(jac), compute_uv=False)
+    assert np.sum(sv_rows / sv_rows[0] < 1e-10) == 2 and sv_rows[-3] / sv_rows[0] > 1e-6
+    assert sv[-1] / sv[0] > 1e-6 and jac.shape == (m + 3, m + 1)
 
 
 # ----------------------------------------------------------------------------------------

@@ -7,14 +7,14 @@ map turns the circle by the rotation number ρ = ω₂T:
     φ_T(u(θ)) = u(θ + ρ)                                              (1)
 
 (Gómez & Mondelo 2001, "The dynamics around the collinear equilibrium points of the RTBP",
-Physica D 157, §4; Olikara & Scheeres 2012, "Numerical method for computing quasi-periodic
+Physica D 157; Olikara & Scheeres 2012, "Numerical method for computing quasi-periodic
 orbits and their stability in the restricted three-body problem", Adv. Astronaut. Sci. 145,
 the GMOS method). The circle is discretised by N points (N odd) at θ_j = 2πj/N and the
 rotated circle by Fourier interpolation, R(ρ) = F⁻¹ diag(e^{ikρ}) F, k = −K…K, K = (N − 1)/2,
 i.e. the real N × N matrix R_jl = D(θ_j + ρ − θ_l) with the Dirichlet kernel
 D(x) = (1 + 2 Σ_{k=1}^K cos kx)/N.
 
-Choices made here (the module docstring of `quasi_halo_torus` states them to the user):
+Choices made here (`quasi_halo_torus`'s docstring states them to the user):
 
 - **Coordinates relative to the chief.** A 1 km Sun–Earth torus is 7e-9 in nondimensional
   units; the unknowns are the points relative to the chief's state at t₀, u_j = X_j − X_c,
@@ -36,7 +36,8 @@ Choices made here (the module docstring of `quasi_halo_torus` states them to the
   (ũ the first guess; they remove the shifts of the solution along θ and along the flow),
   and the size condition max_θ |r(θ)| = size. The unknowns are the patch states and ρ: two
   more rows than unknowns. The invariance rows alone are twice rank deficient (the energy
-  integral and the centre pair's left eigenvector, Olikara & Scheeres §III), so the full
+  integral and the centre pair; measured for the Table 4.1 chief: two singular values below
+  1e-13 of the largest, the next 2e-4), the phase and size rows fill the kernel, so the full
   system has full column rank and is consistent up to the Fourier truncation; Newton's step
   is its least-squares solution (`lineax.QR`; Gauss–Newton, quadratic on a consistent system).
 """
@@ -537,7 +538,8 @@ def quasi_halo_torus(
     - `tol`: Newton's tolerance on the max-norm of the conditions, in units of `size`.
     - `invariance_tol`: `converged` needs `invariance_error` ≤ this (default 1e-6).
     - `max_iter`: Newton steps.
-    - `integrator`: how the arcs are flown (default: the chief's `integrator`).
+    - `integrator`: how the arcs are flown (default: the chief's `integrator`; fixed `steps`
+      are per arc). The invariance check flies with one ten times tighter.
     - `seed`: a torus to start from (its circle rescaled to `size` and its rotation);
       default the linear seed, the monodromy's centre eigen-ellipse u(θ) = s·Re(e^{iθ} v)
       with M v = e^{iν} v, rotation ν. From the linear seed Newton converges up to
