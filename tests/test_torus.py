@@ -141,6 +141,28 @@ def test_rotation_convention_forward(tori):
     assert np.allclose(jaxff.torus_states(torus, 0.4), np.asarray(torus.chief_state) + u, rtol=0, atol=1e-15)
 
 
+def test_the_torus_is_hyperbolic(chief, tori):
+    # Deputies on the torus stay on it only as well as they are placed: the off-torus part of a
+    # point grows by the chief's unstable factor λ_u per period (the torus inherits the halo's
+    # hyperbolicity). Measured for the point θ = 2.5 of the 1 km torus, flown by scipy: 3.8e-9
+    # of the size off u(θ + ρ) after one period, 5.8e-6 off u(θ + 2ρ) after two, 8.9e-3 off
+    # u(θ + 3ρ) after three: a ratio of 1 534.9 against λ_u = 1 535.1 (±20 % leaves room for
+    # the stable and centre parts of the placement error, ≲ 1e-3 of it after two periods).
+    torus = tori[1]
+    s, rho, period = float(torus.size), float(torus.rotation), float(torus.period)
+    u = np.asarray(jaxff.torus_states(torus, 2.5, relative=True))
+    off = [
+        np.linalg.norm(
+            _fly(torus.chief_state, u, k * period, s)
+            - np.asarray(jaxff.torus_states(torus, 2.5 + k * rho, relative=True))
+        )
+        / s
+        for k in (2, 3)
+    ]
+    lam_u = float(jaxff.floquet_modes(chief).unstable_growth)
+    assert 0.8 < off[1] / off[0] / lam_u < 1.2, (off, lam_u)
+
+
 # ----------------------------------------------------------------------------------------
 # the linear limit
 
@@ -244,7 +266,7 @@ def test_too_few_points_are_not_converged(chief):
         jaxff.quasi_halo_torus(chief, 1000 * KM, n_points=5)
 
 
-def test_family_continues_and_stacks(chief, tori):
+def test_family_continues_and_stacks(chief, tori, tmp_path):
     fam = jaxff.torus_family(chief, np.array([1.0, 10.0, 100.0]) * KM)
     assert fam.circle.shape == (3, 11, 6) and fam.rotation.shape == (3,)
     assert np.all(fam.converged) and np.all(fam.invariance_error <= INVARIANCE_GOAL)
@@ -258,6 +280,8 @@ def test_family_continues_and_stacks(chief, tori):
     member = jax.tree_util.tree_map(lambda x: x[1], fam)
     assert jaxff.torus_states(member, 0.0).shape == (6,)
     assert _first_harmonic_share(fam.relative[2]) > 0.99
+    jaxff.save(fam, tmp_path / "family.npz")  # a stacked family saves and loads as one result
+    assert np.array_equal(jaxff.load(tmp_path / "family.npz").circle, fam.circle)
 
 
 # ----------------------------------------------------------------------------------------
