@@ -225,6 +225,16 @@ SAMPLES = {
         status=_i(2),
         condition=_r(2),
     ),
+    "QuasiHaloTorus": lambda: _make(
+        jaxff.QuasiHaloTorus,
+        circle=_r(7, 6),
+        relative=_r(7, 6),
+        theta=_r(7),
+        chief_state=_r(6),
+        converged=jnp.asarray(True),
+        iterations=jnp.asarray(2),
+        status=_i(),
+    ),
     "SRP": lambda: jaxff.perturbations.SRP(area_m2=jnp.asarray(12.5), mass_kg=jnp.asarray(900.0)),
 }
 
