@@ -547,6 +547,10 @@ def quasi_halo_torus(
     - `throw`: raise `ConvergenceError` when not converged (default); `throw=False`
       returns the result with its `status`.
 
+    Not for use under `jit`/`vmap`/`grad`: the checks and the seed need concrete values (the
+    solve itself is one compiled program, reused for every size with the same settings), and
+    no derivative of the torus is offered or tested.
+
     **Returns:** a `QuasiHaloTorus` (CR3BP units, synodic frame). `converged` means: the
     Newton merit ≤ `tol`, the Jacobian's condition number ≤ 1e12, the circle winds once
     around the chief (its first Fourier harmonic carries at least half of its amplitude;
