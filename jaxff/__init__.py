@@ -107,7 +107,9 @@ from .formation import FormationSweep as FormationSweep
 from .formation import design_formation as design_formation
 from .formation import encke_rhs as encke_rhs
 from .formation import equilateral_triangle as equilateral_triangle
+from .formation import floquet_deputy as floquet_deputy
 from .formation import floquet_modes as floquet_modes
+from .formation import floquet_motion as floquet_motion
 from .formation import formation_drift as formation_drift
 from .formation import formation_gradient as formation_gradient
 from .formation import formation_metrics as formation_metrics

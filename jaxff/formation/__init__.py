@@ -9,7 +9,9 @@ motion in the chief's orbital frame (4.2).
 
 from ._distributed import initialize_distributed as initialize_distributed
 from ._floquet import FloquetModes as FloquetModes
+from ._floquet import floquet_deputy as floquet_deputy
 from ._floquet import floquet_modes as floquet_modes
+from ._floquet import floquet_motion as floquet_motion
 from ._formations import Formation as Formation
 from ._formations import design_formation as design_formation
 from ._formations import equilateral_triangle as equilateral_triangle

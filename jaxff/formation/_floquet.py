@@ -25,15 +25,21 @@ points in the Sun–Earth/Moon ephemeris system", Dyn. Syst. 20(1)).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._errors import JaxffInputError, check_x64
-from ._optics import Chief
+from .._errors import JaxffInputError, check_state, check_x64, dynamic, is_concrete
+from .._propagate import _rk8_fixed
+from .._status import Status, combine_status, raise_if_failed, solver_status
+from ._optics import Chief, FormationDesign, _warn_rho
+from ._relative import encke_rhs
 
-__all__ = ["FloquetModes", "floquet_modes"]
+__all__ = ["FloquetModes", "floquet_deputy", "floquet_modes", "floquet_motion"]
 
 #: Names of the six modal coordinates, in the order of `FloquetModes.basis`' columns.
 MODE_NAMES = ("unstable", "stable", "flow", "period", "centre_re", "centre_im")
@@ -161,3 +167,361 @@ def floquet_modes(chief) -> FloquetModes:
         period=chief.period,
         t0=chief.t0,
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# Relative motion over many periods in the modal form, and the Floquet deputy design.
+
+#: Fixed Dopri8 steps per chief period behind Φ(t) (`floquet_motion`, `floquet_deputy`) and
+#: the nonlinear flight: the thesis's Sun–Earth halo needs ~120 for 1e-13 in a one-period map
+#: (`Chief.integrator`); 400 keeps Φ(T) within ~1e-11 relative of the adaptive monodromy.
+STM_STEPS = 400
+
+#: The 2-D solve of `floquet_deputy` has converged when its Newton step is below this, in
+#: velocity units scaled by |offset| (the free velocity components are O(1) there: a halo's
+#: relative velocity is ~2π/T ≈ 2 per unit offset): 1e-10 is far above the step's rounding
+#: (~1e-16 × the Hessian's condition) and far below any change ρ(t) could show.
+STEP_TOL = 1e-10
+
+#: The unstable coordinate w_u·δx of a design is "at rounding" when it is at most this many
+#: times ε Σᵢ |w_u,i| (|X_c,i| + |δx_i|), the rounding of forming the deputy's state
+#: X_c + δx (the floor of any deputy stored as an absolute state).
+UNSTABLE_ROUNDING_FACTOR = 8.0
+
+_OBJECTIVES = {
+    # mean over samples of (ρ(t) − |offset|)²: ρ held at its designed size
+    "rms": lambda rho, rho0: jnp.mean((rho - rho0) ** 2),
+    # the variance of ρ(t) about its own mean: the band, whatever its centre
+    "std": lambda rho, rho0: jnp.var(rho),
+}
+
+
+def _check_motion_args(n_periods, samples_per_period):
+    if not isinstance(n_periods, (int, np.integer)) or isinstance(n_periods, bool) or n_periods < 1:
+        raise JaxffInputError(f"n_periods must be an integer >= 1; got {n_periods!r}")
+    if not isinstance(samples_per_period, (int, np.integer)) or samples_per_period < 2:
+        raise JaxffInputError(f"samples_per_period must be an integer >= 2; got {samples_per_period!r}")
+
+
+def _substeps(samples_per_period: int) -> int:
+    return max(1, -(-STM_STEPS // samples_per_period))
+
+
+def _sampled_stm(chief, samples_per_period: int):
+    """Φ(t₀ + jT/S, t₀), j = 0 … S, `(S + 1, 6, 6)`: `jax.jacfwd` through fixed Dopri8 steps
+    (≥ `STM_STEPS` per period, an integer number per sample)."""
+    sub = _substeps(samples_per_period)
+    n = samples_per_period * sub
+
+    def traj(x):
+        return _rk8_fixed(chief.vector_field, x, chief.t0, chief.period / n, n, chief.args, save=True)[::sub]
+
+    return jax.jacfwd(traj)(chief.state0)
+
+
+def _ideal_block(block):
+    """B⁻¹ M B with its off-block entries (rounding of the decomposition) set to zero: the
+    unstable coordinate then maps to λ_u times itself only, so a zero stays exactly zero."""
+    mask = np.zeros((6, 6))
+    mask[0, 0] = mask[1, 1] = 1.0
+    mask[2:4, 2:4] = mask[4:, 4:] = 1.0
+    return block * mask
+
+
+def _modal_maps(modes, phi, n_periods: int, keep_unstable: bool):
+    """The linear maps L `(N S + 1, 6, 6)` with δx(kT + jT/S) = L[kS + j] δx₀ (and the last
+    at NT): L = Φ(jT/S) B A^k D, A the ideal block, D = B⁻¹ with its unstable row zeroed
+    unless `keep_unstable`. The powers A^k are a scan of 6×6 products in modal coordinates,
+    where nothing grows but (if kept) the unstable coordinate, by exactly λ_u^k."""
+    b, a = modes.basis, _ideal_block(modes.block)
+    d = modes.dual if keep_unstable else modes.dual.at[0].set(0.0)
+
+    def step(c, _):
+        return a @ c, c
+
+    c_last, cs = jax.lax.scan(step, d, None, length=n_periods)  # cs[k] = A^k D
+    body = jnp.einsum("jab,bc,kcd->kjad", phi[:-1], b, cs).reshape(-1, 6, 6)
+    return jnp.concatenate([body, (b @ c_last)[None]])
+
+
+@eqx.filter_jit
+def _linear_motion(chief, modes, rel, n_periods, samples_per_period, keep_unstable):
+    phi = _sampled_stm(chief, samples_per_period)
+    maps = _modal_maps(modes, phi, n_periods, keep_unstable)
+    return jnp.einsum("nab,...b->...na", maps, rel)
+
+
+@eqx.filter_jit
+def _nonlinear_motion(chief, rel, n_periods, samples_per_period):
+    sub = _substeps(samples_per_period)
+    n = samples_per_period * sub
+    h = chief.period / n
+
+    def fly(x):
+        y0 = jnp.concatenate([chief.state0, x])
+        ys = _rk8_fixed(encke_rhs, y0, chief.t0, h, n * n_periods, (chief.vector_field, chief.args), save=True)
+        return ys[::sub, 6:]
+
+    flat = rel.reshape(-1, 6)
+    return jax.vmap(fly)(flat).reshape(rel.shape[:-1] + (n_periods * samples_per_period + 1, 6))
+
+
+def _relative_states(chief, rel_state):
+    if isinstance(rel_state, FormationDesign):
+        return jnp.asarray(rel_state.state0, dtype=float) - chief.state0
+    check_state(rel_state, 6, "rel_state")
+    return jnp.asarray(rel_state, dtype=float)
+
+
+def floquet_motion(
+    chief,
+    rel_state,
+    n_periods: int = 10,
+    samples_per_period: int = 100,
+    *,
+    modes: FloquetModes | None = None,
+    keep_unstable: bool = False,
+    nonlinear: bool = False,
+) -> tuple[Float[Array, " n"], Float[Array, "... n 6"]]:
+    """A deputy's relative motion over many chief periods, in the linear model by its Floquet
+    modes (module docstring; Barden & Howell 1998), or flown in the full model.
+
+    Linear (default): δx(kT + t) = Φ(t) B c_k with c_k = A^k B⁻¹ δx₀ in Floquet coordinates,
+    A = B⁻¹ M B (`FloquetModes.block`, its off-block rounding removed) and Φ(t) the chief's
+    state transition matrix at the samples of one period (`jax.jacfwd` through
+    `STM_STEPS` fixed Dopri8 steps). Never Φ(t) M^k δx₀: a product of monodromies amplifies
+    the rounding of every other mode into the unstable direction, ×λ_u (1 535 for the
+    thesis's L1 chief) per period, so it is noise after ~5 periods; in modal coordinates
+    nothing grows but the unstable coordinate itself, which is removed (set to zero, the
+    motion on the bounded modes: what a designed deputy flies) unless `keep_unstable`
+    (then it grows by exactly λ_u^k).
+
+    `nonlinear=True`: the deputy flown in the chief's full vector field by `encke_rhs`
+    (chief and offset together, the same fixed steps; the chief's own integration error, and
+    every rounding in the unstable direction, grow ×λ_u per period: after a few periods this
+    is where the unstable mode takes over).
+
+    **Arguments:**
+
+    - `chief`: a `Chief` or a CR3BP `PeriodicOrbit` (periodic: the modal form assumes it).
+    - `rel_state` `(..., 6)`: deputy − chief at `t0`, nondimensional synodic; or a
+      `FormationDesign` (`state0 − chief.state0`).
+    - `n_periods`, `samples_per_period`: integers; samples at kT + jT/S.
+    - `modes`: `floquet_modes(chief)` when already computed.
+
+    **Returns:** `(ts, states)`: `ts` `(N S + 1,)` times since `t0`; `states`
+    `(..., N S + 1, 6)` relative states (nondimensional).
+    """
+    check_x64()
+    if not isinstance(chief, Chief):
+        chief = Chief.from_orbit(chief)
+    _check_motion_args(n_periods, samples_per_period)
+    rel = _relative_states(chief, rel_state)
+    if rel.shape[-1] != 6:
+        raise JaxffInputError(f"rel_state must be (..., 6); got shape {rel.shape}")
+    ts = chief.period * jnp.arange(n_periods * samples_per_period + 1) / samples_per_period
+    if nonlinear:
+        return ts, _nonlinear_motion(chief, rel, int(n_periods), int(samples_per_period))
+    if modes is None:
+        modes = floquet_modes(chief)
+    return ts, _linear_motion(chief, modes, rel, int(n_periods), int(samples_per_period), bool(keep_unstable))
+
+
+def _newton_min(f, z0, max_iter):
+    """Minimise f: Rᵏ → R (k = 1 or 2) by Newton steps with the autodiff Hessian (a gradient
+    step where it is not positive definite), halving a step until f does not increase.
+    Returns (z, iterations, converged, hessian): converged when the Newton step at the answer
+    is below `STEP_TOL` and the Hessian is positive definite (a minimum)."""
+    grad, hess = jax.grad(f), jax.hessian(f)
+    eye = jnp.eye(z0.shape[0])
+
+    def direction(z):
+        g, h = grad(z), hess(z)
+        pd = jnp.all(jnp.linalg.eigvalsh(h) > 0)
+        newton = -jnp.linalg.solve(jnp.where(pd, h, eye), g)
+        scale = jnp.maximum(jnp.trace(jnp.abs(h)), 1e-300)
+        step = jnp.where(pd, newton, -g / scale)
+        return step, pd & (jnp.linalg.norm(step) <= STEP_TOL * (1.0 + jnp.linalg.norm(z)))
+
+    def cond(c):
+        k, _, _, done = c
+        return (k < max_iter) & ~done
+
+    def body(c):
+        k, z, fz, _ = c
+        s, small = direction(z)
+
+        def shrink(a):
+            t, _ = a
+            return t * 0.5, f(z + t * 0.5 * s)
+
+        def worse(a):
+            t, ft = a
+            return (t > 2.0**-30) & ~(ft <= fz)
+
+        t, ft = jax.lax.while_loop(worse, shrink, (1.0, f(z + s)))
+        accept = ft <= fz
+        z_new = jnp.where(accept, z + t * s, z)
+        f_new = jnp.where(accept, ft, fz)
+        return k + 1, z_new, f_new, small | ~accept | ~jnp.isfinite(f_new)
+
+    k, z, _, _ = jax.lax.while_loop(cond, body, (jnp.asarray(0), z0, f(z0), False))
+    _, converged = direction(z)
+    return z, k, converged, hess(z)
+
+
+def _constraint_rows(modes, bounded: bool):
+    """Rows of B⁻¹ the design sets to zero: the unstable coordinate, and with `bounded` the
+    Jordan ("period") coordinate too."""
+    return modes.dual[jnp.array([0, 3])] if bounded else modes.dual[:1]
+
+
+def _design_one(chief, modes, maps_r, offset, objective, max_iter, bounded):
+    """One deputy: `(state0, iterations, residual, status, condition)`."""
+    w = _constraint_rows(modes, bounded)  # (k, 6)
+    w_r, w_v = w[:, :3], w[:, 3:]
+    r_c, v_c = chief.state0[:3], chief.state0[3:]
+    # The position the deputy's absolute state really holds (exact by Sterbenz's lemma when
+    # r_c + offset is within a factor 2 of r_c, or r_c = 0): its rounding is compensated in δv.
+    off = (r_c + offset) - r_c
+    rho0 = jnp.linalg.norm(offset)
+    # W δx = 0: δv = δv_p + N z, δv_p its minimum-norm solution, N (3, 3 − k) orthonormal ⊥ W_v.
+    u, sv, vt = jnp.linalg.svd(w_v)
+    k = w.shape[0]
+    dv_p = vt[:k].T @ ((u.T @ (-w_r @ off)) / sv)
+    null = vt[k:].T
+    base = maps_r[..., :3] @ off + maps_r[..., 3:] @ dv_p  # (n, 3)
+    gen = maps_r[..., 3:] @ null * rho0  # (n, 3, 3 − k): z scaled by |offset|
+
+    def f(z):
+        return objective(jnp.linalg.norm(base + gen @ z, axis=-1), rho0)
+
+    # First guess: the linearised OPTICs velocity (position periodic over one period),
+    # projected on the plane W δx = 0.
+    m = modes.monodromy
+    dv_lin = jnp.linalg.solve(m[:3, 3:], (jnp.eye(3) - m[:3, :3]) @ off)
+    z0 = null.T @ (dv_lin - dv_p) / rho0
+    z, its, newton_ok, hess = _newton_min(f, z0, max_iter)
+    v = v_c + dv_p + null @ (z * rho0)
+    state0 = jnp.concatenate([r_c + offset, v])
+    rel = state0 - chief.state0
+    c = w @ rel
+    eps = jnp.finfo(float).eps
+    bound = UNSTABLE_ROUNDING_FACTOR * eps * jnp.abs(w) @ (jnp.abs(chief.state0) + jnp.abs(rel))
+    residual = jnp.max(jnp.abs(c)) / jnp.linalg.norm(rel)
+    condition = jnp.linalg.cond(hess)
+    status = solver_status(newton_ok, residual, condition)
+    status = combine_status(status, ~jnp.all(jnp.isfinite(state0)), Status.NONFINITE)
+    status = combine_status(status, ~jnp.all(jnp.abs(c) <= bound), Status.ILL_CONDITIONED)
+    return state0, its, residual, status, condition
+
+
+@eqx.filter_jit
+def _floquet_design(chief, modes, offset, n_periods, samples_per_period, objective, max_iter, bounded):
+    phi = _sampled_stm(chief, samples_per_period)
+    maps = _modal_maps(modes, phi, n_periods, False)[:-1, :3]  # N S samples, position rows
+    batch = offset.shape[:-1]
+    flat = offset.reshape(-1, 3)
+    state0, its, res, status, cnd = jax.vmap(
+        lambda o: _design_one(chief, modes, maps, o, objective, max_iter, bounded)
+    )(flat)
+    return FormationDesign(
+        state0=state0.reshape(batch + (6,)),
+        offset=offset,
+        converged=(status == int(Status.CONVERGED)).reshape(batch),
+        iterations=its.astype(jnp.int32).reshape(batch),
+        residual=res.reshape(batch),
+        status=status.astype(jnp.int32).reshape(batch),
+        condition=cnd.reshape(batch),
+    )
+
+
+def floquet_deputy(
+    chief,
+    offset: ArrayLike,
+    *,
+    n_periods: int = 10,
+    objective: str | Callable = "rms",
+    samples_per_period: int = 100,
+    bounded: bool = False,
+    modes: FloquetModes | None = None,
+    max_iter: int = 30,
+    throw: bool = True,
+) -> FormationDesign:
+    """Floquet formation design: deputy velocities with no unstable Floquet component whose
+    linear ρ(t) is the steadiest over `n_periods` chief periods (Barden & Howell 1998; Howell
+    & Marchand 2005: deputies on the chief's centre and periodic modes).
+
+    For the deputy at `chief.state0[:3] + offset` the relative state δx = (offset, δv)
+    (nondimensional synodic) must satisfy w_u·δx = 0 (w_u = `floquet_modes(chief).unstable_left`,
+    one linear condition on δv): δv = δv_p + N z, δv_p its minimum-norm solution and N an
+    orthonormal basis of the plane ⊥ w_v. The two free components z minimise a statistic of
+    ρ(t) = |δr(t)| at the `samples_per_period` × `n_periods` samples of the linear motion
+    (`floquet_motion`, unstable coordinate zero), by Newton steps with the autodiff Hessian
+    from the linearised OPTICs velocity (projected on the plane) as first guess. ρ(t) is
+    affine-then-norm in z, so each step costs a few products with a precomputed
+    `(N S, 3, 2)` map: the whole design is one compiled, `vmap`ped call after `floquet_modes`.
+
+    **Arguments:**
+
+    - `chief`: a `Chief` or a CR3BP `PeriodicOrbit` (periodic).
+    - `offset` `(3,)` or `(n, 3)`: deputy offsets, nondimensional synodic (1 km is
+      1/`system.length_km`; a length ≥ 1e-3 warns: km were probably passed), nonzero.
+    - `n_periods`: periods the objective sees (integer ≥ 1). With one period the Jordan
+      ("period") coordinate's drift is barely visible; ten show it (docs/floquet.md).
+    - `objective`: "rms" (default): mean over samples of (ρ(t) − |offset|)², ρ held at the
+      designed size; "std": the variance of ρ(t) about its mean (the band, wherever it is
+      centred); or a callable `objective(rho, rho0) -> scalar` (`rho` the `(N S,)` samples,
+      `rho0` = |offset|, nondimensional), smooth and jittable.
+    - `samples_per_period`: ρ samples per period (integer ≥ 2).
+    - `bounded`: also set the Jordan ("period") coordinate to zero (a second linear
+      condition, B⁻¹[3]·δx = 0): the deputy then has the chief's period, no secular
+      along-track drift, and its linear ρ(t) is bounded for all time (centre rotation,
+      stable decay); one free velocity component is left for the objective. Default False:
+      the two free components trade the drift against the band over exactly `n_periods`.
+    - `modes`: `floquet_modes(chief)` when already computed.
+    - `max_iter`: Newton iteration limit of the 2-D (1-D with `bounded`) solve.
+    - `throw`: raise `ConvergenceError` if any deputy fails; with False the status says.
+
+    **Returns:** a `FormationDesign` shaped like `offset` (as `optics`):
+
+    - `state0` `(..., 6)`: chief.state0 + (offset, δv). Its position's rounding is
+      compensated in δv, so the state as stored has w_u·(state0 − chief.state0) at rounding.
+    - `iterations`: Newton steps of the 2-D solve.
+    - `residual`: |w_u·δx| / |δx|, δx = state0 − chief.state0 as stored (the unstable
+      component relative to the relative state; ~1e-11 for a 1-km Sun–Earth deputy, the
+      rounding of a velocity of 1e-2 against a δv of 1e-8); with `bounded` the larger of it
+      and the period coordinate's.
+    - `converged` (`status == Status.CONVERGED`): the Newton step fell below `STEP_TOL`
+      at a positive definite Hessian (a minimum), `state0` is finite, and |w_u·δx| (and the
+      period coordinate with `bounded`) is at most `UNSTABLE_ROUNDING_FACTOR` ×
+      ε Σᵢ|w_u,i|(|X_c,i| + |δx_i|) (rounding); else
+      MAX_ITERATIONS, NONFINITE or ILL_CONDITIONED (also for a Hessian condition > 1e12).
+    - `condition`: the 2-norm condition number of the objective's 2×2 Hessian at the answer.
+    """
+    check_x64()
+    if not isinstance(chief, Chief):
+        chief = Chief.from_orbit(chief)
+    check_state(offset, None, "offset")  # before the conversion: a float32 offset is refused
+    offset = jnp.asarray(offset, dtype=float)
+    if offset.ndim == 0 or offset.shape[-1] != 3:
+        raise JaxffInputError(f"offset must be (..., 3); got shape {offset.shape}")
+    _check_motion_args(n_periods, samples_per_period)
+    if is_concrete(offset):
+        norms = np.linalg.norm(np.asarray(offset), axis=-1)
+        if np.any(norms <= 0):
+            raise JaxffInputError("every offset must be nonzero: a Floquet deputy is designed about the chief")
+        _warn_rho(norms, "|offset|")
+    if isinstance(objective, str):
+        if objective not in _OBJECTIVES:
+            raise JaxffInputError(f"objective must be one of {sorted(_OBJECTIVES)} or a callable; got {objective!r}")
+        objective = _OBJECTIVES[objective]
+    elif not callable(objective):
+        raise JaxffInputError(f"objective must be a name or a callable; got {type(objective).__name__}")
+    if modes is None:
+        modes = floquet_modes(chief)
+    design = _floquet_design(
+        chief, modes, offset, int(n_periods), int(samples_per_period), objective, dynamic(max_iter, int), bool(bounded)
+    )
+    detail = "residual is |w_u·δx| / |δx| (the unstable Floquet component, relative)"
+    return raise_if_failed(design, throw, "floquet_deputy", detail, int(max_iter) if is_concrete(max_iter) else None)
