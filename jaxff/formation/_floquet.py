@@ -21,6 +21,12 @@ does not leave the chief at the rate λ_u per period (Barden & Howell 1998, "Fun
 near collinear libration points and their transitions", J. Astronaut. Sci. 46(4); Howell &
 Marchand 2005, "Natural and non-natural spacecraft formations near the L1 and L2 libration
 points in the Sun–Earth/Moon ephemeris system", Dyn. Syst. 20(1)).
+
+On these modes: `floquet_motion` propagates a relative state over many periods in modal
+coordinates (c_{k+1} = A c_k, δx(kT + t) = Φ(t) B c_k; never Φ(t) M^k δx₀, whose products
+amplify rounding ×λ_u per period), or flies it in the full model by `encke_rhs`;
+`floquet_deputy` designs deputies with no unstable component whose linear ρ(t) is the
+steadiest over a number of periods (docs/floquet.md).
 """
 
 from __future__ import annotations
