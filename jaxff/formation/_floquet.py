@@ -478,7 +478,8 @@ def floquet_deputy(
     - `objective`: "rms" (default): mean over samples of (ρ(t) − |offset|)², ρ held at the
       designed size; "std": the variance of ρ(t) about its mean (the band, wherever it is
       centred); or a callable `objective(rho, rho0) -> scalar` (`rho` the `(N S,)` samples,
-      `rho0` = |offset|, nondimensional), smooth and jittable.
+      `rho0` = |offset|, nondimensional), smooth and jittable (a static argument of the
+      compiled design: pass the same function object to reuse it).
     - `samples_per_period`: ρ samples per period (integer ≥ 2).
     - `bounded`: also set the Jordan ("period") coordinate to zero (a second linear
       condition, B⁻¹[3]·δx = 0): the deputy then has the chief's period, no secular
