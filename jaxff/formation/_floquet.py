@@ -470,7 +470,9 @@ def floquet_deputy(
 
     **Arguments:**
 
-    - `chief`: a `Chief` or a CR3BP `PeriodicOrbit` (periodic).
+    - `chief`: a `Chief` or a CR3BP `PeriodicOrbit`, periodic: the linear motion repeats its
+      one-period monodromy (for one revolution of an ephemeris quasi-halo the unstable
+      condition is exact, the multi-period objective an approximation).
     - `offset` `(3,)` or `(n, 3)`: deputy offsets, nondimensional synodic (1 km is
       1/`system.length_km`; a length ≥ 1e-3 warns: km were probably passed), nonzero.
     - `n_periods`: periods the objective sees (integer ≥ 1). With one period the Jordan
