@@ -266,3 +266,19 @@ def test_bad_inputs(chief, modes, isf):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             jaxff.floquet_deputy(chief, np.array([0.0, 1.0, 0.0]), modes=modes, throw=False)
+
+
+def test_converged_is_a_promise(chief, modes, isf):
+    # Two Newton steps do not reach the 1e-10 step (the design takes 6): MAX_ITERATIONS, not
+    # converged, and throw=True raises rather than returning it.
+    short = jaxff.floquet_deputy(chief, isf.offset, modes=modes, max_iter=2, throw=False)
+    assert not np.any(np.asarray(short.converged))
+    assert np.all(np.asarray(short.status) == int(jaxff.Status.MAX_ITERATIONS))
+    with pytest.raises(jaxff.ConvergenceError, match="MAX_ITERATIONS"):
+        jaxff.floquet_deputy(chief, isf.offset, modes=modes, max_iter=2)
+    # Under jax.jit the same design (offsets traced: the input checks are skipped, the status kept),
+    # equal to the eager one to the velocity's rounding (ulp of 1e-2 is 1.7e-18).
+    jitted = jax.jit(lambda o: jaxff.floquet_deputy(chief, o, modes=modes).state0)(isf.offset)
+    np.testing.assert_allclose(
+        np.asarray(jitted), np.asarray(jaxff.floquet_deputy(chief, isf.offset, modes=modes).state0), rtol=0, atol=1e-17
+    )
