@@ -180,7 +180,8 @@ def floquet_modes(chief) -> FloquetModes:
 
 #: Fixed Dopri8 steps per chief period behind Φ(t) (`floquet_motion`, `floquet_deputy`) and
 #: the nonlinear flight: the thesis's Sun–Earth halo needs ~120 for 1e-13 in a one-period map
-#: (`Chief.integrator`); 400 keeps Φ(T) within ~1e-11 relative of the adaptive monodromy.
+#: (`Chief.integrator`); with 400, Φ(T) is within 8.5e-11 (relative, max entry) of the adaptive
+#: monodromy at 1e-13 (measured, tests/test_floquet.py), the two integrations' difference.
 STM_STEPS = 400
 
 #: The 2-D solve of `floquet_deputy` has converged when its Newton step is below this, in
