@@ -1724,9 +1724,9 @@ def _design(opts, log, ctx):
     keep = None
     if horizon:
         keep = _keeping(
-            traj.orbit if ephemeris_model else chief, design, periods, burns_per_period, keeping, km, days, log, plt
+            traj.orbit if ephemeris_model else chief, design, periods, burns_per_period, keeping, km, days, log
         )
-        figures.update(keep.pop("figures"))
+        figures.update(keep[3])
     stats = {k: v.tolist() for k, v in m.statistics(km).items()}
     band = [float(np.nanmin(stats["rho_min"])), float(np.nanmax(stats["rho_max"]))]
     band_check = _band_check(stats, rho_req * km, band)
@@ -1766,7 +1766,7 @@ def _design(opts, log, ctx):
         runtime_s=time.perf_counter() - t_start,
     )
     if keep is not None:
-        results["keeping"] = keep["results"]
+        results["keeping"] = keep[0]
         results["deputies"]["design"] = "floquet" if opts["floquet"] else "optics"
     arrays = dict(
         chief_state0=np.asarray(chief.state0),
@@ -1821,8 +1821,8 @@ def _design(opts, log, ctx):
             f"{stats['sigma_req'][k]:.4f} | {stats['max_dev'][k]:.4f} |"
         )
     if keep is not None:
-        arrays.update(keep["arrays"])
-        report += ["", *keep["report"]]
+        arrays.update(keep[1])
+        report += ["", *keep[2]]
     report += [
         "",
         f"Arrays: arrays.npz ({', '.join(arrays)})"
@@ -1857,12 +1857,12 @@ def _design(opts, log, ctx):
     )
 
 
-def _keeping(chief, design, periods, burns_per_period, mode, km, days, log, plt):
+def _keeping(chief, design, periods, burns_per_period, mode, km, days, log) -> tuple[dict, dict, list, dict]:
     """`jaxff design --periods/--keeping`: fly the designed deputies for `periods` chief periods
     with `jaxff.keep_formation` (`mode` its `method`); with "optimised" the "optics" baseline is
     planned in the same run beside it (the issue's comparison). Returns the results.json part,
     the arrays, the report's lines and the figures (ρ(t) band over the horizon, pair distances,
-    burn timeline)."""
+    burn timeline), in that order."""
     import numpy as np
 
     import jaxff
@@ -1981,7 +1981,7 @@ def _keeping(chief, design, periods, burns_per_period, mode, km, days, log, plt)
         if len(plans) > 1:
             ax = plotting.plot_keeping_dv(table, title="Keeping ΔV per deputy per year, this run")
             figures["keeping_dv.png"] = (ax.figure, "ΔV per deputy per year of each keeping mode")
-    return dict(results=res, arrays=arrays, report=report, figures=figures)
+    return res, arrays, report, figures
 
 
 def _pair_distances(rel):
