@@ -1951,9 +1951,8 @@ def _keeping(chief, design, periods, burns_per_period, mode, km, days, log) -> t
             title=f"ρ(t) over {_plural(periods, 'chief period')} ({mode} keeping), each deputy's band shaded",
         )
         figures["rho_horizon.png"] = (ax.figure, "ρ(t) of each deputy over the whole horizon with its band")
-        rel = getattr(k, "relative", None)
-        if rel is not None and rho.shape[0] >= 2:
-            dist, pairs = _pair_distances(np.asarray(rel)[..., :3])
+        if rho.shape[0] >= 2:
+            dist, pairs = _pair_distances(np.asarray(k.rel_states)[..., :3])
             ax = plotting.plot_pair_distances(
                 ts,
                 np.asarray(dist),
