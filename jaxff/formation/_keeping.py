@@ -1,0 +1,459 @@
+"""Formation keeping over many chief periods: burns that hold each deputy's distance band.
+
+A deputy started on its OPTICs state (thesis 4.3) leaves the chief within a few periods:
+the halo's unstable Floquet mode grows by λ_u per period (1 535 for the thesis's L1 chief),
+and the periodic pair's Jordan drift and the centre rotation (ν per period) change the shape
+of ρ(t) = |r_deputy − r_chief| from one period to the next. `keep_formation` plans impulsive
+burns at t₀ + k·T/b (b = `burns_per_period`) so that every deputy's ρ(t) stays inside a band
+[ρ_lo, ρ_hi] for `n_periods` periods, and reports the plan and the flown motion.
+
+Flight: every arc between burns is flown as (chief, deputy − chief) with `encke_rhs` (the
+CR3BP difference without cancellation) by fixed Dopri8 steps (`_rk8_dense`, a `lax.scan`,
+so reverse- and forward-mode differentiable), sampled through the tableau's dense output.
+The chief restarts each arc from its own trajectory (for a `Chief`: the periodic orbit's
+state at the burn's phase; for an `EphemerisOrbit`: revolution r's converged patch
+`orbit.chief(r)`, flown to the burn's phase), so the chief's own integration error does not
+accumulate over the horizon. Deputies are independent: one `vmap` over them.
+
+Methods (`method`):
+
+- `"none"`: fly the given initial states, no burns.
+- `"optics"` (the baseline, thesis 4.3 repeated): at the start of every period re-solve
+  OPTICs (`optics`) from the deputy's arriving relative position and fire the velocity
+  difference; flown and measured exactly as the other methods.
+- `"optimised"`: the feedback-stabilised plan. At burn k (phase t_k) the burn is
+
+      Δv_k = −(w(t_k)·δx_k⁻) / |w_v|² · w_v + N_k a_k,
+
+  where w(t) = w_u Φ(t, t₀)⁻¹ is the chief's unstable left eigenvector carried to the
+  burn's phase (w_u = `floquet_modes(chief).unstable_left`; w_v its velocity part), δx_k⁻
+  the arriving relative state, N_k a 3×2 orthonormal basis of w_v's null space and
+  a_k ∈ R² the free parameters. Every burn removes the unstable component that arrived
+  (numerical and nonlinear), so each arc is flown from an unstable-free state and the map
+  a → ρ(t) stays well conditioned over any horizon; a plan in raw Δv's would not be
+  (∂ρ(10T)/∂Δv₀ ~ λ_u⁹). The free burns N_k a_k add no unstable component.
+  The plan minimises Σ_k sqrt(|Δv_k|² + ε²) (ε = 1e-3 `dv_scale`, a smoothed norm) subject
+  to ρ_lo(1 + m) ≤ ρ ≤ ρ_hi(1 − m) at the optimisation samples (m = `inner_margin`), by
+  sequential linearisation: the flown samples and burns and their Jacobians with respect
+  to a (`jax.jacfwd` through the fixed-step scan) define an affine model, SLSQP
+  (scipy) solves the constrained problem on it, and the plan is flown again; the relative
+  motion is linear to ~1e-9 at km scales, so two or three rounds converge.
+
+References: Barden & Howell 1998 (J. Astronaut. Sci. 46(4)) and Howell & Marchand 2005
+(Dyn. Syst. 20(1)) for the Floquet modes and the idea of controlling only the unstable and
+drift modes; Battin 1999 §8.3 (Encke); Kraft 1988 (DFVLR-FB 88-28) for SLSQP; the thesis
+(ch 4) for OPTICs. Units: nondimensional, synodic (the chief's system), unless a name says km
+or m/s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array
+
+from .._errors import JaxffInputError, check_x64
+from .._propagate import _rk8_dense, _rk8_fixed
+from .._solution import SolverResult
+from .._status import Status
+from .._systems import SUN_EARTH_THESIS
+from ._floquet import floquet_modes
+from ._optics import Chief, optics
+from ._relative import encke_rhs
+
+__all__ = ["FormationKeeping", "keep_formation"]
+
+#: Fixed Dopri8 steps per chief period (every arc takes `STEPS_PER_PERIOD // burns_per_period`).
+#: tests/test_keeping.py::test_step_convergence: for the thesis's L1 chief a 1 km deputy's relative
+#: state after one period differs from the 2×-steps answer by < 1e-6 mm (≪ 1 mm after the ×1 535
+#: unstable growth, which the burns remove every period).
+STEPS_PER_PERIOD = 1600
+#: Dense-output samples per step: with 1 600 steps per 177.7-day period, 3 per step is a sample
+#: every 0.89 h (hourly or finer, the verification of the band).
+SAMPLES_PER_STEP = 3
+#: Default velocity scale of the plan's parameters and of ε in the smoothed norm (`dv_scale`):
+#: 1e-4 m/s in `SUN_EARTH_THESIS` units (nondimensional velocity).
+DV_SCALE = 1e-4 / (SUN_EARTH_THESIS.length_km / SUN_EARTH_THESIS.time_s * 1e3)
+
+
+class FormationKeeping(SolverResult):
+    """A keeping plan and its flight (`keep_formation`). Nondimensional synodic units of the
+    chief's system (time from the first chief's `t0`; relative states are deputy − chief).
+
+    **Fields:**
+
+    - `burn_times` `(k,)`: burn epochs (the first at the chief's `t0`).
+    - `burn_states` `(n_dep, k, 6)`: relative states just before each burn.
+    - `burn_dv` `(n_dep, k, 3)`: the burns (synodic velocity increments).
+    - `ts` `(n,)`: sample epochs over the whole horizon (≤ hourly by default), the burn epochs
+      among them; `rho` `(n_dep, n)`: |r_deputy − r_chief| there; `rel_states` `(n_dep, n, 6)`.
+    - `final_state` `(n_dep, 6)`: the relative state at the end of the horizon.
+    - `dv_total` `(n_dep,)`: Σ_k |Δv_k|.
+    - `band` `(n_dep, 2)`: the band [ρ_lo, ρ_hi] the plan keeps; `held` `(n_dep,)`: ρ inside it at
+      every sample.
+    - `plan` `(n_dep, k, 2)`: the free parameters a_k of `"optimised"` (zeros otherwise).
+    - `converged` `(n_dep,)`: band held at every sample, everything finite and (for
+      `"optimised"`) the optimiser converged; `status` (`Status.DIVERGED` where the band is left,
+      `NONFINITE`, `MAX_ITERATIONS` where SLSQP did not converge).
+    - `iterations`: linearisation rounds; `residual` `(n_dep,)`: the largest band violation
+      (nondimensional, 0 when held); `condition` `(n_dep,)`: 2-norm condition number of
+      ∂ρ(samples)/∂a (NaN except for `"optimised"`).
+    """
+
+    burn_times: Array
+    burn_states: Array
+    burn_dv: Array
+    ts: Array
+    rho: Array
+    rel_states: Array
+    final_state: Array
+    dv_total: Array
+    band: Array
+    held: Array
+    plan: Array
+    converged: Array
+    iterations: Array
+    residual: Array
+    status: Array
+    condition: Array
+
+
+# ---------------------------------------------------------------- the arcs (chief side)
+
+
+def _revolution_chiefs(chief, n_periods):
+    """One `Chief` per period: the same periodic chief, or revolution r of an `EphemerisOrbit`."""
+    if isinstance(chief, Chief):
+        return [chief] * n_periods
+    if hasattr(chief, "chief") and hasattr(chief, "n_revs"):
+        if n_periods > chief.n_revs:
+            raise JaxffInputError(f"n_periods = {n_periods} exceeds the ephemeris orbit's {chief.n_revs} revolutions")
+        return [chief.chief(r) for r in range(n_periods)]
+    return [Chief.from_orbit(chief)] * n_periods
+
+
+class _Arcs(eqx.Module):
+    """Per-burn tables: start epoch, step, chief state, unit unstable left vector, null basis."""
+
+    t: Array  # (k,)
+    h: Array  # (k,)
+    xc: Array  # (k, 6)
+    w: Array  # (k, 6)
+    null: Array  # (k, 3, 2)
+
+
+def _arcs(chiefs, b, n_arc):
+    t, h, xc, w, null = [], [], [], [], []
+    cache = {}
+    for c in chiefs:
+        key = id(c)
+        if key not in cache:
+            period, t0 = float(c.period), float(c.t0)
+            step = period / (b * n_arc)
+
+            def traj(x0, c=c, t0=t0, step=step):
+                return _rk8_fixed(c.vector_field, x0, t0, step, b * n_arc, c.args, save=True)[::n_arc]
+
+            states = np.asarray(traj(c.state0))
+            phis = np.asarray(jax.jacfwd(traj)(c.state0))  # (b + 1, 6, 6)
+            wu = np.asarray(floquet_modes(c).unstable_left)
+            rows = []
+            for m in range(b):
+                wm = np.linalg.solve(phis[m].T, wu)  # w_u Φ(t_m)⁻¹
+                wm = wm / np.linalg.norm(wm)
+                _, _, vt = np.linalg.svd(wm[None, 3:])
+                rows.append((t0 + m * period / b, step, states[m], wm, vt[1:].T))
+            cache[key] = rows
+        for row in cache[key]:
+            for lst, v in zip((t, h, xc, w, null), row):
+                lst.append(v)
+    return _Arcs(*(jnp.asarray(np.array(v), dtype=float) for v in (t, h, xc, w, null)))
+
+
+# ---------------------------------------------------------------- the flight (deputy side)
+
+
+def _fly(x0, a, extra, stab, arcs, field, args, n_arc, q):
+    """One deputy: relative state x0 at the first burn, parameters a (k, 2), extra burns
+    (k, 3), `stab` 1.0 to remove the arriving unstable component at each burn (else 0.0).
+    Returns (states before the burns (k, 6), burns (k, 3), samples (k·n_arc·q + 1, 6))."""
+
+    def arc(x, inp):
+        t, h, xc, w, null, ak, ek = inp
+        wv = w[3:]
+        dv = -stab * (w @ x) / (wv @ wv) * wv + null @ ak + ek
+        xp = x.at[3:].add(dv)
+        ys = _rk8_dense(encke_rhs, jnp.concatenate([xc, xp]), t, h, n_arc, q, (field, args))
+        return ys[-1, 6:], (x, dv, ys[:-1, 6:])
+
+    xs = (arcs.t, arcs.h, arcs.xc, arcs.w, arcs.null, a, extra)
+    x_end, (xb, dvs, samples) = jax.lax.scan(arc, x0, xs)
+    return xb, dvs, jnp.concatenate([samples.reshape(-1, 6), x_end[None]])
+
+
+def _fly_all(x0s, a, extra, stab, arcs, field, args, n_arc, q):
+    f = lambda x0, ai, ei: _fly(x0, ai, ei, stab, arcs, field, args, n_arc, q)  # noqa: E731
+    return jax.vmap(f)(x0s, a, extra)
+
+
+_fly_all_jit = eqx.filter_jit(_fly_all)
+
+
+def _rho_of(a, x0, arcs, field, args, n_arc, q, sub):
+    """(sampled positions (m, 3), burns (k, 3)) as a function of the plan a: the model that is linearised."""
+    _, dvs, samples = _fly(x0, a, jnp.zeros(a.shape[:-1] + (3,)), 1.0, arcs, field, args, n_arc, q)
+    return samples[::sub, :3], dvs
+
+
+@eqx.filter_jit
+def _linearise(a, x0s, arcs, field, args, n_arc, q, sub):
+    def one(ai, x0):
+        f = lambda z: _rho_of(z, x0, arcs, field, args, n_arc, q, sub)  # noqa: E731
+        val = f(ai)
+        jac = jax.jacfwd(f)(ai)
+        return val, jac
+
+    return jax.vmap(one)(a, x0s)
+
+
+def keeping_objective(a, x0, band, arcs, field, args, n_arc, q, *, dv_unit, eps=1e-3, weight=1e3, sub=1):
+    """The plan's merit for one deputy (differentiable in `a`, forward and reverse mode):
+    Σ_k sqrt(|Δv_k/dv_unit|² + ε²) + weight · Σ_samples (max(0, ρ_lo² − ρ²)² + max(0, ρ² − ρ_hi²)²)/ρ_lo⁴.
+    `a` `(k, 2)` in nondimensional velocity; used by the gradient tests (the optimiser solves
+    the constrained form of the same problem, see the module docstring)."""
+    pos, dvs = _rho_of(a, x0, arcs, field, args, n_arc, q, sub)
+    cost = jnp.sum(jnp.sqrt(jnp.sum((dvs / dv_unit) ** 2, axis=-1) + eps**2))
+    r2 = jnp.sum(pos * pos, axis=-1)
+    lo2, hi2 = band[0] ** 2, band[1] ** 2
+    pen = jnp.sum(jnp.maximum(lo2 - r2, 0.0) ** 2 + jnp.maximum(r2 - hi2, 0.0) ** 2) / lo2**2
+    return cost + weight * pen
+
+
+def _slsqp(base, jac, dv0, jdv, band, margin, dv_unit, eps, z0, max_iter):
+    """Minimise Σ sqrt(|Δv/dv_unit|² + ε²) on the affine model pos = base + jac·δa,
+    Δv = dv0 + jdv·δa, with lo(1+m) ≤ |pos| ≤ hi(1−m); δa in units of dv_unit."""
+    from scipy.optimize import minimize
+
+    nk = dv0.shape[0]
+    jflat = jac.reshape(jac.shape[0], 3, -1) * dv_unit
+    dflat = jdv.reshape(nk, 3, -1) * dv_unit
+    lo2, hi2 = (band[0] * (1 + margin)) ** 2, (band[1] * (1 - margin)) ** 2
+
+    def dvs(z):
+        return dv0 / dv_unit + dflat @ z / dv_unit
+
+    def f(z):
+        v = dvs(z)
+        return float(np.sum(np.sqrt(np.sum(v * v, 1) + eps**2)))
+
+    def fg(z):
+        v = dvs(z)
+        nr = np.sqrt(np.sum(v * v, 1) + eps**2)
+        return np.einsum("ki,kij->j", v / nr[:, None], dflat) / dv_unit
+
+    def c(z):
+        p = base + jflat @ z
+        r2 = np.sum(p * p, 1)
+        return np.concatenate([(r2 - lo2) / lo2, (hi2 - r2) / lo2])
+
+    def cj(z):
+        p = base + jflat @ z
+        g = 2 * np.einsum("si,sij->sj", p, jflat) / lo2
+        return np.concatenate([g, -g])
+
+    res = minimize(
+        f,
+        z0,
+        jac=fg,
+        constraints=[{"type": "ineq", "fun": c, "jac": cj}],
+        method="SLSQP",
+        options={"maxiter": max_iter, "ftol": 1e-12},
+    )
+    return res.x, bool(res.success) and bool(np.all(c(res.x) >= -1e-9))
+
+
+# ---------------------------------------------------------------- the public function
+
+
+def _initial_states(deputies, chief0):
+    state = getattr(deputies, "state0", deputies)
+    x = np.asarray(state, dtype=float)
+    if x.ndim == 1:
+        x = x[None]
+    if x.ndim != 2 or x.shape[1] != 6:
+        raise JaxffInputError(f"deputies must be (n_dep, 6) synodic states or a design result; got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise JaxffInputError("deputies contain non-finite values")
+    return x - np.asarray(chief0.state0, dtype=float)[None]
+
+
+def keep_formation(
+    chief,
+    deputies,
+    n_periods: int,
+    *,
+    burns_per_period: int = 1,
+    band=None,
+    band_margin: float = 0.05,
+    method: str = "optimised",
+    steps_per_period: int = STEPS_PER_PERIOD,
+    samples_per_step: int = SAMPLES_PER_STEP,
+    opt_subsample: int = 12,
+    inner_margin: float = 2e-3,
+    max_rounds: int = 4,
+    max_iter: int = 300,
+    dv_scale: float = DV_SCALE,
+) -> FormationKeeping:
+    """Plan and fly formation-keeping burns for `n_periods` chief periods (module docstring).
+
+    **Arguments:**
+
+    - `chief`: a `Chief` (CR3BP periodic: every period starts from `chief.state0`, burns at
+      t₀ + k·T/b) or an `EphemerisOrbit` (`to_ephemeris`; period r is revolution r,
+      `orbit.chief(r)`: its `state0`, `t0`, `period` and field; revolutions differ in length).
+    - `deputies`: `(n_dep, 6)` deputy synodic states at the chief's `t0` (nondimensional), or a
+      design result with `state0` (`optics`, `design_formation`, `floquet_deputy`).
+    - `n_periods`: periods (revolutions) to keep, ≥ 1.
+    - `burns_per_period` (b): burns at t₀ + m·T/b, m = 0 … b − 1, each period (≥ 1; `"optics"`
+      burns once per period and needs b = 1).
+    - `band`: `(n_dep, 2)` [ρ_lo, ρ_hi] (nondimensional), or None: each deputy's one-period
+      band widened by `band_margin` — the given initial state flown one period without burns
+      gives ρ_min, ρ_max, and the band is [(1 − band_margin) ρ_min, (1 + band_margin) ρ_max]
+      (default 0.05: [0.95 ρ_min, 1.05 ρ_max]).
+    - `method`: `"none"`, `"optics"` (the baseline) or `"optimised"`.
+    - `steps_per_period`: fixed Dopri8 steps per period (`STEPS_PER_PERIOD`, rounded up to a
+      multiple of b); `samples_per_step`: dense samples per step (the verification samples).
+    - `opt_subsample`: the optimisation uses every `opt_subsample`-th sample (400 per period
+      by default); `inner_margin`: the optimiser keeps ρ inside [ρ_lo(1 + m), ρ_hi(1 − m)] so
+      that the band holds between its samples; `max_rounds`: linearisation rounds;
+      `max_iter`: SLSQP iterations per round; `dv_scale`: the plan's velocity unit
+      (nondimensional; default `DV_SCALE`, 1e-4 m/s Sun–Earth): the optimiser's variables are
+      a/dv_scale, and the smoothed norm's ε is 1e-3 dv_scale.
+
+    **Returns:** `FormationKeeping`. Raises `JaxffInputError` for n_periods < 1,
+    burns_per_period < 1, a band with ρ_lo ≥ ρ_hi or not finite, non-finite deputies or an
+    unknown method. `converged` is True only where the band holds at every sample of the
+    final flight, the flight is finite and the optimiser converged.
+    """
+    check_x64()
+    if isinstance(n_periods, bool) or int(n_periods) != n_periods or n_periods < 1:
+        raise JaxffInputError(f"n_periods must be an integer >= 1; got {n_periods!r}")
+    if isinstance(burns_per_period, bool) or int(burns_per_period) != burns_per_period or burns_per_period < 1:
+        raise JaxffInputError(f"burns_per_period must be an integer >= 1; got {burns_per_period!r}")
+    if method not in ("none", "optics", "optimised"):
+        raise JaxffInputError(f"method must be 'none', 'optics' or 'optimised'; got {method!r}")
+    if method == "optics" and burns_per_period != 1:
+        raise JaxffInputError("method='optics' burns once per period: use burns_per_period=1")
+    if not (0 <= band_margin < 1):
+        raise JaxffInputError(f"band_margin must be in [0, 1); got {band_margin!r}")
+    n_periods, b = int(n_periods), int(burns_per_period)
+    chiefs = _revolution_chiefs(chief, n_periods)
+    c0 = chiefs[0]
+    x0s = _initial_states(deputies, c0)
+    n_dep = x0s.shape[0]
+    n_arc = max(1, math.ceil(steps_per_period / b))
+    q = int(samples_per_step)
+    field, args = c0.vector_field, c0.args
+    arcs = _arcs(chiefs, b, n_arc)
+    k = n_periods * b
+    zeros_a, zeros_e = jnp.zeros((n_dep, k, 2)), jnp.zeros((n_dep, k, 3))
+
+    if band is None:
+        one = _Arcs(*(v[:b] for v in (arcs.t, arcs.h, arcs.xc, arcs.w, arcs.null)))
+        _, _, s1 = _fly_all_jit(jnp.asarray(x0s), zeros_a[:, :b], zeros_e[:, :b], 0.0, one, field, args, n_arc, q)
+        r1 = np.linalg.norm(np.asarray(s1)[..., :3], axis=-1)
+        band = np.stack([(1 - band_margin) * r1.min(1), (1 + band_margin) * r1.max(1)], axis=1)
+    band = np.asarray(band, dtype=float)
+    if band.shape != (n_dep, 2):
+        raise JaxffInputError(f"band must have shape ({n_dep}, 2); got {band.shape}")
+    if not np.all(np.isfinite(band)) or np.any(band[:, 0] >= band[:, 1]) or np.any(band[:, 0] < 0):
+        raise JaxffInputError("band must be finite with 0 <= lo < hi for every deputy")
+
+    dv_unit = float(dv_scale)
+    plan = np.zeros((n_dep, k, 2))
+    ok_opt = np.ones(n_dep, bool)
+    condition = np.full(n_dep, np.nan)
+    rounds = 0
+    if method == "none":
+        flown = _fly_all_jit(jnp.asarray(x0s), zeros_a, zeros_e, 0.0, arcs, field, args, n_arc, q)
+    elif method == "optics":
+        flown = _optics_flight(chiefs, x0s, arcs, field, args, n_arc, q, b)
+    else:
+        x0j = jnp.asarray(x0s)
+        for rounds in range(1, max_rounds + 1):
+            (pos, dvs), (jp, jd) = _linearise(jnp.asarray(plan), x0j, arcs, field, args, n_arc, q, opt_subsample)
+            pos, dvs, jp, jd = (np.asarray(v) for v in (pos, dvs, jp, jd))
+            step_max = 0.0
+            for i in range(n_dep):
+                jac = jp[i].reshape(pos.shape[1], 3, -1)
+                jdv = jd[i].reshape(k, 3, -1)
+                condition[i] = np.linalg.cond(np.einsum("si,sij->sj", pos[i], jac) * dv_unit)
+                z, ok = _slsqp(pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, 1e-3, np.zeros(2 * k), max_iter)
+                ok_opt[i] = ok
+                plan[i] += (z * dv_unit).reshape(k, 2)
+                step_max = max(step_max, float(np.max(np.abs(z))))
+            if step_max < 1e-6:  # the last round moved no burn by more than 1e-10 m/s
+                break
+        flown = _fly_all_jit(x0j, jnp.asarray(plan), zeros_e, 1.0, arcs, field, args, n_arc, q)
+
+    xb, dvs, samples = (np.asarray(v) for v in flown)
+    ts = _sample_times(arcs, n_arc, q)
+    rho = np.linalg.norm(samples[..., :3], axis=-1)
+    finite = np.all(np.isfinite(samples), axis=(1, 2)) & np.all(np.isfinite(dvs), axis=(1, 2))
+    viol = np.maximum(band[:, :1] - rho, 0.0).max(1)
+    viol = np.maximum(viol, np.maximum(rho - band[:, 1:], 0.0).max(1))
+    viol = np.where(finite, viol, np.inf)
+    held = finite & (viol == 0.0)
+    status = np.where(
+        ~finite, Status.NONFINITE, np.where(~held, Status.DIVERGED, np.where(ok_opt, Status.CONVERGED, Status.MAX_ITERATIONS))
+    ).astype(np.int32)
+    return FormationKeeping(
+        burn_times=jnp.asarray(np.asarray(arcs.t)),
+        burn_states=jnp.asarray(xb),
+        burn_dv=jnp.asarray(dvs),
+        ts=jnp.asarray(ts),
+        rho=jnp.asarray(rho),
+        rel_states=jnp.asarray(samples),
+        final_state=jnp.asarray(samples[:, -1]),
+        dv_total=jnp.asarray(np.linalg.norm(dvs, axis=-1).sum(1)),
+        band=jnp.asarray(band),
+        held=jnp.asarray(held),
+        plan=jnp.asarray(plan),
+        converged=jnp.asarray(status == Status.CONVERGED),
+        iterations=jnp.asarray(rounds),
+        residual=jnp.asarray(viol),
+        status=jnp.asarray(status),
+        condition=jnp.asarray(condition),
+    )
+
+
+def _sample_times(arcs, n_arc, q):
+    t, h = np.asarray(arcs.t), np.asarray(arcs.h)
+    frac = np.arange(n_arc * q) / q
+    ts = (t[:, None] + frac[None] * h[:, None]).reshape(-1)
+    return np.concatenate([ts, [t[-1] + n_arc * h[-1]]])
+
+
+def _optics_flight(chiefs, x0s, arcs, field, args, n_arc, q, b):
+    """The baseline: each period, OPTICs from the arriving relative position, then fly."""
+    n_dep = x0s.shape[0]
+    x = jnp.asarray(x0s)
+    xbs, dvss, samples = [], [], []
+    for p, c in enumerate(chiefs):
+        sl = slice(p * b, (p + 1) * b)
+        one = _Arcs(*(v[sl] for v in (arcs.t, arcs.h, arcs.xc, arcs.w, arcs.null)))
+        design = optics(c, x[:, :3], throw=False)
+        target = np.asarray(design.state0)[:, 3:] - np.asarray(c.state0)[None, 3:]
+        extra = np.zeros((n_dep, b, 3))
+        extra[:, 0] = target - np.asarray(x)[:, 3:]
+        xb, dvs, s = _fly_all_jit(x, jnp.zeros((n_dep, b, 2)), jnp.asarray(extra), 0.0, one, field, args, n_arc, q)
+        xbs.append(xb)
+        dvss.append(dvs)
+        samples.append(s[:, :-1])
+        x = s[:, -1]
+    samples.append(x[:, None])
+    return jnp.concatenate(xbs, 1), jnp.concatenate(dvss, 1), jnp.concatenate(samples, 1)
