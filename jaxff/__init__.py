@@ -100,6 +100,7 @@ from .formation import FloquetModes as FloquetModes
 from .formation import Formation as Formation
 from .formation import FormationDesign as FormationDesign
 from .formation import FormationDrift as FormationDrift
+from .formation import FormationKeeping as FormationKeeping
 from .formation import FormationMetrics as FormationMetrics
 from .formation import FormationPlane as FormationPlane
 from .formation import FormationScan as FormationScan
@@ -117,6 +118,7 @@ from .formation import formation_plane as formation_plane
 from .formation import formation_scan as formation_scan
 from .formation import formation_sweep as formation_sweep
 from .formation import inclined_square as inclined_square
+from .formation import keep_formation as keep_formation
 from .formation import initialize_distributed as initialize_distributed
 from .formation import optics as optics
 from .formation import optimise_alpha as optimise_alpha

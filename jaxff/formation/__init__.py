@@ -18,6 +18,8 @@ from ._formations import quasi_plane_inclination as quasi_plane_inclination
 from ._formations import square as square
 from ._formations import successive_pairs as successive_pairs
 from ._formations import uniform_aligned as uniform_aligned
+from ._keeping import FormationKeeping as FormationKeeping
+from ._keeping import keep_formation as keep_formation
 from ._metrics import FormationDrift as FormationDrift
 from ._metrics import FormationMetrics as FormationMetrics
 from ._metrics import FormationPlane as FormationPlane
@@ -50,7 +52,7 @@ def _register() -> None:
     # Savable with jaxff.save / jaxff.load (registered here, not at the class definitions).
     from .._io import register_result
 
-    for t in (FormationDesign, FormationScan, FormationSweep, FormationMetrics, AlphaOptimisation):
+    for t in (FormationDesign, FormationScan, FormationSweep, FormationMetrics, AlphaOptimisation, FormationKeeping):
         register_result(t)
 
 

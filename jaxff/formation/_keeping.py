@@ -146,21 +146,33 @@ class _Arcs(eqx.Module):
     null: Array  # (k, 3, 2)
 
 
+@eqx.filter_jit
+def _chief_phases(field, args, x0, t0, step, b, n_arc):
+    """The chief's states and Φ(t_m, t₀) at the b burn phases and the period's end (fixed Dopri8)."""
+
+    def traj(x):
+        return _rk8_fixed(field, x, t0, step, b * n_arc, args, save=True)[::n_arc]
+
+    return traj(x0), jax.jacfwd(traj)(x0)
+
+
 def _arcs(chiefs, b, n_arc):
     t, h, xc, w, null = [], [], [], [], []
     cache = {}
+    shift, prev = 0.0, None
     for c in chiefs:
         key = id(c)
+        # A periodic chief repeated: period p starts at t₀ + p·T (its own phases shifted by p·T).
+        shift = shift + float(c.period) if c is prev else 0.0
+        prev = c
         if key not in cache:
             period, t0 = float(c.period), float(c.t0)
             step = period / (b * n_arc)
-
-            def traj(x0, c=c, t0=t0, step=step):
-                return _rk8_fixed(c.vector_field, x0, t0, step, b * n_arc, c.args, save=True)[::n_arc]
-
-            states = np.asarray(traj(c.state0))
-            phis = np.asarray(jax.jacfwd(traj)(c.state0))  # (b + 1, 6, 6)
-            wu = np.asarray(floquet_modes(c).unstable_left)
+            states, phis = _chief_phases(c.vector_field, c.args, c.state0, c.t0, step, b, n_arc)
+            states, phis = np.asarray(states), np.asarray(phis)  # (b + 1, 6), (b + 1, 6, 6)
+            # The same fixed steps' monodromy Φ(t₀ + T, t₀) for the Floquet modes.
+            with_m = eqx.tree_at(lambda ch: ch.stm, c, jnp.asarray(phis[b]), is_leaf=lambda v: v is None)
+            wu = np.asarray(floquet_modes(with_m).unstable_left)
             rows = []
             for m in range(b):
                 wm = np.linalg.solve(phis[m].T, wu)  # w_u Φ(t_m)⁻¹
@@ -169,7 +181,7 @@ def _arcs(chiefs, b, n_arc):
                 rows.append((t0 + m * period / b, step, states[m], wm, vt[1:].T))
             cache[key] = rows
         for row in cache[key]:
-            for lst, v in zip((t, h, xc, w, null), row):
+            for lst, v in zip((t, h, xc, w, null), (row[0] + shift, *row[1:])):
                 lst.append(v)
     return _Arcs(*(jnp.asarray(np.array(v), dtype=float) for v in (t, h, xc, w, null)))
 
@@ -207,6 +219,11 @@ def _rho_of(a, x0, arcs, field, args, n_arc, q, sub):
     """(sampled positions (m, 3), burns (k, 3)) as a function of the plan a: the model that is linearised."""
     _, dvs, samples = _fly(x0, a, jnp.zeros(a.shape[:-1] + (3,)), 1.0, arcs, field, args, n_arc, q)
     return samples[::sub, :3], dvs
+
+
+@eqx.filter_jit
+def _sampled_jit(a, x0s, arcs, field, args, n_arc, q, sub):
+    return jax.vmap(lambda ai, x0: _rho_of(ai, x0, arcs, field, args, n_arc, q, sub))(a, x0s)
 
 
 @eqx.filter_jit
@@ -294,9 +311,9 @@ def _initial_states(deputies, chief0):
 def keep_formation(
     chief,
     deputies,
-    n_periods: int,
+    n_periods,
     *,
-    burns_per_period: int = 1,
+    burns_per_period=1,
     band=None,
     band_margin: float = 0.05,
     method: str = "optimised",
@@ -384,19 +401,25 @@ def keep_formation(
         flown = _optics_flight(chiefs, x0s, arcs, field, args, n_arc, q, b)
     else:
         x0j = jnp.asarray(x0s)
+        # Round 1 linearises (jacfwd); later rounds re-fly the plan and keep that Jacobian
+        # (a chord step: the relative motion is linear to ~1e-9, so the Jacobian hardly moves).
+        (pos, dvs), (jp, jd) = _linearise(jnp.asarray(plan), x0j, arcs, field, args, n_arc, q, opt_subsample)
+        jp, jd = np.asarray(jp), np.asarray(jd)
         for rounds in range(1, max_rounds + 1):
-            (pos, dvs), (jp, jd) = _linearise(jnp.asarray(plan), x0j, arcs, field, args, n_arc, q, opt_subsample)
-            pos, dvs, jp, jd = (np.asarray(v) for v in (pos, dvs, jp, jd))
+            if rounds > 1:
+                pos, dvs = _sampled_jit(jnp.asarray(plan), x0j, arcs, field, args, n_arc, q, opt_subsample)
+            pos, dvs = np.asarray(pos), np.asarray(dvs)
             step_max = 0.0
             for i in range(n_dep):
                 jac = jp[i].reshape(pos.shape[1], 3, -1)
                 jdv = jd[i].reshape(k, 3, -1)
-                condition[i] = np.linalg.cond(np.einsum("si,sij->sj", pos[i], jac) * dv_unit)
+                if rounds == 1:
+                    condition[i] = np.linalg.cond(np.einsum("si,sij->sj", pos[i], jac) * dv_unit)
                 z, ok = _slsqp(pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, 1e-3, np.zeros(2 * k), max_iter)
                 ok_opt[i] = ok
                 plan[i] += (z * dv_unit).reshape(k, 2)
                 step_max = max(step_max, float(np.max(np.abs(z))))
-            if step_max < 1e-6:  # the last round moved no burn by more than 1e-10 m/s
+            if step_max < 1e-6:  # the last round moved no burn parameter by more than 1e-6 dv_scale
                 break
         flown = _fly_all_jit(x0j, jnp.asarray(plan), zeros_e, 1.0, arcs, field, args, n_arc, q)
 
