@@ -95,6 +95,7 @@ nav:
       - "The catalogue: families of any system": catalogue.md
       - Ephemerides and disturbances: perturbations.md
       - Formation flight near L1/L2: formation.md
+      - "Formation keeping over many periods": keeping.md
       - The real solar system: real_model.md
       - The DE421 model and its frames: ephemeris_model.md
       - Station keeping in Monte Carlo: station_keeping.md

@@ -940,6 +940,37 @@ def case_ephemeris(repeats):
     return row
 
 
+def case_keeping(repeats):
+    """`keep_formation`: the optimum inclined square (4 deputies, 1 km, α = 102.5°) kept 10
+    periods of the Table 4.1 chief (≈ 4.9 years), one burn per period, the default band (the
+    one-period band ±5 %), beside the "optics" baseline flown the same way in the same run."""
+    chief, _ = _chief()
+    design = jaxff.design_formation(chief, jaxff.inclined_square(1.0 / KM, math.radians(102.5)))
+    vms = KM / float(jaxff.SUN_EARTH_THESIS.time_s) * 1e3
+    load0 = _load()
+    med, first, r = _timeit(
+        lambda: jax.block_until_ready(jaxff.keep_formation(chief, design, 10)), max(1, repeats // 3)
+    )
+    bm, bfirst, b = _timeit(
+        lambda: jax.block_until_ready(jaxff.keep_formation(chief, design, 10, method="optics")), max(1, repeats // 3)
+    )
+    dv, dvb = np.asarray(r.dv_total) * vms, np.asarray(b.dv_total) * vms
+    return dict(
+        case="keep_formation: optimum ISF, 4 deputies x 10 periods, 1 burn/period (optimised)",
+        jaxff_s=med,
+        jaxff_first_s=first,
+        optics_s=bm,
+        optics_first_s=bfirst,
+        dv_optimised_ms=dv.tolist(),
+        dv_optics_ms=dvb.tolist(),
+        total_ratio=float(dv.sum() / dvb.sum()),
+        converged=np.asarray(r.converged).tolist(),
+        load_1min=[load0, _load()],
+        goal="<= 10 s warm",
+        met=med <= 10,
+    )
+
+
 def case_station_keeping(repeats):
     from jaxff.ephemeris import ephemeris_rhs
 
@@ -1154,6 +1185,7 @@ CASES = dict(
     gradient=case_gradient,
     ephemeris=case_ephemeris,
     station_keeping=case_station_keeping,
+    keeping=case_keeping,
     design=case_design,
     hiten=case_hiten,
 )

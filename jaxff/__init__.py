@@ -118,8 +118,8 @@ from .formation import formation_plane as formation_plane
 from .formation import formation_scan as formation_scan
 from .formation import formation_sweep as formation_sweep
 from .formation import inclined_square as inclined_square
-from .formation import keep_formation as keep_formation
 from .formation import initialize_distributed as initialize_distributed
+from .formation import keep_formation as keep_formation
 from .formation import optics as optics
 from .formation import optimise_alpha as optimise_alpha
 from .formation import pair_distances as pair_distances

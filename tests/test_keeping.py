@@ -13,7 +13,7 @@ from conftest import MU
 from scipy.integrate import solve_ivp
 
 import jaxff
-from jaxff import JaxffInputError
+from jaxff import ConvergenceError, JaxffInputError
 from jaxff.formation._keeping import _arcs, _fly, keep_formation, keeping_objective
 
 SYS = jaxff.SUN_EARTH_THESIS
@@ -34,7 +34,7 @@ def design(chief):
 
 @pytest.fixture(scope="module")
 def kept2(chief, design):
-    return {m: keep_formation(chief, design, 2, method=m) for m in ("none", "optics", "optimised")}
+    return {m: keep_formation(chief, design, 2, method=m, throw=False) for m in ("none", "optics", "optimised")}
 
 
 # ---------------------------------------------------------------- an independent flight (scipy)
@@ -100,8 +100,8 @@ def test_bad_input(chief, design):
         keep_formation(chief, bad, 1)
     with pytest.raises(JaxffInputError):
         keep_formation(chief, x, 1, method="magic")
-    with pytest.raises(JaxffInputError):
-        keep_formation(chief, x, 1, method="optics", burns_per_period=2)
+    with pytest.raises(ConvergenceError):  # "none" leaves deputy 2's band in period 2: throw=True raises
+        keep_formation(chief, x, 2, method="none")
 
 
 def test_step_convergence(chief, design):
@@ -169,8 +169,11 @@ def test_gradients_reverse_forward_fd(chief, design):
     band = jnp.array([0.9, 0.95]) / KM
     z = jnp.asarray(np.random.default_rng(1).normal(size=(4, 2)))
 
+    @jax.jit
     def j(zz):
-        return keeping_objective(zz * DV_SCALE, x0, band, arcs, chief.vector_field, chief.args, n_arc, 1, dv_unit=DV_SCALE)
+        return keeping_objective(
+            zz * DV_SCALE, x0, band, arcs, chief.vector_field, chief.args, n_arc, 1, dv_unit=DV_SCALE
+        )
 
     g_rev = np.asarray(jax.grad(j)(z))
     g_fwd = np.asarray(jax.jacfwd(j)(z))

@@ -59,7 +59,7 @@ from jaxtyping import Array
 from .._errors import JaxffInputError, check_x64
 from .._propagate import _rk8_dense, _rk8_fixed
 from .._solution import SolverResult
-from .._status import Status
+from .._status import Status, raise_if_failed
 from .._systems import SUN_EARTH_THESIS
 from ._floquet import floquet_modes
 from ._optics import Chief, optics
@@ -324,6 +324,7 @@ def keep_formation(
     max_rounds: int = 4,
     max_iter: int = 300,
     dv_scale: float = DV_SCALE,
+    throw: bool = True,
 ) -> FormationKeeping:
     """Plan and fly formation-keeping burns for `n_periods` chief periods (module docstring).
 
@@ -335,8 +336,8 @@ def keep_formation(
     - `deputies`: `(n_dep, 6)` deputy synodic states at the chief's `t0` (nondimensional), or a
       design result with `state0` (`optics`, `design_formation`, `floquet_deputy`).
     - `n_periods`: periods (revolutions) to keep, ≥ 1.
-    - `burns_per_period` (b): burns at t₀ + m·T/b, m = 0 … b − 1, each period (≥ 1; `"optics"`
-      burns once per period and needs b = 1).
+    - `burns_per_period` (b): burn epochs t₀ + m·T/b, m = 0 … b − 1, each period (≥ 1;
+      `"optics"` fires only at m = 0, its other burns are zero).
     - `band`: `(n_dep, 2)` [ρ_lo, ρ_hi] (nondimensional), or None: each deputy's one-period
       band widened by `band_margin` — the given initial state flown one period without burns
       gives ρ_min, ρ_max, and the band is [(1 − band_margin) ρ_min, (1 + band_margin) ρ_max]
@@ -350,10 +351,12 @@ def keep_formation(
       `max_iter`: SLSQP iterations per round; `dv_scale`: the plan's velocity unit
       (nondimensional; default `DV_SCALE`, 1e-4 m/s Sun–Earth): the optimiser's variables are
       a/dv_scale, and the smoothed norm's ε is 1e-3 dv_scale.
+    - `throw`: raise `ConvergenceError` when any deputy is not `converged` (band left, not
+      finite, optimiser not converged); with `throw=False` the result carries the status.
 
     **Returns:** `FormationKeeping`. Raises `JaxffInputError` for n_periods < 1,
     burns_per_period < 1, a band with ρ_lo ≥ ρ_hi or not finite, non-finite deputies or an
-    unknown method. `converged` is True only where the band holds at every sample of the
+    unknown method; `ConvergenceError` as `throw` says. `converged` is True only where the band holds at every sample of the
     final flight, the flight is finite and the optimiser converged.
     """
     check_x64()
@@ -363,8 +366,6 @@ def keep_formation(
         raise JaxffInputError(f"burns_per_period must be an integer >= 1; got {burns_per_period!r}")
     if method not in ("none", "optics", "optimised"):
         raise JaxffInputError(f"method must be 'none', 'optics' or 'optimised'; got {method!r}")
-    if method == "optics" and burns_per_period != 1:
-        raise JaxffInputError("method='optics' burns once per period: use burns_per_period=1")
     if not (0 <= band_margin < 1):
         raise JaxffInputError(f"band_margin must be in [0, 1); got {band_margin!r}")
     n_periods, b = int(n_periods), int(burns_per_period)
@@ -415,7 +416,9 @@ def keep_formation(
                 jdv = jd[i].reshape(k, 3, -1)
                 if rounds == 1:
                     condition[i] = np.linalg.cond(np.einsum("si,sij->sj", pos[i], jac) * dv_unit)
-                z, ok = _slsqp(pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, 1e-3, np.zeros(2 * k), max_iter)
+                z, ok = _slsqp(
+                    pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, 1e-3, np.zeros(2 * k), max_iter
+                )
                 ok_opt[i] = ok
                 plan[i] += (z * dv_unit).reshape(k, 2)
                 step_max = max(step_max, float(np.max(np.abs(z))))
@@ -432,9 +435,11 @@ def keep_formation(
     viol = np.where(finite, viol, np.inf)
     held = finite & (viol == 0.0)
     status = np.where(
-        ~finite, Status.NONFINITE, np.where(~held, Status.DIVERGED, np.where(ok_opt, Status.CONVERGED, Status.MAX_ITERATIONS))
+        ~finite,
+        Status.NONFINITE,
+        np.where(~held, Status.DIVERGED, np.where(ok_opt, Status.CONVERGED, Status.MAX_ITERATIONS)),
     ).astype(np.int32)
-    return FormationKeeping(
+    result = FormationKeeping(
         burn_times=jnp.asarray(np.asarray(arcs.t)),
         burn_states=jnp.asarray(xb),
         burn_dv=jnp.asarray(dvs),
@@ -452,6 +457,7 @@ def keep_formation(
         status=jnp.asarray(status),
         condition=jnp.asarray(condition),
     )
+    return raise_if_failed(result, throw, f"keep_formation (method={method!r})", max_iter=max_rounds)
 
 
 def _sample_times(arcs, n_arc, q):
