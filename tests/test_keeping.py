@@ -118,6 +118,19 @@ def test_step_convergence(chief, design):
     assert err_mm < 1e-3, err_mm
 
 
+def test_unstable_left_is_floquet_modes(chief):
+    """The burns' w_u (`_unstable_left` of the fixed-step monodromy) is `floquet_modes`'s
+    unstable_left up to scale, to 1e-9 (the adaptive vs fixed-step monodromy: ~1e-12 relative
+    amplified by the eigenvector's conditioning)."""
+    from jaxff.formation._keeping import _chief_phases, _unstable_left
+
+    _, phis = _chief_phases(chief.vector_field, chief.args, chief.state0, chief.t0, float(chief.period) / 1600, 1, 1600)
+    w = _unstable_left(np.asarray(phis[1]))
+    ref = np.asarray(jaxff.floquet_modes(chief).unstable_left)
+    ref = ref / np.linalg.norm(ref)
+    assert min(np.linalg.norm(w - ref), np.linalg.norm(w + ref)) < 1e-9
+
+
 def test_default_band_and_none(chief, design, kept2):
     """The default band is [0.95 ρmin, 1.05 ρmax] of one burn-free period, and "none" flies that
     period inside it (then leaves it: deputies 2 and 4 drift through the unstable mode)."""

@@ -26,7 +26,8 @@ Methods (`method`):
       Δv_k = −(w(t_k)·δx_k⁻) / |w_v|² · w_v + N_k a_k,
 
   where w(t) = w_u Φ(t, t₀)⁻¹ is the chief's unstable left eigenvector carried to the
-  burn's phase (w_u = `floquet_modes(chief).unstable_left`; w_v its velocity part), δx_k⁻
+  burn's phase (w_u the left eigenvector of the period's transition matrix for λ_u, as
+  `floquet_modes(chief).unstable_left`; w_v its velocity part), δx_k⁻
   the arriving relative state, N_k a 3×2 orthonormal basis of w_v's null space and
   a_k ∈ R² the free parameters. Every burn removes the unstable component that arrived
   (numerical and nonlinear), so each arc is flown from an unstable-free state and the map
@@ -37,7 +38,8 @@ Methods (`method`):
   sequential linearisation: the flown samples and burns and their Jacobians with respect
   to a (`jax.jacfwd` through the fixed-step scan) define an affine model, SLSQP
   (scipy) solves the constrained problem on it, and the plan is flown again; the relative
-  motion is linear to ~1e-9 at km scales, so two or three rounds converge.
+  motion is linear to ~1e-9 at km scales, so two or three rounds converge (a round that moves no parameter by more than `ROUND_TOL`
+  ends them).
 
 References: Barden & Howell 1998 (J. Astronaut. Sci. 46(4)) and Howell & Marchand 2005
 (Dyn. Syst. 20(1)) for the Floquet modes and the idea of controlling only the unstable and
@@ -61,7 +63,6 @@ from .._propagate import _rk8_dense, _rk8_fixed
 from .._solution import SolverResult
 from .._status import Status, raise_if_failed
 from .._systems import SUN_EARTH_THESIS
-from ._floquet import floquet_modes
 from ._optics import Chief, optics
 from ._relative import encke_rhs
 
@@ -75,6 +76,9 @@ STEPS_PER_PERIOD = 1600
 #: Dense-output samples per step: with 1 600 steps per 177.7-day period, 3 per step is a sample
 #: every 0.89 h (hourly or finer, the verification of the band).
 SAMPLES_PER_STEP = 3
+#: A linearisation round that moves no plan parameter by more than this (in `dv_scale`, so
+#: 1e-8 m/s by default) ends the rounds; a deputy whose last round moved more is not converged.
+ROUND_TOL = 1e-4
 #: Default velocity scale of the plan's parameters and of ε in the smoothed norm (`dv_scale`):
 #: 1e-4 m/s in `SUN_EARTH_THESIS` units (nondimensional velocity).
 DV_SCALE = 1e-4 / (SUN_EARTH_THESIS.length_km / SUN_EARTH_THESIS.time_s * 1e3)
@@ -156,6 +160,22 @@ def _chief_phases(field, args, x0, t0, step, b, n_arc):
     return traj(x0), jax.jacfwd(traj)(x0)
 
 
+def _unstable_left(m):
+    """w_u: the left eigenvector of the one-period (one-revolution) transition matrix `m` for its
+    eigenvalue of largest modulus (real: the hyperbolic pair's λ_u), unit norm. This is
+    `floquet_modes(chief).unstable_left` up to its scale (tests/test_keeping.py), computed here
+    directly because an ephemeris revolution's matrix has no separable "periodic pair" (its
+    eigenvalues near 1 split into a complex or a real pair), where `floquet_modes` refuses."""
+    lam, vec = np.linalg.eig(np.asarray(m).T)
+    k = int(np.argmax(np.abs(lam)))
+    if not (np.abs(lam[k]) > 1 + 1e-6 and abs(lam[k].imag) <= 1e-9 * abs(lam[k])):
+        raise JaxffInputError(
+            f"the chief's one-period transition matrix has no real unstable eigenvalue (|λ| = {abs(lam[k]):.6g})"
+        )
+    w = np.real(vec[:, k])
+    return w / np.linalg.norm(w)
+
+
 def _arcs(chiefs, b, n_arc):
     t, h, xc, w, null = [], [], [], [], []
     cache = {}
@@ -170,9 +190,7 @@ def _arcs(chiefs, b, n_arc):
             step = period / (b * n_arc)
             states, phis = _chief_phases(c.vector_field, c.args, c.state0, c.t0, step, b, n_arc)
             states, phis = np.asarray(states), np.asarray(phis)  # (b + 1, 6), (b + 1, 6, 6)
-            # The same fixed steps' monodromy Φ(t₀ + T, t₀) for the Floquet modes.
-            with_m = eqx.tree_at(lambda ch: ch.stm, c, jnp.asarray(phis[b]), is_leaf=lambda v: v is None)
-            wu = np.asarray(floquet_modes(with_m).unstable_left)
+            wu = _unstable_left(phis[b])
             rows = []
             for m in range(b):
                 wm = np.linalg.solve(phis[m].T, wu)  # w_u Φ(t_m)⁻¹
@@ -319,7 +337,7 @@ def keep_formation(
     method: str = "optimised",
     steps_per_period: int = STEPS_PER_PERIOD,
     samples_per_step: int = SAMPLES_PER_STEP,
-    opt_subsample: int = 12,
+    opt_subsample: int = 48,
     inner_margin: float = 2e-3,
     max_rounds: int = 4,
     max_iter: int = 300,
@@ -345,7 +363,7 @@ def keep_formation(
     - `method`: `"none"`, `"optics"` (the baseline) or `"optimised"`.
     - `steps_per_period`: fixed Dopri8 steps per period (`STEPS_PER_PERIOD`, rounded up to a
       multiple of b); `samples_per_step`: dense samples per step (the verification samples).
-    - `opt_subsample`: the optimisation uses every `opt_subsample`-th sample (400 per period
+    - `opt_subsample`: the optimisation uses every `opt_subsample`-th sample (100 per period
       by default); `inner_margin`: the optimiser keeps ρ inside [ρ_lo(1 + m), ρ_hi(1 − m)] so
       that the band holds between its samples; `max_rounds`: linearisation rounds;
       `max_iter`: SLSQP iterations per round; `dv_scale`: the plan's velocity unit
@@ -410,7 +428,7 @@ def keep_formation(
             if rounds > 1:
                 pos, dvs = _sampled_jit(jnp.asarray(plan), x0j, arcs, field, args, n_arc, q, opt_subsample)
             pos, dvs = np.asarray(pos), np.asarray(dvs)
-            step_max = 0.0
+            settled = np.zeros(n_dep, bool)
             for i in range(n_dep):
                 jac = jp[i].reshape(pos.shape[1], 3, -1)
                 jdv = jd[i].reshape(k, 3, -1)
@@ -419,10 +437,10 @@ def keep_formation(
                 z, ok = _slsqp(
                     pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, 1e-3, np.zeros(2 * k), max_iter
                 )
-                ok_opt[i] = ok
                 plan[i] += (z * dv_unit).reshape(k, 2)
-                step_max = max(step_max, float(np.max(np.abs(z))))
-            if step_max < 1e-6:  # the last round moved no burn parameter by more than 1e-6 dv_scale
+                settled[i] = float(np.max(np.abs(z))) < ROUND_TOL
+                ok_opt[i] = ok and settled[i]
+            if np.all(settled):
                 break
         flown = _fly_all_jit(x0j, jnp.asarray(plan), zeros_e, 1.0, arcs, field, args, n_arc, q)
 
