@@ -176,11 +176,11 @@ def test_gradients_reverse_forward_fd(chief, design):
     O(h²) truncation and cancellation ~1e-16·J/h: agree to 1e-5 relative."""
     from jaxff.formation._keeping import DV_SCALE
 
-    n_arc = 200  # a coarse flight: the derivative test needs no accuracy of the motion itself
-    arcs = _arcs([chief] * 2, 2, n_arc)
+    n_arc = 100  # a coarse flight (2 arcs of 100 steps): the derivative test needs no accuracy of the motion
+    arcs = _arcs([chief], 2, n_arc)
     x0 = jnp.asarray(np.asarray(design.state0)[1] - np.asarray(chief.state0))
     band = jnp.array([0.9, 0.95]) / KM
-    z = jnp.asarray(np.random.default_rng(1).normal(size=(4, 2)))
+    z = jnp.asarray(np.random.default_rng(1).normal(size=(2, 2)))
 
     @jax.jit
     def j(zz):
@@ -188,8 +188,8 @@ def test_gradients_reverse_forward_fd(chief, design):
             zz * DV_SCALE, x0, band, arcs, chief.vector_field, chief.args, n_arc, 1, dv_unit=DV_SCALE
         )
 
-    g_rev = np.asarray(jax.grad(j)(z))
-    g_fwd = np.asarray(jax.jacfwd(j)(z))
+    g_rev = np.asarray(jax.jit(jax.grad(j))(z))
+    g_fwd = np.asarray(jax.jit(jax.jacfwd(j))(z))
     h = 1e-3
     g_fd = np.zeros_like(g_rev)
     for idx in np.ndindex(z.shape):
@@ -220,3 +220,36 @@ def test_ten_periods(chief, design):
     joins = _scipy_joins(chief, opt, range(4))
     print("scipy joins (mm):", joins.max())
     assert np.all(joins <= 1.0)
+
+
+def test_optics_baseline_fires_at_period_starts(chief, design, kept2):
+    """With 2 burn epochs per period the baseline still re-solves OPTICs only at each period's
+    start: the mid-period burns are exactly zero and the first period's burn equals the
+    1-burn run's (the same OPTICs solve from the same state; 1e-12 relative allows the solver's
+    rounding)."""
+    two = keep_formation(chief, design, 1, method="optics", burns_per_period=2, throw=False)
+    dv2 = np.asarray(two.burn_dv)
+    assert np.all(dv2[:, 1] == 0)
+    dv1 = np.asarray(kept2["optics"].burn_dv)[:, 0]
+    np.testing.assert_allclose(dv2[:, 0], dv1, rtol=0, atol=1e-12 * np.max(np.abs(dv1)))
+
+
+@pytest.mark.slow
+def test_ephemeris_chief_six_revolutions():
+    """The same formation about the Table 4.1 chief carried into DE421 (`to_ephemeris`, 2027-01-01
+    TDB, 6 revolutions ≈ 2.9 years), OPTICs on revolution 0: ρ within the one-revolution band
+    widened by 10 % at every sample, ΔV ≤ 1 mm/s per deputy per year. Measured (24 Dec 2026):
+    ≤ 0.053 mm/s per year (1.55e-4 m/s over the 6 revolutions), optics baseline 0.30 mm/s per year."""
+    from astropy.time import Time
+
+    orbit = jaxff.correct_halo(MU, jnp.array(TABLE_4_1_CHIEF), 1.53, fix="z")
+    eo = jaxff.to_ephemeris(orbit, Time("2027-01-01T00:00:00", scale="tdb").jd, 6, system=SYS)
+    design = jaxff.design_formation(eo.chief(0), jaxff.inclined_square(1 / KM, np.radians(102.5)))
+    kept = keep_formation(eo, design, 6, band_margin=0.10)
+    assert np.all(np.asarray(kept.converged))
+    rho, band = np.asarray(kept.rho), np.asarray(kept.band)
+    assert np.all(rho >= band[:, :1]) and np.all(rho <= band[:, 1:])
+    years = float(kept.ts[-1] - kept.ts[0]) * SYS.time_s / 86400 / 365.25
+    per_year_mm = np.asarray(kept.dv_total) * VMS * 1e3 / years
+    print("ephemeris ΔV per deputy per year (mm/s):", per_year_mm)
+    assert np.all(per_year_mm <= 1.0)
