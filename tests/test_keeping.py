@@ -115,6 +115,7 @@ def test_step_convergence(chief, design):
         _, _, s = _fly(x0, jnp.zeros((1, 2)), jnp.zeros((1, 3)), 1.0, arcs, chief.vector_field, chief.args, n, 1)
         ends.append(np.asarray(s[-1]))
     err_mm = np.linalg.norm(ends[0][:3] - ends[1][:3]) * KM * 1e6
+    print(f"1 600 vs 3 200 steps after one period: {err_mm:.2e} mm")
     assert err_mm < 1e-3, err_mm
 
 

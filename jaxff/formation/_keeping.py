@@ -70,8 +70,8 @@ __all__ = ["FormationKeeping", "keep_formation"]
 
 #: Fixed Dopri8 steps per chief period (every arc takes `STEPS_PER_PERIOD // burns_per_period`).
 #: tests/test_keeping.py::test_step_convergence: for the thesis's L1 chief a 1 km deputy's relative
-#: state after one period differs from the 2×-steps answer by < 1e-6 mm (≪ 1 mm after the ×1 535
-#: unstable growth, which the burns remove every period).
+#: position after one period differs from the 2×-steps answer by 1.7e-5 mm (asserted < 1e-3 mm;
+#: the ×1 535 unstable growth within the period included, ≪ the 1 mm join tolerance).
 STEPS_PER_PERIOD = 1600
 #: Dense-output samples per step: with 1 600 steps per 177.7-day period, 3 per step is a sample
 #: every 0.89 h (hourly or finer, the verification of the band).
@@ -102,10 +102,11 @@ class FormationKeeping(SolverResult):
     - `plan` `(n_dep, k, 2)`: the free parameters a_k of `"optimised"` (zeros otherwise).
     - `converged` `(n_dep,)`: band held at every sample, everything finite and (for
       `"optimised"`) the optimiser converged; `status` (`Status.DIVERGED` where the band is left,
-      `NONFINITE`, `MAX_ITERATIONS` where SLSQP did not converge).
+      `NONFINITE`, `MAX_ITERATIONS` where SLSQP or the linearisation rounds did not converge).
     - `iterations`: linearisation rounds; `residual` `(n_dep,)`: the largest band violation
-      (nondimensional, 0 when held); `condition` `(n_dep,)`: 2-norm condition number of
-      ∂ρ(samples)/∂a (NaN except for `"optimised"`).
+      (nondimensional, 0 when held); `condition` `(n_dep,)`: 2-norm condition number of the
+      band constraints' Jacobian ∂(ρ²/2)/∂(a/dv_scale) at the optimisation samples (NaN except
+      for `"optimised"`).
     """
 
     burn_times: Array
@@ -326,6 +327,15 @@ def _initial_states(deputies, chief0):
     return x - np.asarray(chief0.state0, dtype=float)[None]
 
 
+def _check_band(band, n_dep):
+    band = np.asarray(band, dtype=float)
+    if band.shape != (n_dep, 2):
+        raise JaxffInputError(f"band must have shape ({n_dep}, 2); got {band.shape}")
+    if not np.all(np.isfinite(band)) or np.any(band[:, 0] >= band[:, 1]) or np.any(band[:, 0] < 0):
+        raise JaxffInputError("band must be finite with 0 <= lo < hi for every deputy")
+    return band
+
+
 def keep_formation(
     chief,
     deputies,
@@ -386,11 +396,15 @@ def keep_formation(
         raise JaxffInputError(f"method must be 'none', 'optics' or 'optimised'; got {method!r}")
     if not (0 <= band_margin < 1):
         raise JaxffInputError(f"band_margin must be in [0, 1); got {band_margin!r}")
+    if int(steps_per_period) < 1 or int(samples_per_step) < 1 or int(opt_subsample) < 1:
+        raise JaxffInputError("steps_per_period, samples_per_step and opt_subsample must be >= 1")
     n_periods, b = int(n_periods), int(burns_per_period)
     chiefs = _revolution_chiefs(chief, n_periods)
     c0 = chiefs[0]
     x0s = _initial_states(deputies, c0)
     n_dep = x0s.shape[0]
+    if band is not None:
+        band = _check_band(band, n_dep)
     n_arc = max(1, math.ceil(steps_per_period / b))
     q = int(samples_per_step)
     field, args = c0.vector_field, c0.args
@@ -402,12 +416,7 @@ def keep_formation(
         one = _Arcs(*(v[:b] for v in (arcs.t, arcs.h, arcs.xc, arcs.w, arcs.null)))
         _, _, s1 = _fly_all_jit(jnp.asarray(x0s), zeros_a[:, :b], zeros_e[:, :b], 0.0, one, field, args, n_arc, q)
         r1 = np.linalg.norm(np.asarray(s1)[..., :3], axis=-1)
-        band = np.stack([(1 - band_margin) * r1.min(1), (1 + band_margin) * r1.max(1)], axis=1)
-    band = np.asarray(band, dtype=float)
-    if band.shape != (n_dep, 2):
-        raise JaxffInputError(f"band must have shape ({n_dep}, 2); got {band.shape}")
-    if not np.all(np.isfinite(band)) or np.any(band[:, 0] >= band[:, 1]) or np.any(band[:, 0] < 0):
-        raise JaxffInputError("band must be finite with 0 <= lo < hi for every deputy")
+        band = _check_band(np.stack([(1 - band_margin) * r1.min(1), (1 + band_margin) * r1.max(1)], axis=1), n_dep)
 
     dv_unit = float(dv_scale)
     plan = np.zeros((n_dep, k, 2))
