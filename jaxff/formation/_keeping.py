@@ -33,7 +33,7 @@ Methods (`method`):
   (numerical and nonlinear), so each arc is flown from an unstable-free state and the map
   a → ρ(t) stays well conditioned over any horizon; a plan in raw Δv's would not be
   (∂ρ(10T)/∂Δv₀ ~ λ_u⁹). The free burns N_k a_k add no unstable component.
-  The plan minimises Σ_k sqrt(|Δv_k|² + ε²) (ε = 1e-3 `dv_scale`, a smoothed norm) subject
+  The plan minimises Σ_k sqrt(|Δv_k|² + ε²) (ε = `SMOOTH_EPS` `dv_scale`, a smoothed norm) subject
   to ρ_lo(1 + m) ≤ ρ ≤ ρ_hi(1 − m) at the optimisation samples (m = `inner_margin`), by
   sequential linearisation: the flown samples and burns and their Jacobians with respect
   to a (`jax.jacfwd` through the fixed-step scan) define an affine model, SLSQP
@@ -79,6 +79,9 @@ SAMPLES_PER_STEP = 3
 #: A linearisation round that moves no plan parameter by more than this (in `dv_scale`, so
 #: 1e-8 m/s by default) ends the rounds; a deputy whose last round moved more is not converged.
 ROUND_TOL = 1e-4
+#: ε of the smoothed norm sqrt(|Δv|² + ε²), in `dv_scale` (1e-10 m/s by default: below it the
+#: optimiser no longer distinguishes burns, so it must lie below the smallest burns that matter).
+SMOOTH_EPS = 1e-6
 #: Default velocity scale of the plan's parameters and of ε in the smoothed norm (`dv_scale`):
 #: 1e-4 m/s in `SUN_EARTH_THESIS` units (nondimensional velocity).
 DV_SCALE = 1e-4 / (SUN_EARTH_THESIS.length_km / SUN_EARTH_THESIS.time_s * 1e3)
@@ -256,7 +259,7 @@ def _linearise(a, x0s, arcs, field, args, n_arc, q, sub):
     return jax.vmap(one)(a, x0s)
 
 
-def keeping_objective(a, x0, band, arcs, field, args, n_arc, q, *, dv_unit, eps=1e-3, weight=1e3, sub=1):
+def keeping_objective(a, x0, band, arcs, field, args, n_arc, q, *, dv_unit, eps=SMOOTH_EPS, weight=1e3, sub=1):
     """The plan's merit for one deputy (differentiable in `a`, forward and reverse mode):
     Σ_k sqrt(|Δv_k/dv_unit|² + ε²) + weight · Σ_samples (max(0, ρ_lo² − ρ²)² + max(0, ρ² − ρ_hi²)²)/ρ_lo⁴.
     `a` `(k, 2)` in nondimensional velocity; used by the gradient tests (the optimiser solves
@@ -378,7 +381,7 @@ def keep_formation(
       that the band holds between its samples; `max_rounds`: linearisation rounds;
       `max_iter`: SLSQP iterations per round; `dv_scale`: the plan's velocity unit
       (nondimensional; default `DV_SCALE`, 1e-4 m/s Sun–Earth): the optimiser's variables are
-      a/dv_scale, and the smoothed norm's ε is 1e-3 dv_scale.
+      a/dv_scale, and the smoothed norm's ε is `SMOOTH_EPS` · dv_scale.
     - `throw`: raise `ConvergenceError` when any deputy is not `converged` (band left, not
       finite, optimiser not converged); with `throw=False` the result carries the status.
 
@@ -444,7 +447,7 @@ def keep_formation(
                 if rounds == 1:
                     condition[i] = np.linalg.cond(np.einsum("si,sij->sj", pos[i], jac) * dv_unit)
                 z, ok = _slsqp(
-                    pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, 1e-3, np.zeros(2 * k), max_iter
+                    pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, SMOOTH_EPS, np.zeros(2 * k), max_iter
                 )
                 plan[i] += (z * dv_unit).reshape(k, 2)
                 settled[i] = float(np.max(np.abs(z))) < ROUND_TOL
