@@ -23,23 +23,30 @@ Methods (`method`):
   difference; flown and measured exactly as the other methods.
 - `"optimised"`: the feedback-stabilised plan. At burn k (phase t_k) the burn is
 
-      Δv_k = −(w(t_k)·δx_k⁻) / |w_v|² · w_v + N_k a_k,
+      Δv_k = −(w(t_k)·δx_k⁻) / |w_v|² · w_v + B_k a_k,
 
   where w(t) = w_u Φ(t, t₀)⁻¹ is the chief's unstable left eigenvector carried to the
   burn's phase (w_u the left eigenvector of the period's transition matrix for λ_u, as
-  `floquet_modes(chief).unstable_left`; w_v its velocity part), δx_k⁻
-  the arriving relative state, N_k a 3×2 orthonormal basis of w_v's null space and
-  a_k ∈ R² the free parameters. Every burn removes the unstable component that arrived
-  (numerical and nonlinear), so each arc is flown from an unstable-free state and the map
-  a → ρ(t) stays well conditioned over any horizon; a plan in raw Δv's would not be
-  (∂ρ(10T)/∂Δv₀ ~ λ_u⁹). The free burns N_k a_k add no unstable component.
+  `floquet_modes(chief).unstable_left`; w_v its velocity part), δx_k⁻ the arriving relative
+  state, and B_k a_k the free part: by default (`free_unstable=True`) B_k = [N_k, 10⁻³ ŵ_v]
+  with N_k a 3×2 orthonormal basis of w_v's null space and ŵ_v = w_v/|w_v| (a_k ∈ R³: any
+  burn direction; the 10⁻³ evens the optimiser's variables, as a burn along ŵ_v moves ρ ~λ_u
+  times more); with `free_unstable=False` B_k = N_k (a_k ∈ R², burns that add no unstable
+  component). Every burn removes the unstable component that arrived (numerical, nonlinear
+  and any the previous burn injected on purpose), so an injected unstable component lives one
+  arc only, each arc is flown from a controlled state, and the map a → ρ(t) stays well
+  conditioned over any horizon; a plan in raw Δv's would not be (∂ρ(10T)/∂Δv₀ ~ λ_u⁹). The
+  free unstable column pays: the linear removal leaves the relative motion's nonlinear unstable
+  part (an estimate: δ·|D²f|/|Df| ~ δ/r_Earth ~ 7e-7 for 1 km at 1.5e6 km from the Earth), which regrows ×λ_u each
+  period; with it the optimiser pre-compensates (deputies 1 and 3 of the thesis's formation:
+  1.4e-6 → 2e-11 m/s over 10 periods).
   The plan minimises Σ_k sqrt(|Δv_k|² + ε²) (ε = `SMOOTH_EPS` `dv_scale`, a smoothed norm) subject
   to ρ_lo(1 + m) ≤ ρ ≤ ρ_hi(1 − m) at the optimisation samples (m = `inner_margin`), by
   sequential linearisation: the flown samples and burns and their Jacobians with respect
   to a (`jax.jacfwd` through the fixed-step scan) define an affine model, SLSQP
-  (scipy) solves the constrained problem on it, and the plan is flown again; the relative
-  motion is linear to ~1e-9 at km scales, so two or three rounds converge (a round that moves no parameter by more than `ROUND_TOL`
-  ends them).
+  (scipy) solves the constrained problem on it, and the plan is flown again with the same
+  Jacobian; the relative motion is nearly linear at km scales, so two or three rounds converge
+  (a round that moves no parameter by more than `ROUND_TOL` ends them).
 
 References: Barden & Howell 1998 (J. Astronaut. Sci. 46(4)) and Howell & Marchand 2005
 (Dyn. Syst. 20(1)) for the Floquet modes and the idea of controlling only the unstable and
@@ -82,6 +89,9 @@ ROUND_TOL = 1e-4
 #: ε of the smoothed norm sqrt(|Δv|² + ε²), in `dv_scale` (1e-10 m/s by default: below it the
 #: optimiser no longer distinguishes burns, so it must lie below the smallest burns that matter).
 SMOOTH_EPS = 1e-6
+#: With `free_unstable`, the plan's third column is ŵ_v scaled by this (its ρ sensitivity is
+#: ~λ_u larger than the null-space columns'; the scale evens the optimiser's variables).
+UNSTABLE_COLUMN = np.array([1.0, 1.0, 1e-3])
 #: Default velocity scale of the plan's parameters and of ε in the smoothed norm (`dv_scale`):
 #: 1e-4 m/s in `SUN_EARTH_THESIS` units (nondimensional velocity).
 DV_SCALE = 1e-4 / (SUN_EARTH_THESIS.length_km / SUN_EARTH_THESIS.time_s * 1e3)
@@ -102,7 +112,8 @@ class FormationKeeping(SolverResult):
     - `dv_total` `(n_dep,)`: Σ_k |Δv_k|.
     - `band` `(n_dep, 2)`: the band [ρ_lo, ρ_hi] the plan keeps; `held` `(n_dep,)`: ρ inside it at
       every sample.
-    - `plan` `(n_dep, k, 2)`: the free parameters a_k of `"optimised"` (zeros otherwise).
+    - `plan` `(n_dep, k, 3)` (`(n_dep, k, 2)` with `free_unstable=False`): the free parameters
+      a_k of `"optimised"` (zeros otherwise; nondimensional velocity along B_k's columns).
     - `converged` `(n_dep,)`: band held at every sample, everything finite and (for
       `"optimised"`) the optimiser converged; `status` (`Status.DIVERGED` where the band is left,
       `NONFINITE`, `MAX_ITERATIONS` where SLSQP or the linearisation rounds did not converge).
@@ -151,7 +162,7 @@ class _Arcs(eqx.Module):
     h: Array  # (k,)
     xc: Array  # (k, 6)
     w: Array  # (k, 6)
-    null: Array  # (k, 3, 2)
+    null: Array  # (k, 3, p): B_k, p = 3 (free_unstable) or 2
 
 
 @eqx.filter_jit
@@ -180,7 +191,7 @@ def _unstable_left(m):
     return w / np.linalg.norm(w)
 
 
-def _arcs(chiefs, b, n_arc):
+def _arcs(chiefs, b, n_arc, free_unstable=False):
     t, h, xc, w, null = [], [], [], [], []
     cache = {}
     shift, prev = 0.0, None
@@ -200,7 +211,15 @@ def _arcs(chiefs, b, n_arc):
                 wm = np.linalg.solve(phis[m].T, wu)  # w_u Φ(t_m)⁻¹
                 wm = wm / np.linalg.norm(wm)
                 _, _, vt = np.linalg.svd(wm[None, 3:])
-                rows.append((t0 + m * period / b, step, states[m], wm, vt[1:].T))
+                rows.append(
+                    (
+                        t0 + m * period / b,
+                        step,
+                        states[m],
+                        wm,
+                        vt.T[:, ::-1] * UNSTABLE_COLUMN if free_unstable else vt[1:].T,
+                    )
+                )
             cache[key] = rows
         for row in cache[key]:
             for lst, v in zip((t, h, xc, w, null), (row[0] + shift, *row[1:])):
@@ -212,7 +231,7 @@ def _arcs(chiefs, b, n_arc):
 
 
 def _fly(x0, a, extra, stab, arcs, field, args, n_arc, q):
-    """One deputy: relative state x0 at the first burn, parameters a (k, 2), extra burns
+    """One deputy: relative state x0 at the first burn, parameters a (k, p), extra burns
     (k, 3), `stab` 1.0 to remove the arriving unstable component at each burn (else 0.0).
     Returns (states before the burns (k, 6), burns (k, 3), samples (k·n_arc·q + 1, 6))."""
 
@@ -262,7 +281,7 @@ def _linearise(a, x0s, arcs, field, args, n_arc, q, sub):
 def keeping_objective(a, x0, band, arcs, field, args, n_arc, q, *, dv_unit, eps=SMOOTH_EPS, weight=1e3, sub=1):
     """The plan's merit for one deputy (differentiable in `a`, forward and reverse mode):
     Σ_k sqrt(|Δv_k/dv_unit|² + ε²) + weight · Σ_samples (max(0, ρ_lo² − ρ²)² + max(0, ρ² − ρ_hi²)²)/ρ_lo⁴.
-    `a` `(k, 2)` in nondimensional velocity; used by the gradient tests (the optimiser solves
+    `a` `(k, p)` in nondimensional velocity; used by the gradient tests (the optimiser solves
     the constrained form of the same problem, see the module docstring)."""
     pos, dvs = _rho_of(a, x0, arcs, field, args, n_arc, q, sub)
     cost = jnp.sum(jnp.sqrt(jnp.sum((dvs / dv_unit) ** 2, axis=-1) + eps**2))
@@ -356,6 +375,7 @@ def keep_formation(
     max_iter: int = 300,
     dv_scale: float = DV_SCALE,
     throw: bool = True,
+    free_unstable: bool = True,
 ) -> FormationKeeping:
     """Plan and fly formation-keeping burns for `n_periods` chief periods (module docstring).
 
@@ -382,6 +402,8 @@ def keep_formation(
       `max_iter`: SLSQP iterations per round; `dv_scale`: the plan's velocity unit
       (nondimensional; default `DV_SCALE`, 1e-4 m/s Sun–Earth): the optimiser's variables are
       a/dv_scale, and the smoothed norm's ε is `SMOOTH_EPS` · dv_scale.
+    - `free_unstable`: the plan's free burns span all three directions (default) or only w_v's
+      null space (module docstring).
     - `throw`: raise `ConvergenceError` when any deputy is not `converged` (band left, not
       finite, optimiser not converged); with `throw=False` the result carries the status.
 
@@ -411,9 +433,10 @@ def keep_formation(
     n_arc = max(1, math.ceil(steps_per_period / b))
     q = int(samples_per_step)
     field, args = c0.vector_field, c0.args
-    arcs = _arcs(chiefs, b, n_arc)
+    arcs = _arcs(chiefs, b, n_arc, free_unstable and method == "optimised")
     k = n_periods * b
-    zeros_a, zeros_e = jnp.zeros((n_dep, k, 2)), jnp.zeros((n_dep, k, 3))
+    npar = int(arcs.null.shape[-1])
+    zeros_a, zeros_e = jnp.zeros((n_dep, k, npar)), jnp.zeros((n_dep, k, 3))
 
     if band is None:
         one = _Arcs(*(v[:b] for v in (arcs.t, arcs.h, arcs.xc, arcs.w, arcs.null)))
@@ -422,7 +445,7 @@ def keep_formation(
         band = _check_band(np.stack([(1 - band_margin) * r1.min(1), (1 + band_margin) * r1.max(1)], axis=1), n_dep)
 
     dv_unit = float(dv_scale)
-    plan = np.zeros((n_dep, k, 2))
+    plan = np.zeros((n_dep, k, npar))
     ok_opt = np.ones(n_dep, bool)
     condition = np.full(n_dep, np.nan)
     rounds = 0
@@ -447,9 +470,9 @@ def keep_formation(
                 if rounds == 1:
                     condition[i] = np.linalg.cond(np.einsum("si,sij->sj", pos[i], jac) * dv_unit)
                 z, ok = _slsqp(
-                    pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, SMOOTH_EPS, np.zeros(2 * k), max_iter
+                    pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, SMOOTH_EPS, np.zeros(npar * k), max_iter
                 )
-                plan[i] += (z * dv_unit).reshape(k, 2)
+                plan[i] += (z * dv_unit).reshape(k, npar)
                 settled[i] = float(np.max(np.abs(z))) < ROUND_TOL
                 ok_opt[i] = ok and settled[i]
             if np.all(settled):
@@ -509,7 +532,9 @@ def _optics_flight(chiefs, x0s, arcs, field, args, n_arc, q, b):
         target = np.asarray(design.state0)[:, 3:] - np.asarray(c.state0)[None, 3:]
         extra = np.zeros((n_dep, b, 3))
         extra[:, 0] = target - np.asarray(x)[:, 3:]
-        xb, dvs, s = _fly_all_jit(x, jnp.zeros((n_dep, b, 2)), jnp.asarray(extra), 0.0, one, field, args, n_arc, q)
+        xb, dvs, s = _fly_all_jit(
+            x, jnp.zeros((n_dep, b, arcs.null.shape[-1])), jnp.asarray(extra), 0.0, one, field, args, n_arc, q
+        )
         xbs.append(xb)
         dvss.append(dvs)
         samples.append(s[:, :-1])
