@@ -225,6 +225,14 @@ SAMPLES = {
         status=_i(2),
         condition=_r(2),
     ),
+    "FormationKeeping": lambda: _make(
+        jaxff.FormationKeeping,
+        burn_states=_r(2, 3, 6),
+        burn_dv=_r(2, 3, 3),
+        converged=jnp.ones(2, bool),
+        held=jnp.ones(2, bool),
+        status=_i(2),
+    ),
     "SRP": lambda: jaxff.perturbations.SRP(area_m2=jnp.asarray(12.5), mass_kg=jnp.asarray(900.0)),
 }
 

@@ -456,7 +456,7 @@ def keep_formation(
     else:
         x0j = jnp.asarray(x0s)
         # Round 1 linearises (jacfwd); later rounds re-fly the plan and keep that Jacobian
-        # (a chord step: the relative motion is linear to ~1e-9, so the Jacobian hardly moves).
+        # (a chord step: the relative motion is nearly linear, so the Jacobian hardly moves).
         (pos, dvs), (jp, jd) = _linearise(jnp.asarray(plan), x0j, arcs, field, args, n_arc, q, opt_subsample)
         jp, jd = np.asarray(jp), np.asarray(jd)
         for rounds in range(1, max_rounds + 1):
