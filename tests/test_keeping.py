@@ -240,7 +240,8 @@ def test_ephemeris_chief_six_revolutions():
     """The same formation about the Table 4.1 chief carried into DE421 (`to_ephemeris`, 2027-01-01
     TDB, 6 revolutions ≈ 2.9 years), OPTICs on revolution 0: ρ within the one-revolution band
     widened by 10 % at every sample, ΔV ≤ 1 mm/s per deputy per year. Measured (24 Dec 2026):
-    ≤ 0.053 mm/s per year (1.55e-4 m/s over the 6 revolutions), optics baseline 0.30 mm/s per year."""
+    0.052 mm/s per year for deputies 2, 4 (1.5e-4 m/s over the 6 revolutions) and 3e-6 for 1, 3;
+    the optics baseline 0.30 and 0.09 mm/s per year."""
     from astropy.time import Time
 
     orbit = jaxff.correct_halo(MU, jnp.array(TABLE_4_1_CHIEF), 1.53, fix="z")
@@ -254,3 +255,16 @@ def test_ephemeris_chief_six_revolutions():
     per_year_mm = np.asarray(kept.dv_total) * VMS * 1e3 / years
     print("ephemeris ΔV per deputy per year (mm/s):", per_year_mm)
     assert np.all(per_year_mm <= 1.0)
+
+
+def test_converged_is_a_promise(chief, design, kept2):
+    """An unreachable band (every deputy's ρ inside [0.99, 1.0] km, while their natural motion
+    spans 0.54–1.13 km) is not reported as converged, and whatever is reported converged holds
+    its band at every sample."""
+    band = np.tile([0.99, 1.0], (4, 1)) / KM
+    r = keep_formation(chief, design, 2, band=band, throw=False)
+    conv = np.asarray(r.converged)
+    assert not np.all(conv)
+    rho = np.asarray(r.rho)
+    assert np.all((rho[conv] >= band[conv, :1]) & (rho[conv] <= band[conv, 1:]))
+    assert np.all(np.asarray(r.status)[~conv] != int(jaxff.Status.CONVERGED))
