@@ -170,18 +170,20 @@ def test_save_load(tmp_path, kept2):
     np.testing.assert_array_equal(np.asarray(back.burn_dv), np.asarray(r.burn_dv))
 
 
-def test_gradients_reverse_forward_fd(chief, design):
+@pytest.mark.parametrize("free_unstable", [False, True])
+def test_gradients_reverse_forward_fd(chief, design, free_unstable):
     """∂J/∂a of the plan's merit (`keeping_objective`, penalty active: a band tighter than the
-    motion) by reverse mode, forward mode and central differences. Reverse vs forward: the same
-    derivative through the same scan, to 1e-9 relative (rounding). FD: step 1e-3 in a/dv_scale,
-    O(h²) truncation and cancellation ~1e-16·J/h: agree to 1e-5 relative."""
+    motion), for both plan families, by reverse mode, forward mode and central differences.
+    Reverse vs forward: the same derivative through the same scan, summed in another order:
+    1e-12 of the largest component (measured 5e-15). FD: step 1e-3 in a/dv_scale, O(h²)
+    truncation and cancellation ~1e-16·J/h: 1e-5 (measured 4e-7)."""
     from jaxff.formation._keeping import DV_SCALE
 
     n_arc = 100  # a coarse flight (2 arcs of 100 steps): the derivative test needs no accuracy of the motion
-    arcs = _arcs([chief], 2, n_arc)
+    arcs = _arcs([chief], 2, n_arc, free_unstable)
     x0 = jnp.asarray(np.asarray(design.state0)[1] - np.asarray(chief.state0))
     band = jnp.array([0.9, 0.95]) / KM
-    z = jnp.asarray(np.random.default_rng(1).normal(size=(2, 2)))
+    z = jnp.asarray(np.random.default_rng(1).normal(size=(2, arcs.null.shape[-1])))
 
     @jax.jit
     def j(zz):
@@ -199,7 +201,8 @@ def test_gradients_reverse_forward_fd(chief, design):
         g_fd[idx] = (float(j(z + e)) - float(j(z - e))) / (2 * h)
     scale = np.max(np.abs(g_rev))
     assert scale > 0
-    np.testing.assert_allclose(g_rev, g_fwd, rtol=0, atol=1e-9 * scale)
+    print(f"rev-fwd {np.max(np.abs(g_rev - g_fwd)) / scale:.1e}, rev-FD {np.max(np.abs(g_rev - g_fd)) / scale:.1e}")
+    np.testing.assert_allclose(g_rev, g_fwd, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(g_rev, g_fd, rtol=0, atol=1e-5 * scale)
 
 

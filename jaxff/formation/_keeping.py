@@ -372,7 +372,7 @@ def keep_formation(
     opt_subsample: int = 48,
     inner_margin: float = 2e-3,
     max_rounds: int = 4,
-    max_iter: int = 300,
+    max_iter: int = 1000,
     dv_scale: float = DV_SCALE,
     throw: bool = True,
     free_unstable: bool = True,
