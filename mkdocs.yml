@@ -97,6 +97,7 @@ nav:
       - Formation flight near L1/L2: formation.md
       - "Floquet formations: beyond one period": floquet.md
       - "Quasi-halo tori: formations that never repeat": torus.md
+      - "Formation keeping over many periods": keeping.md
       - The real solar system: real_model.md
       - The DE421 model and its frames: ephemeris_model.md
       - Station keeping in Monte Carlo: station_keeping.md
