@@ -271,3 +271,54 @@ def test_converged_is_a_promise(chief, design, kept2):
     rho = np.asarray(r.rho)
     assert np.all((rho[conv] >= band[conv, :1]) & (rho[conv] <= band[conv, 1:]))
     assert np.all(np.asarray(r.status)[~conv] != int(jaxff.Status.CONVERGED))
+
+
+def test_augmented_lagrangian_matches_scipy_slsqp(chief, design, kept2):
+    """The plan's inner problem (round 1: the affine model at a = 0 over 2 periods, deputy 2, the
+    band of `kept2`) solved by jaxff's augmented Lagrangian (optimistix BFGS inside) and by an
+    independent optimiser, scipy's SLSQP (Kraft 1988), on the same model: the same ΔV to 1e-4
+    relative (both stop at KKT tolerances ~1e-9 of the objective's scale; the smoothed norm's
+    ε = 1e-6 dv_scale per burn bounds the difference of their optima far below that)."""
+    from scipy.optimize import minimize
+
+    from jaxff.formation._keeping import (
+        DV_SCALE,
+        SMOOTH_EPS,
+        _affine_problem,
+        _augmented_lagrangian,
+        _linearise,
+        _revolution_chiefs,
+    )
+
+    n_periods, b, n_arc, q, sub, margin, i = 2, 1, 1600, 3, 12, 2e-3, 1
+    chiefs = _revolution_chiefs(chief, n_periods)
+    arcs = _arcs(chiefs, b, n_arc, True)
+    x0 = jnp.asarray(np.asarray(design.state0) - np.asarray(chief.state0))
+    npar = int(arcs.null.shape[-1])
+    (pos, dvs), (jp, jd) = _linearise(
+        jnp.zeros((4, n_periods * b, npar)), x0, arcs, chief.vector_field, chief.args, n_arc, q, sub
+    )
+    pos, dvs, jp, jd = (np.asarray(v)[i] for v in (pos, dvs, jp, jd))
+    jac, jdv = jp.reshape(pos.shape[0], 3, -1), jd.reshape(n_periods * b, 3, -1)
+    band = np.asarray(kept2["optimised"].band)[i]
+    z_al, ok = _augmented_lagrangian(pos, jac, dvs, jdv, band, margin, DV_SCALE, SMOOTH_EPS, jnp.zeros(npar * 2), 50)
+    assert bool(ok)
+    f, c = _affine_problem(pos, jac, dvs, jdv, band, margin, DV_SCALE, SMOOTH_EPS)
+    res = minimize(
+        lambda z: float(f(jnp.asarray(z))),
+        np.zeros(npar * 2),
+        jac=lambda z: np.asarray(jax.grad(f)(jnp.asarray(z))),
+        constraints=[
+            {
+                "type": "ineq",
+                "fun": lambda z: np.asarray(c(jnp.asarray(z))),
+                "jac": lambda z: np.asarray(jax.jacfwd(c)(jnp.asarray(z))),
+            }
+        ],
+        method="SLSQP",
+        options={"maxiter": 1000, "ftol": 1e-12},
+    )
+    assert res.success and np.all(np.asarray(c(jnp.asarray(res.x))) >= -1e-9)
+    f_al, f_sq = float(f(z_al)), float(f(jnp.asarray(res.x)))
+    print(f"inner problem: augmented Lagrangian {f_al:.8f}, SLSQP {f_sq:.8f} (units of dv_scale)")
+    assert abs(f_al - f_sq) <= 1e-4 * f_sq

@@ -43,14 +43,15 @@ Methods (`method`):
   The plan minimises Σ_k sqrt(|Δv_k|² + ε²) (ε = `SMOOTH_EPS` `dv_scale`, a smoothed norm) subject
   to ρ_lo(1 + m) ≤ ρ ≤ ρ_hi(1 − m) at the optimisation samples (m = `inner_margin`), by
   sequential linearisation: the flown samples and burns and their Jacobians with respect
-  to a (`jax.jacfwd` through the fixed-step scan) define an affine model, SLSQP
-  (scipy) solves the constrained problem on it, and the plan is flown again with the same
+  to a (`jax.jacfwd` through the fixed-step scan) define an affine model, an augmented
+  Lagrangian (optimistix BFGS inside, `_augmented_lagrangian`) solves the constrained problem
+  on it, and the plan is flown again with the same
   Jacobian; the relative motion is nearly linear at km scales, so two or three rounds converge
   (a round that moves no parameter by more than `ROUND_TOL` ends them).
 
 References: Barden & Howell 1998 (J. Astronaut. Sci. 46(4)) and Howell & Marchand 2005
 (Dyn. Syst. 20(1)) for the Floquet modes and the idea of controlling only the unstable and
-drift modes; Battin 1999 §8.3 (Encke); Kraft 1988 (DFVLR-FB 88-28) for SLSQP; the thesis
+drift modes; Battin 1999 §8.3 (Encke); Nocedal & Wright 2006 (*Numerical Optimization*, §17.4) for the augmented Lagrangian; the thesis
 (ch 4) for OPTICs. Units: nondimensional, synodic (the chief's system), unless a name says km
 or m/s.
 """
@@ -116,7 +117,7 @@ class FormationKeeping(SolverResult):
       a_k of `"optimised"` (zeros otherwise; nondimensional velocity along B_k's columns).
     - `converged` `(n_dep,)`: band held at every sample, everything finite and (for
       `"optimised"`) the optimiser converged; `status` (`Status.DIVERGED` where the band is left,
-      `NONFINITE`, `MAX_ITERATIONS` where SLSQP or the linearisation rounds did not converge).
+      `NONFINITE`, `MAX_ITERATIONS` where the augmented Lagrangian or the linearisation rounds did not converge).
     - `iterations`: linearisation rounds; `residual` `(n_dep,)`: the largest band violation
       (nondimensional, 0 when held); `condition` `(n_dep,)`: 2-norm condition number of the
       band constraints' Jacobian ∂(ρ²/2)/∂(a/dv_scale) at the optimisation samples (NaN except
@@ -291,47 +292,78 @@ def keeping_objective(a, x0, band, arcs, field, args, n_arc, q, *, dv_unit, eps=
     return cost + weight * pen
 
 
-def _slsqp(base, jac, dv0, jdv, band, margin, dv_unit, eps, z0, max_iter):
-    """Minimise Σ sqrt(|Δv/dv_unit|² + ε²) on the affine model pos = base + jac·δa,
-    Δv = dv0 + jdv·δa, with lo(1+m) ≤ |pos| ≤ hi(1−m); δa in units of dv_unit."""
-    from scipy.optimize import minimize
+#: Augmented-Lagrangian settings of the plan's inner problem (`_augmented_lagrangian`): the
+#: largest constraint violation accepted (in units of ρ_lo², i.e. 1e-9 of the band's lower bound
+#: squared, far inside `inner_margin`), the complementarity accepted, the first penalty weight
+#: and its growth when the violation does not fall to a quarter.
+AL_FEASIBILITY = 1e-9
+AL_COMPLEMENTARITY = 1e-7
+AL_PENALTY0 = 10.0
+AL_GROWTH = 10.0
 
+
+def _affine_problem(base, jac, dv0, jdv, band, margin, dv_unit, eps):
+    """The inner problem of a round on the affine model pos = base + jac·δa, Δv = dv0 + jdv·δa
+    (δa = dv_unit·z): the objective Σ sqrt(|Δv/dv_unit|² + ε²) and the constraints c(z) ≥ 0,
+    (ρ² − ρ_lo²(1+m)²)/ρ_lo² and (ρ_hi²(1−m)² − ρ²)/ρ_lo² at every sample."""
     nk = dv0.shape[0]
     jflat = jac.reshape(jac.shape[0], 3, -1) * dv_unit
-    dflat = jdv.reshape(nk, 3, -1) * dv_unit
+    dflat = jdv.reshape(nk, 3, -1)
     lo2, hi2 = (band[0] * (1 + margin)) ** 2, (band[1] * (1 - margin)) ** 2
 
-    def dvs(z):
-        return dv0 / dv_unit + dflat @ z / dv_unit
+    def objective(z):
+        v = dv0 / dv_unit + dflat @ z
+        return jnp.sum(jnp.sqrt(jnp.sum(v * v, 1) + eps**2))
 
-    def f(z):
-        v = dvs(z)
-        return float(np.sum(np.sqrt(np.sum(v * v, 1) + eps**2)))
+    def constraints(z):
+        r2 = jnp.sum((base + jflat @ z) ** 2, 1)
+        return jnp.concatenate([(r2 - lo2) / lo2, (hi2 - r2) / lo2])
 
-    def fg(z):
-        v = dvs(z)
-        nr = np.sqrt(np.sum(v * v, 1) + eps**2)
-        return np.einsum("ki,kij->j", v / nr[:, None], dflat) / dv_unit
+    return objective, constraints
 
-    def c(z):
-        p = base + jflat @ z
-        r2 = np.sum(p * p, 1)
-        return np.concatenate([(r2 - lo2) / lo2, (hi2 - r2) / lo2])
 
-    def cj(z):
-        p = base + jflat @ z
-        g = 2 * np.einsum("si,sij->sj", p, jflat) / lo2
-        return np.concatenate([g, -g])
+@eqx.filter_jit
+def _augmented_lagrangian(base, jac, dv0, jdv, band, margin, dv_unit, eps, z0, max_iter):
+    """Solve a round's inner problem (`_affine_problem`) by the augmented Lagrangian with
+    Powell–Hestenes–Rockafellar multipliers for inequalities (Nocedal & Wright 2006,
+    *Numerical Optimization*, 2nd ed., §17.4): minimise f(z) + Σ [max(0, λ − μc)² − λ²]/(2μ)
+    over z by optimistix's BFGS, then λ ← max(0, λ − μc), μ ← `AL_GROWTH` μ where the largest
+    violation did not fall to a quarter; until the violation ≤ `AL_FEASIBILITY` and
+    |min(λ, c)| ≤ `AL_COMPLEMENTARITY` (the KKT conditions to tolerance) or `max_iter`
+    multiplier updates. Returns `(z, ok)`."""
+    import optimistix as optx
 
-    res = minimize(
-        f,
-        z0,
-        jac=fg,
-        constraints=[{"type": "ineq", "fun": c, "jac": cj}],
-        method="SLSQP",
-        options={"maxiter": max_iter, "ftol": 1e-12},
-    )
-    return res.x, bool(res.success) and bool(np.all(c(res.x) >= -1e-9))
+    objective, constraints = _affine_problem(base, jac, dv0, jdv, band, margin, dv_unit, eps)
+
+    def lagrangian(z, a):
+        lam, mu = a
+        return objective(z) + jnp.sum(jnp.maximum(0.0, lam - mu * constraints(z)) ** 2 - lam**2) / (2 * mu)
+
+    solver = optx.BFGS(rtol=1e-12, atol=1e-12)
+
+    def done(z, lam):
+        c = constraints(z)
+        return (jnp.max(jnp.maximum(-c, 0.0)) <= AL_FEASIBILITY) & (
+            jnp.max(jnp.abs(jnp.minimum(lam, c))) <= AL_COMPLEMENTARITY
+        )
+
+    def body(carry):
+        k, z, lam, mu, viol_prev = carry
+        z = optx.minimise(lagrangian, solver, z, args=(lam, mu), max_steps=5000, throw=False).value
+        c = constraints(z)
+        viol = jnp.max(jnp.maximum(-c, 0.0))
+        lam = jnp.maximum(0.0, lam - mu * c)
+        mu = jnp.where(viol > 0.25 * viol_prev, AL_GROWTH * mu, mu)
+        return k + 1, z, lam, mu, viol
+
+    def cond(carry):
+        k, z, lam, _, _ = carry
+        return (k < max_iter) & ((k < 1) | ~done(z, lam))
+
+    m = constraints(z0).shape[0]
+    carry = (jnp.asarray(0), z0, jnp.zeros(m), jnp.asarray(AL_PENALTY0), jnp.asarray(jnp.inf))
+    _, z, lam, _, _ = jax.lax.while_loop(cond, body, carry)
+    return z, done(z, lam) & jnp.all(jnp.isfinite(z))
 
 
 # ---------------------------------------------------------------- the public function
@@ -372,7 +404,7 @@ def keep_formation(
     opt_subsample: int = 48,
     inner_margin: float = 2e-3,
     max_rounds: int = 4,
-    max_iter: int = 1000,
+    max_iter: int = 50,
     dv_scale: float = DV_SCALE,
     throw: bool = True,
     free_unstable: bool = True,
@@ -399,7 +431,7 @@ def keep_formation(
     - `opt_subsample`: the optimisation uses every `opt_subsample`-th sample (100 per period
       by default); `inner_margin`: the optimiser keeps ρ inside [ρ_lo(1 + m), ρ_hi(1 − m)] so
       that the band holds between its samples; `max_rounds`: linearisation rounds;
-      `max_iter`: SLSQP iterations per round; `dv_scale`: the plan's velocity unit
+      `max_iter`: the augmented Lagrangian's multiplier updates per round (each a BFGS solve); `dv_scale`: the plan's velocity unit
       (nondimensional; default `DV_SCALE`, 1e-4 m/s Sun–Earth): the optimiser's variables are
       a/dv_scale, and the smoothed norm's ε is `SMOOTH_EPS` · dv_scale.
     - `free_unstable`: the plan's free burns span all three directions (default) or only w_v's
@@ -469,9 +501,10 @@ def keep_formation(
                 jdv = jd[i].reshape(k, 3, -1)
                 if rounds == 1:
                     condition[i] = np.linalg.cond(np.einsum("si,sij->sj", pos[i], jac) * dv_unit)
-                z, ok = _slsqp(
-                    pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, SMOOTH_EPS, np.zeros(npar * k), max_iter
+                z, ok = _augmented_lagrangian(
+                    pos[i], jac, dvs[i], jdv, band[i], inner_margin, dv_unit, SMOOTH_EPS, jnp.zeros(npar * k), max_iter
                 )
+                z, ok = np.asarray(z), bool(ok)
                 plan[i] += (z * dv_unit).reshape(k, npar)
                 settled[i] = float(np.max(np.abs(z))) < ROUND_TOL
                 ok_opt[i] = ok and settled[i]
