@@ -120,13 +120,13 @@ def test_step_convergence(chief, design):
 
 
 def test_unstable_left_is_floquet_modes(chief):
-    """The burns' w_u (`_unstable_left` of the fixed-step monodromy) is `floquet_modes`'s
-    unstable_left up to scale, to 1e-9 (the adaptive vs fixed-step monodromy: ~1e-12 relative
+    """The burns' w_u (`floquet_modes` of the fixed-step monodromy) is that of the chief's own
+    adaptive monodromy up to scale, to 1e-9 (the two monodromies differ by ~1e-12 relative,
     amplified by the eigenvector's conditioning)."""
     from jaxff.formation._keeping import _chief_phases, _unstable_left
 
     _, phis = _chief_phases(chief.vector_field, chief.args, chief.state0, chief.t0, float(chief.period) / 1600, 1, 1600)
-    w = _unstable_left(np.asarray(phis[1]))
+    w = _unstable_left(chief, np.asarray(phis[1]))
     ref = np.asarray(jaxff.floquet_modes(chief).unstable_left)
     ref = ref / np.linalg.norm(ref)
     assert min(np.linalg.norm(w - ref), np.linalg.norm(w + ref)) < 1e-9

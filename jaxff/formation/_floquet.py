@@ -66,8 +66,10 @@ class FloquetModes(eqx.Module):
     - `block` `(6, 6)`: B⁻¹ M B as computed (block diagonal to rounding: the check of the
       decomposition).
     - `rotation`: ν = arg e^{iν} ∈ (0, π), radians per period; NaN when the second pair is
-      not on the unit circle (a chief past a bifurcation: then `eigenvalues[4:]` are that
-      pair and `basis[:, 4:]` its real eigenvectors).
+      real (a chief past a bifurcation: then `eigenvalues[4:]` are that pair and
+      `basis[:, 4:]` its real eigenvectors). For a chief that is not periodic the complex
+      pair lies off the unit circle (|λ| = 0.988 for a DE421 revolution) and its block of
+      `block` is |λ| times the rotation.
     - `unstable_growth`: |λ_u|, the factor by which the unstable coordinate grows per period.
     - `period`, `t0`: the chief's (nondimensional).
     """
@@ -128,8 +130,11 @@ def floquet_modes(chief) -> FloquetModes:
     centre = [k for k in rest if k not in periodic]
     e_u, e_s = _unit(np.real(vec[:, iu])), _unit(np.real(vec[:, is_]))
     lam_c = lam[centre]
-    on_circle = abs(abs(lam_c[0]) - 1) < 1e-6 and abs(np.imag(lam_c[0])) > 1e-12
-    if on_circle:
+    # A complex pair (on the unit circle for a periodic chief; a revolution of a non-periodic
+    # one, e.g. an ephemeris quasi-halo, puts it slightly off it): the real and imaginary
+    # parts of one eigenvector. A real pair (past a bifurcation): its two eigenvectors.
+    complex_pair = abs(np.imag(lam_c[0])) > 1e-12
+    if complex_pair:
         k = centre[int(np.argmax(np.imag(lam_c)))]
         v = vec[:, k]
         # Phase making Re v ⊥ Im v (the principal axes of the eigen-ellipse): v ← v e^{iφ}.

@@ -26,8 +26,8 @@ Methods (`method`):
       Δv_k = −(w(t_k)·δx_k⁻) / |w_v|² · w_v + B_k a_k,
 
   where w(t) = w_u Φ(t, t₀)⁻¹ is the chief's unstable left eigenvector carried to the
-  burn's phase (w_u the left eigenvector of the period's transition matrix for λ_u, as
-  `floquet_modes(chief).unstable_left`; w_v its velocity part), δx_k⁻ the arriving relative
+  burn's phase (w_u = `floquet_modes(chief).unstable_left` of the period's transition matrix
+  from the flight's own fixed steps, unit norm; w_v its velocity part), δx_k⁻ the arriving relative
   state, and B_k a_k the free part: by default (`free_unstable=True`) B_k = [N_k, 10⁻³ ŵ_v]
   with N_k a 3×2 orthonormal basis of w_v's null space and ŵ_v = w_v/|w_v| (a_k ∈ R³: any
   burn direction; the 10⁻³ evens the optimiser's variables, as a burn along ŵ_v moves ρ ~λ_u
@@ -71,6 +71,7 @@ from .._propagate import _rk8_dense, _rk8_fixed
 from .._solution import SolverResult
 from .._status import Status, raise_if_failed
 from .._systems import SUN_EARTH_THESIS
+from ._floquet import floquet_modes
 from ._optics import Chief, optics
 from ._relative import encke_rhs
 
@@ -176,19 +177,11 @@ def _chief_phases(field, args, x0, t0, step, b, n_arc):
     return traj(x0), jax.jacfwd(traj)(x0)
 
 
-def _unstable_left(m):
-    """w_u: the left eigenvector of the one-period (one-revolution) transition matrix `m` for its
-    eigenvalue of largest modulus (real: the hyperbolic pair's λ_u), unit norm. This is
-    `floquet_modes(chief).unstable_left` up to its scale (tests/test_keeping.py), computed here
-    directly because an ephemeris revolution's matrix has no separable "periodic pair" (its
-    eigenvalues near 1 split into a complex or a real pair), where `floquet_modes` refuses."""
-    lam, vec = np.linalg.eig(np.asarray(m).T)
-    k = int(np.argmax(np.abs(lam)))
-    if not (np.abs(lam[k]) > 1 + 1e-6 and abs(lam[k].imag) <= 1e-9 * abs(lam[k])):
-        raise JaxffInputError(
-            f"the chief's one-period transition matrix has no real unstable eigenvalue (|λ| = {abs(lam[k]):.6g})"
-        )
-    w = np.real(vec[:, k])
+def _unstable_left(chief, m):
+    """w_u, unit norm: `floquet_modes`'s `unstable_left` for `chief` with `m` (its one-period or
+    one-revolution transition matrix, from the flight's own fixed steps) as its monodromy."""
+    c = Chief(chief.state0, chief.period, t0=chief.t0, args=chief.args, vector_field=chief.vector_field, stm=m)
+    w = np.asarray(floquet_modes(c).unstable_left)
     return w / np.linalg.norm(w)
 
 
@@ -206,7 +199,7 @@ def _arcs(chiefs, b, n_arc, free_unstable=False):
             step = period / (b * n_arc)
             states, phis = _chief_phases(c.vector_field, c.args, c.state0, c.t0, step, b, n_arc)
             states, phis = np.asarray(states), np.asarray(phis)  # (b + 1, 6), (b + 1, 6, 6)
-            wu = _unstable_left(phis[b])
+            wu = _unstable_left(c, phis[b])
             rows = []
             for m in range(b):
                 wm = np.linalg.solve(phis[m].T, wu)  # w_u Φ(t_m)⁻¹
