@@ -36,9 +36,9 @@ jaxff.enable_compilation_cache()  # compiled programs kept in ~/.cache/jaxff (JA
 from jaxff import plotting
 
 FAST = os.environ.get("JAXFF_FAST", "0") == "1"
-N_PERIODS = 3 if FAST else 10          # CR3BP keeping horizon (chief periods)
+N_PERIODS = 2 if FAST else 10          # CR3BP keeping horizon (chief periods)
 N_REVS = 2 if FAST else 6              # ephemeris keeping horizon (revolutions)
-LONG = 20 if FAST else 40              # linear-model horizon (periods)
+LONG = 10 if FAST else 40              # linear-model horizon (periods)
 
 SE = jaxff.SUN_EARTH_THESIS
 KM, DAYS = SE.length_km, SE.time_s / 86400
@@ -137,7 +137,7 @@ for name, rel in designs.items():
     print(f"{name:17s} ρ passes 3 ρ₀ after " + ", ".join(f"{p:.2f}" for p in departure(rel)) + " periods")
 
 print("\nnonlinear remainder of the Floquet design over the first period, max|δr_nl − δr_lin| / ρ:")
-for rho_km in (1.0, 10.0, 100.0):
+for rho_km in (1.0, 10.0) if FAST else (1.0, 10.0, 100.0):
     d = jaxff.floquet_deputy(chief, jaxff.inclined_square(rho_km / KM, np.radians(102.5)).offsets(), modes=modes)
     rel = np.asarray(d.state0) - np.asarray(chief.state0)
     _, lin = jaxff.floquet_motion(chief, rel, 1, 200, modes=modes)
@@ -151,7 +151,7 @@ The invariant circle of the stroboscopic map at the chief's period, N = 11 point
 per period, computed relative to the chief (a 1 km torus is 7e-9 nondimensional). `invariance_error` is an independent
 check: the circle's points and the midpoints between them, flown one period, against the rotated circle.""")
 
-code(r"""sizes_km = np.array([1.0, 10.0, 100.0, 1000.0] + ([] if FAST else [3000.0, 10000.0]))
+code(r"""sizes_km = np.array([1.0, 100.0] if FAST else [1.0, 10.0, 100.0, 1000.0, 3000.0, 10000.0])
 t0 = time.perf_counter()
 family = jaxff.torus_family(chief, sizes_km / KM)
 print(f"torus_family of {len(sizes_km)} sizes: {time.perf_counter() - t0:.1f} s")
