@@ -122,6 +122,7 @@ nav:
       - "Ch 4.3: formation at L1": notebooks/04_formation_L1.ipynb
       - "Ch 4.4: formation at L2": notebooks/04b_formation_L2.ipynb
       - "The real solar system": notebooks/05_ephemeris.ipynb
+      - "Formations that hold for years": notebooks/06_formations_that_hold.ipynb
       - "A periodic-orbit catalogue": notebooks/07_catalogue.ipynb
       - "Ch 8: LEO formations": notebooks/08_leo_formation.ipynb
   - API reference:
