@@ -955,8 +955,22 @@ def case_keeping(repeats):
         lambda: jax.block_until_ready(jaxff.keep_formation(chief, design, 10, method="optics")), max(1, repeats // 3)
     )
     dv, dvb = np.asarray(r.dv_total) * vms, np.asarray(b.dv_total) * vms
+    # Peers: the integration work of ONE linearisation of the plan in scipy and heyoka — every
+    # deputy's 10 one-period arcs with their STMs (jaxff's plan: one linearisation, 2-3 re-flights
+    # and the optimiser) — a lower bound of a Python planner of the same kind.
+    starts = (
+        np.asarray(chief.state0) + np.asarray(r.burn_states) + np.pad(np.asarray(r.burn_dv), ((0, 0), (0, 0), (3, 0)))
+    ).reshape(-1, 6)
+    peers = {}
+    for name, fs in (("scipy", lambda x, t: _scipy_flow_stm(x, t, 1e-13)), ("heyoka", _heyoka_flow_stm)):
+        try:
+            peers[f"{name}_s"] = _timeit(lambda fs=fs: [fs(x, float(chief.period)) for x in starts], 1)[0]
+        except ImportError:
+            peers[f"{name}_s"] = None
     return dict(
         case="keep_formation: optimum ISF, 4 deputies x 10 periods, 1 burn/period (optimised)",
+        **peers,
+        peer_arcs=int(starts.shape[0]),
         jaxff_s=med,
         jaxff_first_s=first,
         optics_s=bm,
