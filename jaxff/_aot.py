@@ -497,7 +497,8 @@ def aot(jitted: F) -> F:
         # leaves' avals; no pickling, no hashing of bytes. Unhashable static leaves: slow path.
         try:
             static_leaves = tuple((type(x), x) for x, m in zip(flat, mask, strict=True) if not m)
-            fast = (_folder, _config(), tdef, mask, static_leaves, tuple(_aval(x) for x in leaves))
+            # `qualname` first: two programs called with the same arguments are different programs.
+            fast = (qualname, _folder, _config(), tdef, mask, static_leaves, tuple(_aval(x) for x in leaves))
             entry = _fast.get(fast, _UNSEEN)
         except TypeError:
             fast, entry = None, _UNSEEN

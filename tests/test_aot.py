@@ -154,6 +154,29 @@ def test_concrete_calls_hit_then_memo_and_equal_the_plain_path(aot_on):
     assert _aot.stats["miss"] == 4
 
 
+@_aot.aot
+@eqx.filter_jit
+def _twin_sum(x, y):
+    return x + y
+
+
+@_aot.aot
+@eqx.filter_jit
+def _twin_pair(x, y):
+    return (x * y, x - y)
+
+
+def test_two_programs_with_the_same_arguments_are_two_programs(aot_on):
+    # The in-process fast lookup is keyed by the program too: two functions called with the same
+    # argument structure must not share an entry (keep_formation's _sampled_jit and _linearise
+    # did: the second returned the first's program, with its output structure).
+    x, y = jnp.linspace(0.0, 1.0, 5), jnp.asarray(0.5)
+    _same(_twin_sum(x, y), _twin_sum.__wrapped__(x, y))
+    _same(_twin_pair(x, y), _twin_pair.__wrapped__(x, y))
+    _same(_twin_sum(x, y), x + y)
+    assert _aot.stats["miss"] == 2
+
+
 def test_traced_calls_bypass(aot_on):
     x, y = jnp.linspace(0.0, 1.0, 5), jnp.asarray(0.5)
 

@@ -66,6 +66,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
+from .._aot import aot
 from .._errors import JaxffInputError, check_x64
 from .._propagate import _rk8_dense, _rk8_fixed
 from .._solution import SolverResult
@@ -167,6 +168,7 @@ class _Arcs(eqx.Module):
     null: Array  # (k, 3, p): B_k, p = 3 (free_unstable) or 2
 
 
+@aot
 @eqx.filter_jit
 def _chief_phases(field, args, x0, t0, step, b, n_arc):
     """The chief's states and Φ(t_m, t₀) at the b burn phases and the period's end (fixed Dopri8)."""
@@ -247,7 +249,7 @@ def _fly_all(x0s, a, extra, stab, arcs, field, args, n_arc, q):
     return jax.vmap(f)(x0s, a, extra)
 
 
-_fly_all_jit = eqx.filter_jit(_fly_all)
+_fly_all_jit = aot(eqx.filter_jit(_fly_all))
 
 
 def _rho_of(a, x0, arcs, field, args, n_arc, q, sub):
@@ -256,11 +258,13 @@ def _rho_of(a, x0, arcs, field, args, n_arc, q, sub):
     return samples[::sub, :3], dvs
 
 
+@aot
 @eqx.filter_jit
 def _sampled_jit(a, x0s, arcs, field, args, n_arc, q, sub):
     return jax.vmap(lambda ai, x0: _rho_of(ai, x0, arcs, field, args, n_arc, q, sub))(a, x0s)
 
 
+@aot
 @eqx.filter_jit
 def _linearise(a, x0s, arcs, field, args, n_arc, q, sub):
     def one(ai, x0):
@@ -315,6 +319,7 @@ def _affine_problem(base, jac, dv0, jdv, band, margin, dv_unit, eps):
     return objective, constraints
 
 
+@aot
 @eqx.filter_jit
 def _augmented_lagrangian(base, jac, dv0, jdv, band, margin, dv_unit, eps, z0, max_iter):
     """Solve a round's inner problem (`_affine_problem`) by the augmented Lagrangian with
