@@ -60,6 +60,14 @@ def _foreign_file():
 # (area, input tried, call, the exception type it must raise, a regex its message must match)
 E = jaxff.JaxffInputError
 C = jaxff.ConvergenceError
+
+
+def _plain_chief():
+    # A chief from the Table 3.3 guess (not corrected: the checks answer before any integration
+    # but floquet_deputy's, whose refusal comes after its monodromy).
+    return jaxff.Chief(HALO_GUESS, 3.06, args=MU)
+
+
 CASES = [
     (
         "CR3BP",
@@ -137,6 +145,27 @@ CASES = [
         r"every deputy needs rho > 0",
     ),
     ("formation", "scan statistic 'mean'", lambda: _scan_stub().best_alpha("mean"), E, r"statistic must be one of"),
+    (
+        "formation",
+        "keep_formation over 0 periods",
+        lambda: jaxff.keep_formation(_plain_chief(), np.zeros((1, 6)), 0),
+        E,
+        r"n_periods must be an integer >= 1",
+    ),
+    (
+        "formation",
+        "quasi_halo_torus of size −1",
+        lambda: jaxff.quasi_halo_torus(_plain_chief(), -1.0),
+        E,
+        r"size must be finite and > 0",
+    ),
+    (
+        "formation",
+        "floquet_deputy at a zero offset",
+        lambda: jaxff.floquet_deputy(_plain_chief(), np.zeros(3)),
+        E,
+        r"every offset must be nonzero",
+    ),
     (
         "ephemeris",
         "epoch JD 2 600 000 (year 2406) with DE421",

@@ -222,16 +222,20 @@ eorbit = jaxff.to_ephemeris(orbit, epoch, N_REVS, system=SE)
 print(f"to_ephemeris: {N_REVS} revolutions, converged {bool(eorbit.converged)}, {time.perf_counter() - t0:.1f} s")
 echief = eorbit.chief(0)
 edesign = jaxff.optics(echief, offsets)
-eplans = {m: jaxff.keep_formation(eorbit, edesign, N_REVS, method=m, band_margin=0.10, throw=False) for m in ("optics", "optimised")}
-span_years = float(np.asarray(eplans["optimised"].ts)[-1] - np.asarray(eplans["optimised"].ts)[0]) * DAYS / 365.25
-print(f"ΔV per deputy per year over {N_REVS} revolutions ({span_years:.2f} years), band +10 %:")
-for m, p in eplans.items():
-    print(f"  {m:9s}: " + ", ".join(f"{float(v) * VMS / span_years:.3e}" for v in p.dv_total) + f" m/s/yr; held {np.asarray(p.held).tolist()}")
-k = eplans["optimised"]
-with plotting.style():
-    plotting.plot_rho_band(np.asarray(k.ts), np.asarray(k.rho), np.asarray(k.band), scale=KM, time_scale=DAYS,
-                           time_unit="[d]", title=f"Ephemeris chief: optimised keeping over {N_REVS} revolutions")
-plt.show()""")
+# At reduced size (CI) the keeping itself is left out: its programs through the DE421 field compile for ~2
+# minutes (tests/test_keeping.py's slow test flies them; the stored outputs are the full run's).
+methods = () if FAST else ("optics", "optimised")
+eplans = {m: jaxff.keep_formation(eorbit, edesign, N_REVS, method=m, band_margin=0.10, throw=False) for m in methods}
+if eplans:
+    span_years = float(np.asarray(eplans["optics"].ts)[-1] - np.asarray(eplans["optics"].ts)[0]) * DAYS / 365.25
+    print(f"ΔV per deputy per year over {N_REVS} revolutions ({span_years:.2f} years), band +10 %:")
+    for m, p in eplans.items():
+        print(f"  {m:9s}: " + ", ".join(f"{float(v) * VMS / span_years:.3e}" for v in p.dv_total) + f" m/s/yr; held {np.asarray(p.held).tolist()}")
+    k = eplans["optimised"]
+    with plotting.style():
+        plotting.plot_rho_band(np.asarray(k.ts), np.asarray(k.rho), np.asarray(k.band), scale=KM, time_scale=DAYS,
+                               time_unit="[d]", title=f"Ephemeris chief: optimised keeping over {N_REVS} revolutions")
+    plt.show()""")
 
 nb = nbf.v4.new_notebook()
 nb["cells"] = cells
