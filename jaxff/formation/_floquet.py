@@ -219,16 +219,25 @@ def _substeps(samples_per_period: int) -> int:
     return max(1, -(-STM_STEPS // samples_per_period))
 
 
+def _sampled_flow_stm(field, args, x0, t0, h, n, every):
+    """The states X(t₀ + k·every·h) and Φ(t₀ + k·every·h, t₀), k = 0 … n/every, of `n` fixed
+    Dopri8 steps of size `h` (`(m, 6)`, `(m, 6, 6)`): one `jax.jacfwd` pass, the states its
+    primal (not integrated again)."""
+
+    def traj(x):
+        ys = _rk8_fixed(field, x, t0, h, n, args, save=True)[::every]
+        return ys, ys
+
+    phi, ys = jax.jacfwd(traj, has_aux=True)(x0)
+    return ys, phi
+
+
 def _sampled_stm(chief, samples_per_period: int):
     """Φ(t₀ + jT/S, t₀), j = 0 … S, `(S + 1, 6, 6)`: `jax.jacfwd` through fixed Dopri8 steps
     (≥ `STM_STEPS` per period, an integer number per sample)."""
     sub = _substeps(samples_per_period)
     n = samples_per_period * sub
-
-    def traj(x):
-        return _rk8_fixed(chief.vector_field, x, chief.t0, chief.period / n, n, chief.args, save=True)[::sub]
-
-    return jax.jacfwd(traj)(chief.state0)
+    return _sampled_flow_stm(chief.vector_field, chief.args, chief.state0, chief.t0, chief.period / n, n, sub)[1]
 
 
 def _ideal_block(block):

@@ -68,11 +68,11 @@ from jaxtyping import Array
 
 from .._aot import aot
 from .._errors import JaxffInputError, check_x64
-from .._propagate import _rk8_dense, _rk8_fixed
+from .._propagate import _rk8_dense
 from .._solution import SolverResult
 from .._status import Status, raise_if_failed
 from .._systems import SUN_EARTH_THESIS
-from ._floquet import floquet_modes
+from ._floquet import _sampled_flow_stm, floquet_modes
 from ._optics import Chief, optics
 from ._relative import encke_rhs
 
@@ -172,11 +172,7 @@ class _Arcs(eqx.Module):
 @eqx.filter_jit
 def _chief_phases(field, args, x0, t0, step, b, n_arc):
     """The chief's states and Φ(t_m, t₀) at the b burn phases and the period's end (fixed Dopri8)."""
-
-    def traj(x):
-        return _rk8_fixed(field, x, t0, step, b * n_arc, args, save=True)[::n_arc]
-
-    return traj(x0), jax.jacfwd(traj)(x0)
+    return _sampled_flow_stm(field, args, x0, t0, step, b * n_arc, n_arc)
 
 
 def _unstable_left(chief, m):
@@ -268,9 +264,11 @@ def _sampled_jit(a, x0s, arcs, field, args, n_arc, q, sub):
 @eqx.filter_jit
 def _linearise(a, x0s, arcs, field, args, n_arc, q, sub):
     def one(ai, x0):
-        f = lambda z: _rho_of(z, x0, arcs, field, args, n_arc, q, sub)  # noqa: E731
-        val = f(ai)
-        jac = jax.jacfwd(f)(ai)
+        def f(z):
+            out = _rho_of(z, x0, arcs, field, args, n_arc, q, sub)
+            return out, out
+
+        jac, val = jax.jacfwd(f, has_aux=True)(ai)  # the flight once: its primal is the value
         return val, jac
 
     return jax.vmap(one)(a, x0s)
@@ -469,7 +467,7 @@ def keep_formation(
     zeros_a, zeros_e = jnp.zeros((n_dep, k, npar)), jnp.zeros((n_dep, k, 3))
 
     if band is None:
-        one = _Arcs(*(v[:b] for v in (arcs.t, arcs.h, arcs.xc, arcs.w, arcs.null)))
+        one = jax.tree_util.tree_map(lambda v: v[:b], arcs)
         _, _, s1 = _fly_all_jit(jnp.asarray(x0s), zeros_a[:, :b], zeros_e[:, :b], 0.0, one, field, args, n_arc, q)
         r1 = np.linalg.norm(np.asarray(s1)[..., :3], axis=-1)
         band = _check_band(np.stack([(1 - band_margin) * r1.min(1), (1 + band_margin) * r1.max(1)], axis=1), n_dep)
@@ -558,7 +556,7 @@ def _optics_flight(chiefs, x0s, arcs, field, args, n_arc, q, b):
     xbs, dvss, samples = [], [], []
     for p, c in enumerate(chiefs):
         sl = slice(p * b, (p + 1) * b)
-        one = _Arcs(*(v[sl] for v in (arcs.t, arcs.h, arcs.xc, arcs.w, arcs.null)))
+        one = jax.tree_util.tree_map(lambda v: v[sl], arcs)
         design = optics(c, x[:, :3], throw=False)
         target = np.asarray(design.state0)[:, 3:] - np.asarray(c.state0)[None, 3:]
         extra = np.zeros((n_dep, b, 3))

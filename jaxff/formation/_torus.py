@@ -45,7 +45,6 @@ Choices made here (`quasi_halo_torus`'s docstring states them to the user):
 from __future__ import annotations
 
 import math
-import warnings
 
 import equinox as eqx
 import jax
@@ -56,13 +55,13 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._aot import aot
 from .._cr3bp import cr3bp_rhs
-from .._errors import JaxffInputError, JaxffWarning, check_x64, is_concrete
+from .._errors import JaxffInputError, check_x64, is_concrete
 from .._propagate import Integrator
 from .._root import Newton, newton_solve
 from .._solution import SolverResult
 from .._status import Status, combine_status, raise_if_failed
 from ._floquet import floquet_modes
-from ._optics import RHO_PLAUSIBLE_BELOW, Chief
+from ._optics import Chief, _warn_rho
 from ._relative import encke_rhs
 
 __all__ = [
@@ -407,13 +406,7 @@ def _check_size(size) -> float:
     s = float(size)
     if not (math.isfinite(s) and s > 0):
         raise JaxffInputError(f"size must be finite and > 0 (nondimensional); got {size!r}")
-    if s >= RHO_PLAUSIBLE_BELOW:
-        warnings.warn(
-            f"size = {s:.6g} is >= {RHO_PLAUSIBLE_BELOW:g} in the chief's nondimensional length unit (for "
-            "Sun–Earth 1e-3 AU ≈ 150 000 km): did you pass km? Use size_km / system.length_km.",
-            JaxffWarning,
-            stacklevel=4,  # _check_size ← _prepare ← quasi_halo_torus / torus_family ← the caller
-        )
+    _warn_rho(s, "size", stacklevel=5)  # _warn_rho ← _check_size ← _prepare ← quasi_halo_torus ← the caller
     return s
 
 
